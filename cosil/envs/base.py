@@ -1,0 +1,413 @@
+"""The shared base of every design-parameterised robot (paper Sec. 2, 3.2, Appendix C).
+
+A robot is one small module that subclasses :class:`CoDesignEnv` and supplies
+
+* ``robot``, ``design_names``, ``default_design`` and ``frame_skip``;
+* ``_load_spec()``: the stock model as a :class:`mujoco.MjSpec`, with its marker sites added;
+* ``_geometry(design)``: every spec attribute the design touches, as a formula of the design;
+* ``_markers()`` and ``_limb_lengths(design)``: the marker sites of phi(s) (Sec. 3.2);
+* ``_robot_obs()``, ``_reset_state()``, ``_x_position()`` and ``_reward(...)``.
+
+The base turns these into a Gymnasium environment: it validates designs, edits and compiles the
+spec (never through XML), keeps the stock clearance above the floor, scales healthy heights,
+appends the design to the observation, reports reward terms and marker features in ``info``,
+flags unstable simulations and renders offscreen with a camera that frames any design.
+
+Exactness: each edited attribute is written as ``stock + (f(design) - f(default))``, so at the
+default design every number is the stock number bit for bit and trajectories equal Gymnasium's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
+from numpy.typing import NDArray
+
+#: ``(element kind, element name, attribute)``, e.g. ``("geom", "bthigh", "size")``.
+SpecKey = tuple[str, str, str]
+
+# MuJoCo's instability warnings: it resets the state itself when one fires.
+_UNSTABLE_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+)
+
+
+@dataclass(frozen=True)
+class Marker:
+    """A motion-capture marker of phi(s): a site measured relative to a base site.
+
+    Attributes:
+        kind: the marker set it belongs to (``"foot"``, ``"knee"``, ``"hand"``).
+        site: the marker site's name.
+        base: the site of the limb base (hip or shoulder joint).
+        limb: key into ``_limb_lengths(design)``: the length that normalises this marker.
+    """
+
+    kind: str
+    site: str
+    base: str
+    limb: str
+
+
+class CoDesignEnv(MujocoEnv):
+    """A MuJoCo robot whose body is given by a design vector xi.
+
+    Common keyword parameters (robots add their reward weights):
+
+    ====================  ==============  ==================================================
+    parameter             default         meaning
+    ====================  ==============  ==================================================
+    ``design``            stock design    the initial design xi
+    ``markers``           ``("foot",)``   marker sets of phi(s) (Sec. 3.2, Appendix D)
+    ``design_bounds``     ``(0.2, 2.0)``  box of xi as multiples of the stock design (App. C)
+    ``reset_noise_scale`` robot's stock   the stock Gymnasium reset noise
+    ``render_mode``       ``None``        ``"rgb_array"`` renders offscreen (EGL/OSMesa)
+    ``width, height``     480, 480        rendered frame size
+    ====================  ==============  ==================================================
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"]}
+
+    robot: ClassVar[str]
+    design_names: ClassVar[tuple[str, ...]]
+    stock_design: ClassVar[tuple[float, ...]]
+    frame_skip_default: ClassVar[int]
+    marker_kinds: ClassVar[tuple[str, ...]] = ("foot",)
+    #: qpos index of the root's height (slide joint or free joint z).
+    root_z_qpos: ClassVar[int]
+    #: True for robots moving in the x-z plane: features use (x, z) only.
+    planar: ClassVar[bool] = True
+    #: Free camera distance, elevation and height of the look-at point at the stock design.
+    camera_distance: ClassVar[float] = 4.0
+    camera_elevation: ClassVar[float] = -20.0
+    #: Total mass every design is rescaled to (None: masses follow the geometry).
+    total_mass: ClassVar[float | None] = None
+
+    def __init__(
+        self,
+        *,
+        design: NDArray[np.floating] | None = None,
+        markers: tuple[str, ...] = ("foot",),
+        design_bounds: tuple[float, float] = (0.2, 2.0),
+        reset_noise_scale: float,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 480,
+    ) -> None:
+        unknown = [m for m in markers if m not in self.marker_kinds]
+        if not markers or unknown:
+            raise ValueError(
+                f"{self.robot}: markers={markers!r} is not allowed; choose a non-empty subset "
+                f"of {self.marker_kinds}"
+            )
+        lo, hi = design_bounds
+        if not (0 < lo < 1 <= hi):
+            raise ValueError(
+                f"{self.robot}: design_bounds={design_bounds!r} must satisfy 0 < low < 1 <= high "
+                "(multiples of the stock design)"
+            )
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"{self.robot}: render_mode={render_mode!r}; allowed: "
+                f"{[None, *self.metadata['render_modes']]}"
+            )
+        stock = np.asarray(self.stock_design, dtype=np.float64)
+        self.default_design = stock.copy()
+        self.design_space = spaces.Box(lo * stock, hi * stock, dtype=np.float64)
+        self.marker_set = tuple(markers)
+        self.frame_skip = self.frame_skip_default
+        self._reset_noise_scale = reset_noise_scale
+        self.render_mode = render_mode
+        self.width, self.height = width, height
+
+        self._spec = self._load_spec()
+        self._default_geometry = self._geometry(stock)
+        self._stock_values = {k: self._read(k) for k in self._default_geometry}
+        self._stock_sizes = {
+            k: self._spec.geom(k[1]).size.copy() for k in self._default_geometry if k[2] == "fromto"
+        }
+        self._markers_used = [m for m in self._markers() if m.kind in self.marker_set]
+
+        self.design = stock.copy()
+        self._compile(stock)
+        self._stock_clearance = self._lowest_point()
+        self._stock_height = self._standing_height()
+        if design is not None:
+            self.set_design(design)
+        self._needs_reset = False
+
+        self._set_action_space()
+        n_obs = self._robot_obs().size + stock.size
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float64)
+        self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt))}
+
+    # ----------------------------------------------------------------- robot-specific hooks
+    def _load_spec(self) -> mujoco.MjSpec:
+        """The stock model, with marker sites added at their stock positions."""
+        raise NotImplementedError
+
+    def _geometry(self, design: NDArray[np.float64]) -> dict[SpecKey, NDArray[np.float64]]:
+        """Every spec attribute that depends on the design, as a function of the design."""
+        raise NotImplementedError
+
+    def _markers(self) -> list[Marker]:
+        raise NotImplementedError
+
+    def _limb_lengths(self, design: NDArray[np.float64]) -> dict[str, float]:
+        raise NotImplementedError
+
+    def _robot_obs(self) -> NDArray[np.float64]:
+        """The stock Gymnasium observation (without the design)."""
+        raise NotImplementedError
+
+    def _reset_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Start qpos, qvel: ``init_qpos/init_qvel`` plus the stock reset noise."""
+        raise NotImplementedError
+
+    def _x_position(self) -> float:
+        """The forward position whose change is the forward velocity."""
+        return float(self.data.qpos[0])
+
+    def _reward(
+        self, action: NDArray[np.float64], x_before: float
+    ) -> tuple[float, dict[str, float], bool]:
+        """The reward, its terms and whether the robot is unhealthy (terminates)."""
+        raise NotImplementedError
+
+    # ----------------------------------------------------------------------- design handling
+    def validate_design(self, design: Any) -> NDArray[np.float64]:
+        """The design as a float64 vector, or ValueError naming robot, index, value and bound."""
+        xi = np.asarray(design, dtype=np.float64)
+        d = len(self.design_names)
+        if xi.ndim != 1 or xi.size != d:
+            raise ValueError(
+                f"{self.robot}: a design has {d} values {self.design_names}, got shape {xi.shape}"
+            )
+        low, high = self.design_space.low, self.design_space.high
+        for i, v in enumerate(xi):
+            if not np.isfinite(v):
+                raise ValueError(f"{self.robot}: design[{i}] ({self.design_names[i]}) is {v}")
+            if not low[i] <= v <= high[i]:
+                raise ValueError(
+                    f"{self.robot}: design[{i}] ({self.design_names[i]}) = {v:.6g} is outside "
+                    f"its bounds [{low[i]:.6g}, {high[i]:.6g}]"
+                )
+        return xi
+
+    def set_design(self, design: Any) -> None:
+        """Rebuild the model for ``design``; call ``reset()`` before the next step."""
+        xi = self.validate_design(design)
+        self._compile(xi)
+        self.design = xi.copy()
+        # Keep the stock clearance between the lowest geom and the floor (no drop, no overlap).
+        self.init_qpos[self.root_z_qpos] += self._stock_clearance - self._lowest_point()
+        self._height_scale = self._standing_height() / self._stock_height
+        self._needs_reset = True
+
+    @property
+    def height_scale(self) -> float:
+        """Standing height of this design relative to the stock design's (scales health)."""
+        return getattr(self, "_height_scale", 1.0)
+
+    def _read(self, key: SpecKey) -> NDArray[np.float64]:
+        kind, name, attr = key
+        return np.array(getattr(getattr(self._spec, kind)(name), attr), dtype=np.float64)
+
+    def _compile(self, design: NDArray[np.float64]) -> None:
+        for key, value in self._geometry(design).items():
+            kind, name, attr = key
+            element = getattr(self._spec, kind)(name)
+            # stock + delta: exactly the stock number at the default design.
+            setattr(element, attr, self._stock_values[key] + (value - self._default_geometry[key]))
+            if attr == "fromto":  # after a compile, fromto capsules need size set alongside
+                element.size = self._stock_sizes[key]
+        self.model = self._spec.compile()
+        self.model.vis.global_.offwidth = max(self.model.vis.global_.offwidth, self.width)
+        self.model.vis.global_.offheight = max(self.model.vis.global_.offheight, self.height)
+        self.data = mujoco.MjData(self.model)
+        if self.total_mass is not None:  # what the stock settotalmass did, on the model
+            mujoco.mj_setTotalmass(self.model, self.total_mass)
+            mujoco.mj_setConst(self.model, self.data)
+        self._scratch = mujoco.MjData(self.model)
+        self.init_qpos = self.data.qpos.ravel().copy()
+        self.init_qvel = self.data.qvel.ravel().copy()
+        self._site_ids = [
+            (self.model.site(m.site).id, self.model.site(m.base).id) for m in self._markers_used
+        ]
+        self._limbs = self._limb_lengths(design)
+        self._close_renderer()
+
+    def _posed(self, qpos: NDArray[np.float64]) -> mujoco.MjData:
+        """The scratch data at ``qpos`` with positions computed (the sim data is untouched)."""
+        self._scratch.qpos[:] = qpos
+        mujoco.mj_kinematics(self.model, self._scratch)
+        return self._scratch
+
+    def _lowest_point(self) -> float:
+        """Height of the lowest point of the robot's geoms in the start pose."""
+        d = self._posed(self.init_qpos)
+        bodies = self.model.geom_bodyid
+        lowest = np.inf
+        for g in np.flatnonzero(bodies > 0):
+            z_axis = d.geom_xmat[g].reshape(3, 3)[2]  # z-components of the geom's local axes
+            size = self.model.geom_size[g]
+            gtype = self.model.geom_type[g]
+            if gtype == mujoco.mjtGeom.mjGEOM_SPHERE:
+                reach = size[0]
+            elif gtype == mujoco.mjtGeom.mjGEOM_CAPSULE:
+                reach = abs(z_axis[2]) * size[1] + size[0]
+            elif gtype == mujoco.mjtGeom.mjGEOM_CYLINDER:
+                reach = abs(z_axis[2]) * size[1] + size[0] * np.sqrt(max(0.0, 1 - z_axis[2] ** 2))
+            elif gtype == mujoco.mjtGeom.mjGEOM_BOX:
+                reach = float(np.abs(z_axis) @ size)
+            else:  # ellipsoid and others: a bound from the local extents
+                reach = float(np.sqrt(np.sum((z_axis * size) ** 2)))
+            lowest = min(lowest, d.geom_xpos[g, 2] - reach)
+        return float(lowest)
+
+    def _standing_height(self) -> float:
+        return float(self._posed(self.init_qpos).xpos[1, 2])
+
+    # ------------------------------------------------------------------------ gym interface
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float64], dict[str, Any]]:
+        if options and "design" in options:
+            self.set_design(options["design"])
+        obs, info = super().reset(seed=seed, options=options)
+        self._needs_reset = False
+        return obs, info
+
+    def reset_model(self) -> NDArray[np.float64]:
+        qpos, qvel = self._reset_state()
+        self.set_state(qpos, qvel)
+        return self._get_obs()
+
+    def _get_reset_info(self) -> dict[str, Any]:
+        return {"features": self.marker_features(), "design": self.design.copy()}
+
+    def _get_obs(self) -> NDArray[np.float64]:
+        # The design is appended to the state, as the authors' code did (pi(a | s, xi)).
+        return np.concatenate([self._robot_obs(), self.design])
+
+    def step(
+        self, action: NDArray[np.floating]
+    ) -> tuple[NDArray[np.float64], float, bool, bool, dict[str, Any]]:
+        if self._needs_reset:
+            raise RuntimeError(f"{self.robot}: the design changed; call reset() before step()")
+        action = np.asarray(action, dtype=np.float64)
+        x_before = self._x_position()
+        warned = sum(self.data.warning[w].number for w in _UNSTABLE_WARNINGS)
+        self.do_simulation(action, self.frame_skip)
+        unstable = bool(
+            sum(self.data.warning[w].number for w in _UNSTABLE_WARNINGS) > warned
+            or not np.all(np.isfinite(self.data.qpos))
+            or not np.all(np.isfinite(self.data.qvel))
+        )
+        if unstable:
+            obs = np.nan_to_num(self._get_obs(), nan=0.0, posinf=0.0, neginf=0.0)
+            info = {"unstable": True, "features": np.zeros(self.feature_dim), "design": self.design}
+            return obs, 0.0, True, False, info
+        reward, terms, terminated = self._reward(action, x_before)
+        info = {
+            **terms,
+            "x_position": self._x_position(),
+            "features": self.marker_features(),
+            "design": self.design.copy(),
+            "unstable": False,
+        }
+        if self.render_mode == "human":
+            self.render()
+        return self._get_obs(), float(reward), bool(terminated), False, info
+
+    # ---------------------------------------------------------------------- marker features
+    @property
+    def feature_dim(self) -> int:
+        return len(self._markers_used) * (4 if self.planar else 6)
+
+    def marker_features(self) -> NDArray[np.float64]:
+        """phi(s) of the current state (Sec. 3.2): per marker, the position and velocity
+        relative to its limb base, divided by the limb length; planar robots keep (x, z);
+        3-D robots are expressed in the torso's heading frame."""
+        d = self._scratch
+        d.qpos[:] = self.data.qpos
+        d.qvel[:] = self.data.qvel
+        mujoco.mj_kinematics(self.model, d)
+        mujoco.mj_comPos(self.model, d)
+        mujoco.mj_comVel(self.model, d)
+        vel = np.zeros(6)
+        out = []
+        rot = None if self.planar else self._heading_rotation(d)
+        for marker, (site, base) in zip(self._markers_used, self._site_ids, strict=True):
+            mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, site, vel, 0)
+            v_site = vel[3:].copy()
+            mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, base, vel, 0)
+            p = d.site_xpos[site] - d.site_xpos[base]
+            v = v_site - vel[3:]
+            if self.planar:
+                p, v = p[[0, 2]], v[[0, 2]]
+            else:
+                p, v = rot @ p, rot @ v
+            out.append(np.concatenate([p, v]) / self._limbs[marker.limb])
+        return np.concatenate(out)
+
+    @staticmethod
+    def _heading_rotation(d: mujoco.MjData) -> NDArray[np.float64]:
+        """World-to-heading rotation: undo the torso's yaw only."""
+        xmat = d.xmat[1].reshape(3, 3)
+        yaw = np.arctan2(xmat[1, 0], xmat[0, 0])
+        c, s = np.cos(yaw), np.sin(yaw)
+        return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    # ---------------------------------------------------------------------------- rendering
+    def render(self) -> NDArray[np.uint8] | None:
+        if self.render_mode is None:
+            return None
+        if self.render_mode == "human":
+            return self._human_render()
+        if self._renderer is None:
+            try:
+                self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+            except Exception as exc:  # missing GL libraries: say which packages to install
+                raise RuntimeError(
+                    "offscreen rendering failed: set MUJOCO_GL=egl (Debian: libegl1 "
+                    "libgl1-mesa-dri) or MUJOCO_GL=osmesa (Debian: libosmesa6)"
+                ) from exc
+        self._renderer.update_scene(self.data, camera=self._camera())
+        return self._renderer.render()
+
+    def _camera(self) -> mujoco.MjvCamera:
+        """A camera tracking the torso, backed off in proportion to the robot's size."""
+        cam = mujoco.MjvCamera()
+        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        cam.trackbodyid = 1
+        scale = max(1.0, self.height_scale, float(np.max(self.design / self.default_design)))
+        cam.distance = self.camera_distance * scale
+        cam.elevation = self.camera_elevation
+        cam.azimuth = 90.0
+        return cam
+
+    def _human_render(self) -> None:
+        from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
+        if self._renderer is None:
+            self._renderer = MujocoRenderer(self.model, self.data, None, self.width, self.height)
+        self._renderer.render("human")
+        return None
+
+    _renderer: Any = None
+
+    def _close_renderer(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+        self._renderer = None
+
+    def close(self) -> None:
+        self._close_renderer()

@@ -1,0 +1,172 @@
+"""Humanoid with adaptable limb lengths, left and right alike (paper Appendix C.3, Eq. 17).
+
+Design xi (4): thigh, shin, upper-arm and lower-arm lengths, stock ``.34 .3 .16 .16`` (the
+vertical extent of the thigh and shin capsules, the per-axis extent of the arm capsules). Each
+segment is scaled about its proximal joint by s = xi / stock: its capsule's ``fromto``, the
+child body's position and the foot or hand sphere's position (sphere radii stay).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from cosil.envs.assets import stock_spec
+from cosil.envs.base import CoDesignEnv, Marker, SpecKey
+
+# Per design parameter and side: (capsule geom, [(element kind, name) moved with its end]).
+_SEGMENTS = {
+    "thigh": {s: (f"{s}_thigh1", [("body", f"{s}_shin")]) for s in ("right", "left")},
+    "shin": {
+        s: (f"{s}_shin1", [("body", f"{s}_foot"), ("geom", f"{s}_foot"), ("site", f"{s}_foot")])
+        for s in ("right", "left")
+    },
+    "upper_arm": {s: (f"{s}_uarm1", [("body", f"{s}_lower_arm")]) for s in ("right", "left")},
+    "lower_arm": {
+        s: (f"{s}_larm", [("geom", f"{s}_hand"), ("site", f"{s}_hand")]) for s in ("right", "left")
+    },
+}
+
+
+class HumanoidEnv(CoDesignEnv):
+    """``cosil/Humanoid-v0``.
+
+    ==========================  ============  ==============================================
+    parameter                   default       meaning
+    ==========================  ============  ==============================================
+    ``forward_reward_weight``   1.25          weight of the centre-of-mass forward velocity
+    ``ctrl_cost_weight``        0.1           weight of the squared action norm
+    ``contact_cost_weight``     5e-7          weight of the squared external contact forces
+    ``contact_cost_max``        10.0          the contact cost's cap
+    ``healthy_reward``          5.0           reward for staying healthy
+    ``healthy_z_range``         (1.0, 2.0)    stock torso height range (stock scale)
+    ``terminate_when_unhealthy`` True         end the episode when unhealthy
+    ``reset_noise_scale``       1e-2          stock Humanoid-v5 reset noise
+    ==========================  ============  ==============================================
+
+    The healthy range is multiplied by the design's standing height over the stock one.
+    Markers: ``foot``, ``hand`` (paper default for Humanoid: both), ``knee``; bases are the
+    hips and shoulders; features are in the torso's heading frame.
+    """
+
+    robot = "humanoid"
+    design_names = ("thigh", "shin", "upper_arm", "lower_arm")
+    stock_design = (0.34, 0.3, 0.16, 0.16)
+    frame_skip_default = 5
+    marker_kinds = ("foot", "hand", "knee")
+    root_z_qpos = 2
+    planar = False
+
+    def __init__(
+        self,
+        *,
+        forward_reward_weight: float = 1.25,
+        ctrl_cost_weight: float = 0.1,
+        contact_cost_weight: float = 5e-7,
+        contact_cost_max: float = 10.0,
+        healthy_reward: float = 5.0,
+        healthy_z_range: tuple[float, float] = (1.0, 2.0),
+        terminate_when_unhealthy: bool = True,
+        reset_noise_scale: float = 1e-2,
+        **kwargs,
+    ) -> None:
+        self._forward_reward_weight = forward_reward_weight
+        self._ctrl_cost_weight = ctrl_cost_weight
+        self._contact_cost_weight = contact_cost_weight
+        self._contact_cost_max = contact_cost_max
+        self._healthy_reward = healthy_reward
+        self._healthy_z_range = healthy_z_range
+        self._terminate_when_unhealthy = terminate_when_unhealthy
+        super().__init__(reset_noise_scale=reset_noise_scale, **kwargs)
+
+    def _load_spec(self) -> mujoco.MjSpec:
+        spec = stock_spec("humanoid.xml")
+        for side in ("right", "left"):
+            spec.body(f"{side}_thigh").add_site(name=f"{side}_hip", pos=[0, 0, 0])
+            spec.body(f"{side}_shin").add_site(name=f"{side}_knee", pos=[0, 0, 0])
+            foot = spec.geom(f"{side}_foot").pos
+            spec.body(f"{side}_foot").add_site(name=f"{side}_foot", pos=foot)
+            spec.body(f"{side}_upper_arm").add_site(name=f"{side}_shoulder", pos=[0, 0, 0])
+            spec.body(f"{side}_lower_arm").add_site(
+                name=f"{side}_hand", pos=spec.geom(f"{side}_hand").pos
+            )
+        self._stock = {
+            (kind, name): np.array(getattr(spec, kind)(name).pos)
+            for geom, moved in self._capsules()
+            for kind, name in moved
+        }
+        self._stock_fromto = {g: np.array(spec.geom(g).fromto) for g, _ in self._capsules()}
+        return spec
+
+    @staticmethod
+    def _capsules() -> list[tuple[str, list[tuple[str, str]]]]:
+        return [pair for seg in _SEGMENTS.values() for pair in seg.values()]
+
+    def _geometry(self, design: NDArray[np.float64]) -> dict[SpecKey, NDArray[np.float64]]:
+        out: dict[SpecKey, NDArray[np.float64]] = {}
+        scale = design / np.asarray(self.stock_design)
+        for s, seg in zip(scale, _SEGMENTS.values(), strict=True):
+            for geom, moved in seg.values():
+                out["geom", geom, "fromto"] = self._stock_fromto[geom] * s
+                for kind, name in moved:
+                    out[kind, name, "pos"] = self._stock[kind, name] * s
+        return out
+
+    def _markers(self) -> list[Marker]:
+        markers = []
+        for side in ("right", "left"):
+            markers.append(Marker("foot", f"{side}_foot", f"{side}_hip", "leg"))
+            markers.append(Marker("knee", f"{side}_knee", f"{side}_hip", "leg"))
+            markers.append(Marker("hand", f"{side}_hand", f"{side}_shoulder", "arm"))
+        return markers
+
+    def _limb_lengths(self, design: NDArray[np.float64]) -> dict[str, float]:
+        # The arm numbers are per-axis extents of diagonal capsules: sqrt(3) x per limb length.
+        return {"leg": float(design[0] + design[1]), "arm": float(np.sqrt(3) * design[2:].sum())}
+
+    def _robot_obs(self) -> NDArray[np.float64]:
+        d = self.data
+        return np.concatenate(
+            [
+                d.qpos[2:],
+                d.qvel,
+                d.cinert[1:].ravel(),
+                d.cvel[1:].ravel(),
+                d.qfrc_actuator[6:],
+                d.cfrc_ext[1:].ravel(),
+            ]
+        )
+
+    def _x_position(self) -> float:
+        mass = np.expand_dims(self.model.body_mass, axis=1)  # as Humanoid-v5's mass_center
+        return float((np.sum(mass * self.data.xipos, axis=0) / np.sum(mass))[0])
+
+    def _reset_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        noise = self._reset_noise_scale
+        qpos = self.init_qpos + self.np_random.uniform(-noise, noise, size=self.model.nq)
+        qvel = self.init_qvel + self.np_random.uniform(-noise, noise, size=self.model.nv)
+        return qpos, qvel
+
+    def _reward(
+        self, action: NDArray[np.float64], x_before: float
+    ) -> tuple[float, dict[str, float], bool]:
+        min_z, max_z = self._healthy_z_range
+        scale = self.height_scale
+        healthy = min_z * scale < self.data.qpos[2] < max_z * scale
+        # Eq. (17) with the centre-of-mass velocity (as the stock reward the paper's follows).
+        x_velocity = (self._x_position() - x_before) / self.dt
+        forward = self._forward_reward_weight * x_velocity
+        ctrl = self._ctrl_cost_weight * float(np.sum(np.square(action)))
+        contact = self._contact_cost_weight * float(np.sum(np.square(self.data.cfrc_ext)))
+        contact = min(contact, self._contact_cost_max)
+        survive = self._healthy_reward * float(healthy)
+        terms = {
+            "x_velocity": x_velocity,
+            "reward_forward": forward,
+            "reward_ctrl": -ctrl,
+            "reward_contact": -contact,
+            "reward_survive": survive,
+        }
+        terminated = self._terminate_when_unhealthy and not healthy
+        return forward - ctrl - contact + survive, terms, terminated
