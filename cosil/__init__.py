@@ -1,5 +1,12 @@
 """cosil: co-design of robot bodies and behaviour with self-imitation learning (CoSIL)."""
 
-from cosil import envs as envs  # registers the cosil/* Gymnasium environments
+import os
+
+# Headless machines (no DISPLAY) render offscreen through EGL unless the user chose otherwise;
+# MuJoCo reads this when it is first imported.
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"
+
+from cosil import envs as envs  # noqa: E402  (registers the cosil/* Gymnasium environments)
 
 __version__ = "0.1.0"

@@ -39,6 +39,10 @@ _UNSTABLE_WARNINGS = (
 )
 
 
+class RenderingUnavailable(RuntimeError):
+    """No OpenGL backend could be loaded for offscreen rendering."""
+
+
 @dataclass(frozen=True)
 class Marker:
     """A motion-capture marker of phi(s): a site measured relative to a base site.
@@ -376,8 +380,8 @@ class CoDesignEnv(MujocoEnv):
             try:
                 self._renderer = mujoco.Renderer(self.model, self.height, self.width)
             except Exception as exc:  # missing GL libraries: say which packages to install
-                raise RuntimeError(
-                    "offscreen rendering failed: set MUJOCO_GL=egl (Debian: libegl1 "
+                raise RenderingUnavailable(
+                    f"offscreen rendering failed ({exc}): set MUJOCO_GL=egl (Debian: libegl1 "
                     "libgl1-mesa-dri) or MUJOCO_GL=osmesa (Debian: libosmesa6)"
                 ) from exc
         self._renderer.update_scene(self.data, camera=self._camera())
@@ -388,7 +392,7 @@ class CoDesignEnv(MujocoEnv):
         cam = mujoco.MjvCamera()
         cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
         cam.trackbodyid = 1
-        scale = max(1.0, self.height_scale, float(np.max(self.design / self.default_design)))
+        scale = self.camera_scale or max(1.0, self.height_scale)
         cam.distance = self.camera_distance * scale
         cam.elevation = self.camera_elevation
         cam.azimuth = 90.0
@@ -403,6 +407,9 @@ class CoDesignEnv(MujocoEnv):
         return None
 
     _renderer: Any = None
+    #: Fixed camera distance multiplier (None: grow with the design's standing height). Set
+    #: it to one value for several designs to picture them at the same scale.
+    camera_scale: float | None = None
 
     def _close_renderer(self) -> None:
         if self._renderer is not None:

@@ -3,7 +3,8 @@
 Design xi (4): thigh, shin, upper-arm and lower-arm lengths, stock ``.34 .3 .16 .16`` (the
 vertical extent of the thigh and shin capsules, the per-axis extent of the arm capsules). Each
 segment is scaled about its proximal joint by s = xi / stock: its capsule's ``fromto``, the
-child body's position and the foot or hand sphere's position (sphere radii stay).
+child body's position, the knee's offset and the foot or hand sphere's position (radii stay), so
+a uniformly scaled limb is an exactly similar limb.
 """
 
 from __future__ import annotations
@@ -17,7 +18,10 @@ from cosil.envs.base import CoDesignEnv, Marker, SpecKey
 
 # Per design parameter and side: (capsule geom, [(element kind, name) moved with its end]).
 _SEGMENTS = {
-    "thigh": {s: (f"{s}_thigh1", [("body", f"{s}_shin")]) for s in ("right", "left")},
+    "thigh": {
+        s: (f"{s}_thigh1", [("body", f"{s}_shin"), ("joint", f"{s}_knee")])
+        for s in ("right", "left")
+    },
     "shin": {
         s: (f"{s}_shin1", [("body", f"{s}_foot"), ("geom", f"{s}_foot"), ("site", f"{s}_foot")])
         for s in ("right", "left")

@@ -47,6 +47,8 @@ class WalkerEnv(CoDesignEnv):
     marker_kinds = ("foot", "knee")
     root_z_qpos = 1
     planar = True
+    camera_distance = 3.0
+    camera_elevation = -10.0
 
     def __init__(
         self,
