@@ -42,9 +42,10 @@ def make(robot: str, **kwargs) -> gym.Env:
     return gym.make(ROBOTS[robot].env_id, **kwargs)
 
 
-# Episode lengths of Appendix C (1000 steps; Humanoid runs may use max_episode_steps=300).
+# Episode lengths of Appendix C and F (Go1: 600 steps).
 register_robot("halfcheetah", "cosil/HalfCheetah-v0", "cosil.envs.halfcheetah:HalfCheetahEnv", 1000)
 register_robot("walker", "cosil/Walker-v0", "cosil.envs.walker:WalkerEnv", 1000)
 register_robot("humanoid", "cosil/Humanoid-v0", "cosil.envs.humanoid:HumanoidEnv", 1000)
+register_robot("go1", "cosil/Go1-v0", "cosil.envs.go1:Go1Env", 600)
 
 __all__ = ["ROBOTS", "CoDesignEnv", "Marker", "RobotEntry", "make", "register_robot"]

@@ -124,7 +124,7 @@ class CoDesignEnv(MujocoEnv):
             )
         stock = np.asarray(self.stock_design, dtype=np.float64)
         self.default_design = stock.copy()
-        self.design_space = spaces.Box(lo * stock, hi * stock, dtype=np.float64)
+        self.design_space = self._design_box(stock, lo, hi)
         self.marker_set = tuple(markers)
         self.frame_skip = self.frame_skip_default
         self._reset_noise_scale = reset_noise_scale
@@ -153,6 +153,10 @@ class CoDesignEnv(MujocoEnv):
         self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt))}
 
     # ----------------------------------------------------------------- robot-specific hooks
+    def _design_box(self, stock: NDArray[np.float64], low: float, high: float) -> spaces.Box:
+        """The design space: by default multiples of the stock design (Appendix C)."""
+        return spaces.Box(low * stock, high * stock, dtype=np.float64)
+
     def _load_spec(self) -> mujoco.MjSpec:
         """The stock model, with marker sites added at their stock positions."""
         raise NotImplementedError
@@ -257,24 +261,28 @@ class CoDesignEnv(MujocoEnv):
     def _lowest_point(self) -> float:
         """Height of the lowest point of the robot's geoms in the start pose."""
         d = self._posed(self.init_qpos)
-        bodies = self.model.geom_bodyid
-        lowest = np.inf
-        for g in np.flatnonzero(bodies > 0):
-            z_axis = d.geom_xmat[g].reshape(3, 3)[2]  # z-components of the geom's local axes
-            size = self.model.geom_size[g]
-            gtype = self.model.geom_type[g]
-            if gtype == mujoco.mjtGeom.mjGEOM_SPHERE:
-                reach = size[0]
-            elif gtype == mujoco.mjtGeom.mjGEOM_CAPSULE:
-                reach = abs(z_axis[2]) * size[1] + size[0]
-            elif gtype == mujoco.mjtGeom.mjGEOM_CYLINDER:
-                reach = abs(z_axis[2]) * size[1] + size[0] * np.sqrt(max(0.0, 1 - z_axis[2] ** 2))
-            elif gtype == mujoco.mjtGeom.mjGEOM_BOX:
-                reach = float(np.abs(z_axis) @ size)
-            else:  # ellipsoid and others: a bound from the local extents
-                reach = float(np.sqrt(np.sum((z_axis * size) ** 2)))
-            lowest = min(lowest, d.geom_xpos[g, 2] - reach)
-        return float(lowest)
+        geoms = np.flatnonzero(self.model.geom_bodyid > 0)
+        z_axis = d.geom_xmat[geoms].reshape(-1, 3, 3)[:, 2]  # z-components of the local axes
+        size = self.model.geom_size[geoms]
+        kind = self.model.geom_type[geoms]
+        sin = np.sqrt(np.maximum(0.0, 1.0 - z_axis[:, 2] ** 2))
+        geom = mujoco.mjtGeom
+        reach = np.select(
+            [
+                kind == geom.mjGEOM_SPHERE,
+                kind == geom.mjGEOM_CAPSULE,
+                kind == geom.mjGEOM_CYLINDER,
+                kind == geom.mjGEOM_BOX,
+            ],
+            [
+                size[:, 0],
+                np.abs(z_axis[:, 2]) * size[:, 1] + size[:, 0],
+                np.abs(z_axis[:, 2]) * size[:, 1] + size[:, 0] * sin,
+                np.sum(np.abs(z_axis) * size, axis=1),
+            ],
+            default=np.sqrt(np.sum((z_axis * size) ** 2, axis=1)),  # ellipsoid-like bound
+        )
+        return float(np.min(d.geom_xpos[geoms, 2] - reach))
 
     def _standing_height(self) -> float:
         return float(self._posed(self.init_qpos).xpos[1, 2])

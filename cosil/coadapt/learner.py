@@ -1,0 +1,229 @@
+"""The learning side of Algorithm 1: the agents' configs and the compiled update paths.
+
+A :class:`Learner` holds no training state; it turns a :class:`CoDesignConfig` into SAC and SAIL
+configs and offers pure update steps over explicit states:
+
+* ``individual_updates``: lines 8-11 (SAIL critic, both critics, policy), fused per update;
+* ``population_updates``: lines 14-17, with the SAIL critic held fixed;
+* ``sail_pretrain``: the SAIL critic's offline updates after a design change (Table 3);
+* ``episode_imitation_return``: an episode's imitation return under the current critic.
+
+With omega = omega_opt = 0 (Co-Adaptation) no imitation state exists and every call is plain
+SAC.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from cosil.agents import (
+    NormalizerConfig,
+    ReplayBuffer,
+    SACConfig,
+    SACState,
+    act,
+    cosil_update_many,
+    init_sac,
+    policy_mean_q,
+    sac_update_many,
+    sample_mixed,
+)
+from cosil.coadapt.config import CoDesignConfig
+from cosil.imitation import Demonstrations, SailConfig, SailState, init_sail, sail_update_many
+from cosil.imitation.sail import sail_reward, transitions
+
+
+@partial(jax.jit, static_argnames=("sac_config", "sail_config"), donate_argnums=0)
+def population_update_many(
+    state: SACState,
+    sail_params: dict,
+    batches: dict,
+    experts: dict,
+    sac_config: SACConfig,
+    sail_config: SailConfig,
+) -> tuple[SACState, dict]:
+    """K population updates (Algorithm 1, lines 14-17): r_IL from a fixed SAIL critic."""
+    expert_x = transitions(experts["feat"], experts["next_feat"])
+    il = jax.vmap(lambda f, nf, ex: sail_reward(sail_params, f, nf, ex, sail_config))(
+        batches["feat"], batches["next_feat"], expert_x
+    )
+    return sac_update_many(state, dict(batches, il_reward=il), sac_config)
+
+
+@partial(jax.jit, static_argnames="sail_config")
+def _episode_il_return(
+    sail_params: dict,
+    feats: jax.Array,
+    length: jax.Array,
+    expert_x: jax.Array,
+    sail_config: SailConfig,
+) -> jax.Array:
+    """Sum of Eq. (10) over the first ``length`` transitions of zero-padded features."""
+    rewards = sail_reward(sail_params, feats[:-1], feats[1:], expert_x, sail_config)
+    return jnp.sum(jnp.where(jnp.arange(rewards.shape[0]) < length, rewards, 0.0))
+
+
+@dataclass(frozen=True)
+class PopulationQ:
+    """Eq. (14)'s inner term for the design optimiser: ``q(state, obs)``, hashable so that
+    every design step reuses one compiled optimiser (the state is a traced argument)."""
+
+    sac: SACConfig
+
+    def __call__(self, state: SACState, obs: jax.Array) -> tuple[jax.Array, jax.Array | None]:
+        return policy_mean_q(state, obs, self.sac)
+
+
+class Learner:
+    """SAC/SAIL configs of a run and the update paths over explicit states."""
+
+    def __init__(self, config: CoDesignConfig, obs_dim: int, act_dim: int, design_dim: int):
+        self.config = config
+        self.obs_dim, self.act_dim = obs_dim, act_dim
+        norm = NormalizerConfig(mode=config.normalisation)
+        self.sac = SACConfig(
+            hidden_sizes=tuple(config.hidden),
+            lr=config.lr,
+            gamma=config.gamma,
+            tau=config.tau,
+            alpha=config.alpha,
+            auto_entropy=config.auto_entropy,
+            q_weight_decay=config.q_weight_decay,
+            grad_clip_norm=config.grad_clip or None,
+            batch_size=config.batch_size,
+            omega=config.omega,
+            rl_reward_scale=config.rl_reward_scale,
+            rl_norm=norm,
+            il_norm=norm,
+        )
+        # The bootstrap designs are trained with standard SAC (Sec. 4.1): omega = 0.
+        self.sac_rl_only = replace(self.sac, omega=0.0)
+        self.use_il = config.uses_imitation
+        self.sail = SailConfig(
+            hidden_sizes=tuple(config.sail_hidden),
+            lr=config.sail_lr,
+            weight_decay=config.sail_weight_decay,
+            batch_size=config.sail_batch_size,
+            gp_lambda=config.gradient_penalty,
+            pretrain_updates=config.sail_pretrain_updates,
+            use_prior=config.sail_prior,
+            design_dim=design_dim,
+        )
+
+    # ------------------------------------------------------------------------- states
+    def init_agent(self, key: jax.Array) -> SACState:
+        return init_sac(key, self.obs_dim, self.act_dim, self.sac, use_il=self.use_il)
+
+    def init_expert(self, key: jax.Array) -> SACState:
+        """A plain SAC agent (env reward only) for the expert."""
+        return init_sac(key, self.obs_dim, self.act_dim, self.sac_rl_only, use_il=False)
+
+    def init_sail(self, key: jax.Array, feat_dim: int) -> SailState | None:
+        if not self.use_il:
+            return None
+        return init_sail(key, feat_dim, self.sail, act_dim=self.act_dim)
+
+    @staticmethod
+    def copy_agent(state: SACState) -> SACState:
+        """A deep copy (updates donate their input, so shared buffers must not alias)."""
+        return jax.tree_util.tree_map(lambda x: jnp.array(x, copy=True), state)
+
+    # ------------------------------------------------------------------------ acting
+    def act(self, state: SACState, obs: np.ndarray, key: np.ndarray, deterministic=False):
+        action = act(state.policy, jnp.asarray(obs, jnp.float32), key, self.sac, deterministic)
+        return np.asarray(action, dtype=np.float64)
+
+    # ----------------------------------------------------------------------- updates
+    def _batches(
+        self, rng: np.random.Generator, k: int, current: ReplayBuffer, everything: ReplayBuffer
+    ) -> dict:
+        p = self.config.individual_p_fraction
+        if p > 0 and len(everything) > 0:
+            return sample_mixed([current, everything], [1 - p, p], rng, self.sac.batch_size, k)
+        return current.sample_stacked(rng, k, self.sac.batch_size)
+
+    def individual_updates(
+        self,
+        state: SACState,
+        sail: SailState | None,
+        demos: Demonstrations | None,
+        rng: np.random.Generator,
+        k: int,
+        current: ReplayBuffer,
+        everything: ReplayBuffer,
+        imitate: bool,
+    ) -> tuple[SACState, SailState | None, dict]:
+        """k updates of the individual agent on C (Algorithm 1, lines 8-11)."""
+        batches = self._batches(rng, k, current, everything)
+        if imitate:
+            experts = demos.sample(rng, self.sail.batch_size, k)
+            state, sail, metrics = cosil_update_many(
+                state, sail, batches, experts, self.sac, self.sail
+            )
+        else:
+            state, metrics = sac_update_many(state, batches, self.sac_rl_only)
+        return state, sail, metrics
+
+    def population_updates(
+        self,
+        state: SACState,
+        sail: SailState | None,
+        demos: Demonstrations | None,
+        rng: np.random.Generator,
+        n: int,
+        everything: ReplayBuffer,
+        chunk: int = 500,
+    ) -> tuple[SACState, dict]:
+        """n updates of the population agent on P (lines 14-17), in compiled chunks of one
+        size (n rounds up to whole chunks, so one compiled function serves every design)."""
+        metrics: dict = {}
+        done, k = 0, max(1, min(chunk, n))
+        while done < n:
+            batches = everything.sample_stacked(rng, k, self.sac.batch_size)
+            if self.use_il:
+                experts = demos.sample(rng, self.sail.batch_size, k)
+                state, metrics = population_update_many(
+                    state, sail.params, batches, experts, self.sac, self.sail
+                )
+            else:
+                state, metrics = sac_update_many(state, batches, self.sac)
+            done += k
+        return state, metrics
+
+    def sail_pretrain(
+        self,
+        sail: SailState,
+        demos: Demonstrations,
+        rng: np.random.Generator,
+        everything: ReplayBuffer,
+        chunk: int = 1000,
+    ) -> tuple[SailState, dict]:
+        """The SAIL critic's offline updates on P against D after a design change."""
+        metrics: dict = {}
+        n, b = self.sail.pretrain_updates, self.sail.batch_size
+        done, k = 0, max(1, min(chunk, n))
+        while done < n:
+            idx = everything.sample_indices(rng, (k, b))
+            agent = transitions(everything.arrays["feat"][idx], everything.arrays["next_feat"][idx])
+            expert = demos.sample(rng, b, k)
+            expert = transitions(expert["feat"], expert["next_feat"])
+            key = jnp.asarray(rng.integers(0, 2**32, size=2, dtype=np.uint32))
+            sail, metrics = sail_update_many(sail, agent, expert, key, self.sail)
+            done += k
+        return sail, metrics
+
+    def episode_imitation_return(
+        self, sail: SailState, demos: Demonstrations, feats: np.ndarray, rng: np.random.Generator
+    ) -> float:
+        """Sum of Eq. (10) over an episode's feature transitions (unnormalised)."""
+        expert = demos.sample(rng, self.sail.batch_size)
+        expert_x = transitions(expert["feat"], expert["next_feat"])
+        padded = np.zeros((self.config.max_episode_steps + 1, feats.shape[1]), np.float32)
+        padded[: len(feats)] = feats
+        total = _episode_il_return(sail.params, padded, len(feats) - 1, expert_x, self.sail)
+        return float(total)

@@ -1,0 +1,309 @@
+"""Algorithm 1: co-adaptation with self-imitation, one loop for every method.
+
+Per design xi (``episodes_per_design`` episodes E):
+
+1. the individual agent, a copy of the population agent, trains online on the design's buffer C
+   (one update per step; the SAIL critic alongside) - lines 4-12;
+2. C joins the all-designs buffer P; the population agent makes U_pop updates on P - 13-18;
+3. the individual agent is overwritten by the population agent - line 19;
+4. the next design maximises Eq. (14) over start states from R0 (PSO by default) - line 21;
+5. the demonstrations are re-selected (Sec. 3.6) and the SAIL critic pre-trained - line 22.
+
+The run starts with ``bootstrap_designs`` uniformly random designs trained with plain SAC, and
+(for the imitation methods) demonstrations of an expert (Sec. 4.1). The methods differ only in
+their config (see :mod:`cosil.coadapt.presets`): Co-Adaptation has omega = omega_opt = 0 and
+builds no imitation part at all.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import jax
+import numpy as np
+from jax.tree_util import Partial
+
+import cosil
+from cosil.coadapt.config import CoDesignConfig
+from cosil.coadapt.expert import expert_demonstrations
+from cosil.coadapt.learner import Learner, PopulationQ
+from cosil.coadapt.online import OnlineAgent, train_episode, transition_buffer
+from cosil.design import make_optimiser
+from cosil.design.surrogate import design_objective
+from cosil.experiment.score import design_score
+from cosil.imitation import Demonstrations
+
+
+@dataclass
+class EpisodeRecord:
+    """One row of the per-episode metrics."""
+
+    design_id: int
+    episode: int
+    env_return: float
+    il_return: float | None
+    episode_length: int
+    unstable: bool
+    wall_time: float
+
+
+@dataclass
+class DesignRecord:
+    """One finished design: its vector, how it was chosen and its score (Fig. 1)."""
+
+    design_id: int
+    design: list[float]
+    phase: str  # "bootstrap", "optimised" or "random"
+    score: float
+    episodes: int
+    env_returns: list[float]
+    optimiser: dict | None
+    wall_time: float
+
+
+@dataclass
+class Hooks:
+    """Callbacks for logging, progress and checkpointing; all optional."""
+
+    episode: Callable[[EpisodeRecord], None] | None = None
+    design: Callable[[DesignRecord], None] | None = None
+    log: Callable[[str], None] = print
+    #: called at every episode boundary; returning True stops the run there (e.g. on SIGTERM).
+    boundary: Callable[[CoDesignRun, bool], bool] | None = None
+
+
+@dataclass
+class Progress:
+    """Where the run is: enough, with the states, to continue it exactly."""
+
+    design_id: int = 0
+    design_episode: int = 0
+    episode: int = 0
+    phase: str = "bootstrap"
+    optimiser: dict | None = None
+    design_returns: list[float] = field(default_factory=list)
+    done: bool = False
+
+
+class CoDesignRun:
+    """A co-design run of ``config``; call :meth:`run`."""
+
+    def __init__(self, config: CoDesignConfig, hooks: Hooks | None = None) -> None:
+        self.config = config
+        self.hooks = hooks or Hooks()
+        self.env = self.make_env()
+        obs_dim = self.env.observation_space.shape[0]
+        act_dim = self.env.action_space.shape[0]
+        self.design_dim = self.env.default_design.size
+        self.feat_dim = self.env.feature_dim
+        self.learner = Learner(config, obs_dim, act_dim, self.design_dim)
+
+        self.rng = np.random.default_rng(config.seed)
+        key = jax.random.PRNGKey(config.seed)
+        key, k_agent, k_sail = jax.random.split(key, 3)
+        self.key = key
+        self.population = self.learner.init_agent(k_agent)
+        self.online = OnlineAgent(
+            self.learner.copy_agent(self.population), self.learner.init_sail(k_sail, self.feat_dim)
+        )
+        dims = (obs_dim, act_dim, self.feat_dim)
+        per_design = config.episodes_per_design * config.max_episode_steps
+        self.current = transition_buffer(max(per_design, config.batch_size), *dims)
+        self.everything = transition_buffer(config.buffer_capacity, *dims)
+        total_episodes = (config.bootstrap_designs + config.designs) * config.episodes_per_design
+        self.start_obs = np.zeros((total_episodes, obs_dim), np.float32)  # R0
+        self.demos: Demonstrations | None = None
+        self.expert: dict | None = None
+        self.recent: deque = deque(maxlen=config.demo_candidates)
+        self.progress = Progress(phase="bootstrap" if config.bootstrap_designs else "random")
+        self.designs: list[DesignRecord] = []
+        self.design = self.env.design_space.low + self.rng.random(self.design_dim) * (
+            self.env.design_space.high - self.env.design_space.low
+        )
+        self.env.reset(seed=config.seed, options={"design": self.design})
+
+    def make_env(self) -> cosil.envs.CoDesignEnv:
+        return cosil.envs.make(self.config.robot, markers=tuple(self.config.markers)).unwrapped
+
+    @property
+    def total_designs(self) -> int:
+        return self.config.bootstrap_designs + self.config.designs
+
+    # ------------------------------------------------------------------------------ run
+    def run(self) -> list[DesignRecord]:
+        """Run (or continue) until every design is done or a boundary hook says stop."""
+        config, log = self.config, self.hooks.log
+        if self.learner.use_il and self.demos is None:
+            self.demos, self.expert = expert_demonstrations(
+                config, self.learner, self.make_env, log
+            )
+        while not self.progress.done:
+            if self._at_boundary(design_end=False):
+                return self.designs
+            self._episode()
+            if self.progress.design_episode == config.episodes_per_design:
+                self._end_design()
+                if self._at_boundary(design_end=True):
+                    return self.designs
+        return self.designs
+
+    def _at_boundary(self, design_end: bool) -> bool:
+        return bool(self.hooks.boundary and self.hooks.boundary(self, design_end))
+
+    def _episode(self) -> None:
+        config, p = self.config, self.progress
+        bootstrap = p.design_id < config.bootstrap_designs
+        imitate = self.learner.use_il and not bootstrap and config.omega > 0
+        self.key, episode_key = jax.random.split(self.key)
+        episode = train_episode(
+            self.env,
+            self.learner,
+            self.online,
+            self.current,
+            self.everything,
+            self.demos,
+            self.rng,
+            episode_key,
+            imitate=imitate,
+        )
+        self.start_obs[p.episode] = episode.start_obs
+        il_return = None
+        if self.learner.use_il:
+            il_return = self.learner.episode_imitation_return(
+                self.online.sail, self.demos, episode.features, self.rng
+            )
+        record = EpisodeRecord(
+            design_id=p.design_id,
+            episode=p.episode,
+            env_return=episode.env_return,
+            il_return=il_return,
+            episode_length=episode.length,
+            unstable=episode.unstable,
+            wall_time=time.time(),
+        )
+        p.design_returns.append(episode.env_return)
+        p.episode += 1
+        p.design_episode += 1
+        self.recent.append((episode.features, episode.env_return))
+        if self._demo_update_due():
+            self._update_demos()
+        if self.hooks.episode:
+            self.hooks.episode(record)
+
+    def _demo_update_due(self) -> bool:
+        c, e = self.config, self.progress.design_episode
+        return bool(c.update_demos and c.demo_update_every and e % c.demo_update_every == 0)
+
+    def _update_demos(self) -> int:
+        """Sec. 3.6: the worst demonstrations give way to better recent episodes."""
+        features = [f for f, _ in self.recent if len(f) >= 2]
+        returns = [r for f, r in self.recent if len(f) >= 2]
+        if not features:
+            return 0
+        return self.demos.update(features, returns, self.config.demo_update_fraction)
+
+    def _end_design(self) -> None:
+        config, p, log = self.config, self.progress, self.hooks.log
+        record = DesignRecord(
+            design_id=p.design_id,
+            design=self.design.tolist(),
+            phase=p.phase,
+            score=design_score(p.design_returns, config.score_top_fraction),
+            episodes=len(p.design_returns),
+            env_returns=list(p.design_returns),
+            optimiser=p.optimiser,
+            wall_time=time.time(),
+        )
+        # Lines 13-19: P <- C; U_pop offline updates; the individual agent <- population agent.
+        self.everything.add_batch(
+            {k: a[: len(self.current)] for k, a in self.current.arrays.items()}
+        )
+        n_pop = config.pop_updates or self.online.updates
+        if n_pop > 0 and len(self.everything) >= config.batch_size:
+            self.population, _ = self.learner.population_updates(
+                self.population, self.online.sail, self.demos, self.rng, n_pop, self.everything
+            )
+        self.online.agent = self.learner.copy_agent(self.population)
+        self.online.updates = 0
+        self.online.since_update = 0
+        self.designs.append(record)
+        log(
+            f"design {p.design_id} ({p.phase}) {np.round(self.design, 3).tolist()}: "
+            f"score {record.score:.1f} over {record.episodes} episodes"
+        )
+        if self.hooks.design:
+            self.hooks.design(record)
+
+        p.design_id += 1
+        p.design_episode = 0
+        p.design_returns = []
+        self.current.ptr = self.current.size = 0  # line 23: C <- {}
+        if p.design_id >= self.total_designs:
+            p.done = True
+            return
+        # Line 22: re-select the demonstrations; then the SAIL critic's offline pre-training.
+        if self.learner.use_il:
+            if config.update_demos:
+                self._update_demos()
+            self.online.sail, _ = self.learner.sail_pretrain(
+                self.online.sail, self.demos, self.rng, self.everything
+            )
+        self.recent.clear()
+        # Line 21: the next design.
+        self.design, p.phase, p.optimiser = self._next_design()
+        self.env.set_design(self.design)
+
+    # ----------------------------------------------------------------------- Eq. (14)
+    def _next_design(self) -> tuple[np.ndarray, str, dict | None]:
+        config, p = self.config, self.progress
+        low, high = self.env.design_space.low, self.env.design_space.high
+        optimised_index = p.design_id - config.bootstrap_designs
+        if optimised_index < 0 or (config.alternate_random and optimised_index % 2 == 1):
+            phase = "bootstrap" if optimised_index < 0 else "random"
+            return low + self.rng.random(self.design_dim) * (high - low), phase, None
+        return self.optimise_design()
+
+    def surrogate(self) -> Any:
+        """Eq. (14) over start states s0 ~ R0 for the population agent: f(designs) -> [n]."""
+        config = self.config
+        seen = self.progress.episode
+        idx = self.rng.choice(seen, size=min(config.start_states, seen), replace=False)
+        start_obs = self.start_obs[np.sort(idx)]
+        q_fn = Partial(PopulationQ(self.learner.sac), self.population)
+        obs_dim = start_obs.shape[1]
+        return design_objective(
+            q_fn, start_obs, (obs_dim - self.design_dim, obs_dim), config.omega_opt
+        )
+
+    def optimise_design(self) -> tuple[np.ndarray, str, dict]:
+        config = self.config
+        if config.optimiser == "pso":
+            optimiser = make_optimiser(
+                "pso",
+                n_particles=config.pso_particles,
+                iterations=config.pso_iterations,
+                c1=config.pso_c1,
+                c2=config.pso_c2,
+                w=config.pso_w,
+            )
+        elif config.optimiser == "random":
+            optimiser = make_optimiser("random", n_samples=config.random_samples)
+        else:
+            optimiser = make_optimiser("cmaes", iterations=config.pso_iterations)
+        key = jax.random.PRNGKey(int(self.rng.integers(0, 2**31 - 1)))
+        result = optimiser.optimise(
+            self.surrogate(), self.env.design_space.low, self.env.design_space.high, key
+        )
+        summary = {
+            "name": config.optimiser,
+            "value": float(result.best_value),
+            "evaluations": int(result.evaluations),
+            "seconds": float(result.wall_s),
+        }
+        # The optimisers work in float32: clip so a design on a bound stays inside it.
+        low, high = self.env.design_space.low, self.env.design_space.high
+        return np.clip(np.asarray(result.best_design, np.float64), low, high), "optimised", summary

@@ -1,0 +1,109 @@
+"""Presets: the paper's per-robot settings, the four methods, and run sizes.
+
+A config is built in layers, later ones winning: the paper's defaults for the robot (Appendix C,
+F), the method, the size preset (``paper``, ``quick`` or ``smoke``), then the user's overrides.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from cosil.coadapt.config import METHODS, CoDesignConfig
+
+#: Appendix C and F. Go1's omega and demonstration count are not given: Walker's are used.
+ROBOT_PRESETS: dict[str, dict[str, Any]] = {
+    "halfcheetah": {"episodes_per_design": 100, "omega": 0.1, "omega_opt": 0.1, "demos": 10},
+    "walker": {"episodes_per_design": 200, "omega": 0.2, "omega_opt": 0.2, "demos": 20},
+    "humanoid": {
+        "episodes_per_design": 300,
+        "omega": 0.2,
+        "omega_opt": 0.2,
+        "demos": 40,
+        "markers": ("foot", "hand"),
+    },
+    "go1": {
+        "episodes_per_design": 500,
+        "max_episode_steps": 600,
+        "omega": 0.2,
+        "omega_opt": 0.2,
+        "demos": 20,
+    },
+}
+
+#: Sec. 4.4: what distinguishes the methods. CoSIL keeps the robot's omega.
+METHOD_PRESETS: dict[str, dict[str, Any]] = {
+    "cosil": {"update_demos": True},
+    "cosil-no-update": {"update_demos": False},
+    "coadapt": {"omega": 0.0, "omega_opt": 0.0, "update_demos": False},
+    "coil": {"omega": 1.0, "omega_opt": 1.0, "update_demos": False},
+}
+
+#: Run sizes. ``quick`` co-designs a robot in about a quarter of an hour on 2 CPU cores;
+#: ``smoke`` exercises every step of Algorithm 1 in well under a minute (for tests).
+SIZE_PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "quick": {
+        "designs": 3,
+        "bootstrap_designs": 2,
+        "episodes_per_design": 6,
+        "expert_episodes": 8,
+        "demo_update_every": 3,
+        "demo_candidates": 3,
+        "sail_pretrain_updates": 1000,
+        "pop_updates": 2000,
+        "pso_particles": 200,
+        "pso_iterations": 50,
+        "buffer_capacity": 200_000,
+    },
+    "smoke": {
+        "designs": 2,
+        "bootstrap_designs": 1,
+        "episodes_per_design": 3,
+        "max_episode_steps": 25,
+        "random_steps": 25,
+        "expert_episodes": 2,
+        "demos": 4,
+        "demo_update_every": 2,
+        "demo_candidates": 2,
+        "sail_pretrain_updates": 10,
+        "pop_updates": 20,
+        "hidden": (32, 32),
+        "sail_hidden": (32, 32),
+        "batch_size": 16,
+        "sail_batch_size": 8,
+        "buffer_capacity": 5_000,
+        "pso_particles": 16,
+        "pso_iterations": 4,
+        "random_samples": 64,
+        "start_states": 4,
+    },
+}
+
+#: Per-robot adjustments of a size preset (long episodes shortened where the size demands).
+SIZE_ROBOT_PRESETS: dict[tuple[str, str], dict[str, Any]] = {
+    ("quick", "humanoid"): {"max_episode_steps": 300},
+    ("quick", "go1"): {"max_episode_steps": 300},
+}
+
+
+def make_config(
+    robot: str,
+    method: str = "cosil",
+    preset: str = "paper",
+    seed: int = 0,
+    **overrides: Any,
+) -> CoDesignConfig:
+    """The config of ``robot`` x ``method`` x ``preset``, with ``overrides`` applied last."""
+    if robot not in ROBOT_PRESETS:
+        raise ValueError(f"robot = {robot!r} is not allowed; choose one of {sorted(ROBOT_PRESETS)}")
+    if method not in METHODS:
+        raise ValueError(f"method = {method!r} is not allowed; choose one of {list(METHODS)}")
+    if preset not in SIZE_PRESETS:
+        raise ValueError(f"preset = {preset!r} is not allowed; choose one of {list(SIZE_PRESETS)}")
+    values: dict[str, Any] = {"robot": robot, "method": method, "preset": preset, "seed": seed}
+    values |= ROBOT_PRESETS[robot]
+    values |= METHOD_PRESETS[method]
+    values |= SIZE_PRESETS[preset]
+    values |= SIZE_ROBOT_PRESETS.get((preset, robot), {})
+    values |= overrides
+    return CoDesignConfig.from_dict(values)
