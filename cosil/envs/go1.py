@@ -64,8 +64,6 @@ DESIGN_HIGH = (0.4, 0.4, 0.4, 0.4, 0.8)
 #: Eq. (19)'s height bonuses: (scale, offset, bonus) adds ``bonus`` when h > scale h_init + offset.
 HEIGHT_BONUSES = ((1.0, -0.2, 1.0), (1.0, -0.1, 0.25), (0.25, 0.0, 1.0))
 
-_SPHERE, _CAPSULE = mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CAPSULE
-_CYLINDER, _BOX = mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_BOX
 
 
 def roll_pitch(quat: NDArray[np.float64]) -> tuple[float, float]:

@@ -1,0 +1,497 @@
+"""Checkpoint files: a nested pytree of arrays and scalars in one self-verifying file.
+
+File format (``.cosil``, little-endian)::
+
+    magic    8 bytes  b"COSILCK1"
+    hlen     8 bytes  uint64, length of the header
+    header   hlen     UTF-8 JSON: {"format": 1, "meta": {...}, "tree": node, "arrays": [...]}
+    payload           raw C-order array bytes, each array starting on a 64-byte file offset
+    digest  32 bytes  SHA-256 of every byte before it (magic, hlen, header and payload)
+
+The digest sits at the end so it is computed while streaming and also catches truncation and
+header damage, not only payload damage. ``arrays`` entries are ``{"dtype": numpy dtype.str,
+"shape": [...], "offset": int, "nbytes": int}``; offsets are from the start of the file.
+
+Tree nodes (JSON objects with a type tag ``"t"``): ``dict`` (keys kept in order, str or int),
+``list``, ``tuple``, ``namedtuple`` (optax states; class re-imported by name), ``none``,
+``bool``, ``int`` (arbitrary size: numpy Generator states hold 128-bit ints), ``float`` (stored
+as ``float.hex`` so it is bit exact, inf/nan included), ``str``, ``bytes``, ``nd`` (numpy
+array), ``np`` (numpy scalar), ``jax`` (JAX array, restored as a JAX array) and ``jaxkey``
+(new-style typed PRNG key, stored as its key data plus the impl name). Legacy uint32 PRNG keys
+are plain uint32 arrays. Objects without a faithful representation (object arrays, structured
+dtypes, functions, arbitrary classes) raise ``TypeError`` naming their path in the tree.
+
+``CheckpointManager`` keeps ``checkpoints/ckpt-<step>.cosil`` files in a run directory.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import importlib
+import json
+import os
+import re
+import struct
+import warnings
+from collections import namedtuple
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any, BinaryIO
+
+import numpy as np
+
+from cosil.experiment.atomic import TMP_SUFFIX, RunDirError, atomic_write, describe_os_error
+
+__all__ = [
+    "CheckpointError",
+    "CheckpointManager",
+    "generator_from_state",
+    "load_tree",
+    "read_meta",
+    "save_tree",
+    "verify",
+]
+
+MAGIC = b"COSILCK1"
+FORMAT_VERSION = 1
+_ALIGN = 64
+_DIGEST_LEN = 32
+_BLOCK = 1 << 22
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file is corrupt, truncated or not a checkpoint."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Encoding a tree into a JSON skeleton plus a list of arrays.
+
+
+def _is_jax_array(x: Any) -> bool:
+    return (
+        type(x).__module__.startswith(("jax", "jaxlib"))
+        and hasattr(x, "dtype")
+        and hasattr(x, "shape")
+    )
+
+
+def _check_dtype(dtype: np.dtype, where: str) -> None:
+    if dtype.hasobject or dtype.fields is not None:
+        raise TypeError(
+            f"{where}: arrays of dtype {dtype} cannot be checkpointed "
+            "(object and structured dtypes have no faithful raw form)"
+        )
+
+
+class _Encoder:
+    def __init__(self) -> None:
+        self.arrays: list[np.ndarray] = []
+
+    def _array(self, a: np.ndarray, where: str) -> int:
+        _check_dtype(a.dtype, where)
+        self.arrays.append(np.ascontiguousarray(a).reshape(a.shape))
+        return len(self.arrays) - 1
+
+    def encode(self, x: Any, where: str) -> dict[str, Any]:
+        # bool before int: bool is a subclass of int.
+        if x is None:
+            return {"t": "none"}
+        if isinstance(x, bool):
+            return {"t": "bool", "v": x}
+        if isinstance(x, int) and not isinstance(x, np.generic):
+            return {"t": "int", "v": int(x)}
+        if isinstance(x, float) and not isinstance(x, np.generic):
+            return {"t": "float", "v": float(x).hex()}
+        if isinstance(x, str):
+            return {"t": "str", "v": x}
+        if isinstance(x, bytes | bytearray):
+            return {"t": "bytes", "i": self._array(np.frombuffer(bytes(x), np.uint8), where)}
+        if isinstance(x, np.ndarray):
+            return {"t": "nd", "i": self._array(x, where)}
+        if isinstance(x, np.generic):
+            return {"t": "np", "i": self._array(np.asarray(x), where)}
+        if _is_jax_array(x):
+            return self._jax(x, where)
+        if isinstance(x, dict):
+            keys, values = [], []
+            for k, v in x.items():
+                if isinstance(k, bool) or not isinstance(k, str | int):
+                    raise TypeError(f"{where}: dict key {k!r} must be str or int")
+                keys.append(k)
+                values.append(self.encode(v, f"{where}[{k!r}]"))
+            return {"t": "dict", "k": keys, "v": values}
+        if isinstance(x, tuple) and hasattr(x, "_fields"):
+            cls = type(x)
+            return {
+                "t": "namedtuple",
+                "cls": f"{cls.__module__}:{cls.__qualname__}",
+                "f": list(x._fields),
+                "v": [self.encode(v, f"{where}.{f}") for f, v in zip(x._fields, x, strict=True)],
+            }
+        if isinstance(x, tuple | list):
+            tag = "tuple" if isinstance(x, tuple) else "list"
+            if type(x) not in (tuple, list):
+                raise TypeError(f"{where}: {type(x).__name__} (a {tag} subclass) is not supported")
+            return {"t": tag, "v": [self.encode(v, f"{where}[{i}]") for i, v in enumerate(x)]}
+        raise TypeError(
+            f"{where}: cannot checkpoint a value of type {type(x).__qualname__}; "
+            "use dicts, lists, tuples, scalars, strings and numpy/JAX arrays"
+        )
+
+    def _jax(self, x: Any, where: str) -> dict[str, Any]:
+        import jax
+
+        if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
+            impl = str(jax.random.key_impl(x))
+            data = np.asarray(jax.random.key_data(x))
+            return {"t": "jaxkey", "impl": impl, "i": self._array(data, where)}
+        return {"t": "jax", "i": self._array(np.asarray(x), where)}
+
+
+def _import_namedtuple(spec: str, fields: list[str]) -> type:
+    module, _, qualname = spec.partition(":")
+    try:
+        obj: Any = importlib.import_module(module)
+        for part in qualname.split("."):
+            obj = getattr(obj, part)
+        if (
+            isinstance(obj, type)
+            and issubclass(obj, tuple)
+            and list(getattr(obj, "_fields", ())) == fields
+        ):
+            return obj
+        reason = "it is no longer a namedtuple with the same fields"
+    except (ImportError, AttributeError) as exc:
+        reason = str(exc)
+    warnings.warn(
+        f"checkpoint namedtuple {spec} could not be restored ({reason}); "
+        "using a plain namedtuple with the same fields",
+        stacklevel=4,
+    )
+    return namedtuple(qualname.rsplit(".", 1)[-1], fields)
+
+
+def _decode(node: dict[str, Any], arrays: list[np.ndarray]) -> Any:
+    t = node["t"]
+    if t == "none":
+        return None
+    if t in ("bool", "int", "str"):
+        return node["v"]
+    if t == "float":
+        return float.fromhex(node["v"])
+    if t == "bytes":
+        return arrays[node["i"]].tobytes()
+    if t == "nd":
+        return arrays[node["i"]]
+    if t == "np":
+        return arrays[node["i"]][()]
+    if t == "dict":
+        return {k: _decode(v, arrays) for k, v in zip(node["k"], node["v"], strict=True)}
+    if t == "list":
+        return [_decode(v, arrays) for v in node["v"]]
+    if t == "tuple":
+        return tuple(_decode(v, arrays) for v in node["v"])
+    if t == "namedtuple":
+        cls = _import_namedtuple(node["cls"], node["f"])
+        return cls(*(_decode(v, arrays) for v in node["v"]))
+    if t == "jax":
+        import jax
+
+        return jax.device_put(arrays[node["i"]])
+    if t == "jaxkey":
+        import jax
+
+        return jax.random.wrap_key_data(arrays[node["i"]], impl=node["impl"])
+    raise CheckpointError(f"unknown node type {t!r} in checkpoint tree")
+
+
+# ---------------------------------------------------------------------------------------------
+# Writing and reading files.
+
+
+def _pad(n: int) -> int:
+    return (-n) % _ALIGN
+
+
+class _HashingWriter:
+    def __init__(self, f: BinaryIO) -> None:
+        self.f = f
+        self.h = hashlib.sha256()
+        self.pos = 0
+
+    def write(self, data: Any) -> None:
+        self.h.update(data)
+        self.f.write(data)
+        self.pos += memoryview(data).nbytes
+
+
+def _as_bytes_view(a: np.ndarray) -> np.ndarray:
+    # A uint8 view works for every non-object dtype (memoryview refuses e.g. datetime64).
+    return a.reshape(-1).view(np.uint8)
+
+
+def _build_header(tree: Any, meta: dict[str, Any] | None) -> tuple[bytes, list[np.ndarray]]:
+    enc = _Encoder()
+    skeleton = enc.encode(tree, "tree")
+    entries = []
+    # Offsets depend on the header length, which depends on the offsets: lay out the payload
+    # relative to a header slot reserved with generous padding and fix it up once.
+    rel = 0
+    for a in enc.arrays:
+        entries.append(
+            {"dtype": a.dtype.str, "shape": list(a.shape), "offset": rel, "nbytes": int(a.nbytes)}
+        )
+        rel += a.nbytes + _pad(a.nbytes)
+    header_obj = {"format": FORMAT_VERSION, "meta": meta or {}, "tree": skeleton, "arrays": entries}
+    try:
+        draft = json.dumps(header_obj, separators=(",", ":"), allow_nan=False)
+    except ValueError as exc:
+        raise TypeError(f"checkpoint meta is not JSON-serialisable: {exc}") from exc
+    # Payload start: after magic + hlen + header (+ room for offsets growing in digits).
+    start = len(MAGIC) + 8 + len(draft) + 24 * (len(entries) + 1)
+    start += _pad(start)
+    for e in entries:
+        e["offset"] += start
+    header = json.dumps(header_obj, separators=(",", ":")).encode()
+    if len(header) > start - len(MAGIC) - 8:  # cannot happen: 24 spare bytes per offset
+        raise RuntimeError("checkpoint header outgrew its reserved slot")
+    header += b" " * (start - len(MAGIC) - 8 - len(header))  # JSON allows trailing spaces
+    return header, enc.arrays
+
+
+def save_tree(
+    path: str | os.PathLike[str],
+    tree: Any,
+    *,
+    meta: dict[str, Any] | None = None,
+) -> str:
+    """Atomically write ``tree`` to ``path``; returns the file's SHA-256 hex digest.
+
+    ``meta`` is a small JSON-able dict readable without loading the arrays (``read_meta``).
+    """
+    header, arrays = _build_header(tree, meta)
+
+    def write(f: BinaryIO) -> str:
+        w = _HashingWriter(f)
+        w.write(MAGIC)
+        w.write(struct.pack("<Q", len(header)))
+        w.write(header)
+        for a in arrays:
+            u8 = _as_bytes_view(a)
+            w.write(u8)
+            pad = _pad(u8.nbytes)
+            if pad:
+                w.write(b"\0" * pad)
+        digest = w.h.digest()
+        f.write(digest)
+        return digest.hex()
+
+    return atomic_write(path, write)
+
+
+def _read_header(f: BinaryIO, path: Path) -> tuple[dict[str, Any], int]:
+    head = f.read(len(MAGIC) + 8)
+    if len(head) < len(MAGIC) + 8 or head[: len(MAGIC)] != MAGIC:
+        raise CheckpointError(f"{path} is not a cosil checkpoint (bad magic or truncated)")
+    (hlen,) = struct.unpack("<Q", head[len(MAGIC) :])
+    size = os.fstat(f.fileno()).st_size
+    if len(MAGIC) + 8 + hlen + _DIGEST_LEN > size:
+        raise CheckpointError(f"{path} is truncated (header claims {hlen} bytes)")
+    raw = f.read(hlen)
+    try:
+        header = json.loads(raw)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CheckpointError(f"{path} has a damaged header: {exc}") from exc
+    if not isinstance(header, dict) or header.get("format") != FORMAT_VERSION:
+        raise CheckpointError(
+            f"{path}: unsupported checkpoint format "
+            f"{header.get('format') if isinstance(header, dict) else '?'}"
+        )
+    return header, size
+
+
+def _open(path: Path) -> BinaryIO:
+    try:
+        return open(path, "rb")  # noqa: SIM115 - closed by callers' with-blocks
+    except FileNotFoundError:
+        raise
+    except OSError as exc:
+        raise RunDirError(f"cannot read {path}: {describe_os_error(exc)}", path, exc.errno) from exc
+
+
+def _file_digest(f: BinaryIO, size: int) -> tuple[bytes, bytes]:
+    """(computed digest of the body, stored trailer digest)."""
+    f.seek(0)
+    h = hashlib.sha256()
+    remaining = size - _DIGEST_LEN
+    while remaining > 0:
+        block = f.read(min(_BLOCK, remaining))
+        if not block:
+            break
+        h.update(block)
+        remaining -= len(block)
+    return h.digest(), f.read(_DIGEST_LEN)
+
+
+def verify(path: str | os.PathLike[str]) -> str:
+    """Check ``path``'s digest without decoding it; returns the hex digest.
+
+    Raises ``CheckpointError`` if the file is damaged and ``FileNotFoundError`` if absent.
+    """
+    path = Path(path)
+    with _open(path) as f:
+        _, size = _read_header(f, path)
+        computed, stored = _file_digest(f, size)
+    if computed != stored:
+        raise CheckpointError(f"{path} failed its SHA-256 check (file is corrupt or truncated)")
+    return computed.hex()
+
+
+def read_meta(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The ``meta`` dict of a checkpoint (header only; not verified against the digest)."""
+    path = Path(path)
+    with _open(path) as f:
+        header, _ = _read_header(f, path)
+    return header["meta"]
+
+
+def load_tree(
+    path: str | os.PathLike[str], *, expected_digest: str | None = None, with_meta: bool = False
+) -> Any:
+    """Read and verify a checkpoint; returns the tree (or ``(tree, meta)`` with ``with_meta``).
+
+    The whole file is read into one buffer, hashed, and arrays are writable views into it (no
+    second copy). ``expected_digest`` additionally pins the exact file (used for chunks).
+    """
+    path = Path(path)
+    with _open(path) as f:
+        header, size = _read_header(f, path)
+        buf = np.empty(size, np.uint8)
+        f.seek(0)
+        got = f.readinto(memoryview(buf))
+    if got != size:
+        raise CheckpointError(f"{path} changed size while being read")
+    body = memoryview(buf)[: size - _DIGEST_LEN]
+    computed = hashlib.sha256(body).digest()
+    if computed != buf[size - _DIGEST_LEN :].tobytes():
+        raise CheckpointError(f"{path} failed its SHA-256 check (file is corrupt or truncated)")
+    if expected_digest is not None and computed.hex() != expected_digest:
+        raise CheckpointError(
+            f"{path} is intact but is not the file the manifest references "
+            f"(digest {computed.hex()[:12]}, expected {expected_digest[:12]})"
+        )
+    arrays = []
+    for e in header["arrays"]:
+        dtype = np.dtype(e["dtype"])
+        off, n = e["offset"], e["nbytes"]
+        arrays.append(buf[off : off + n].view(dtype).reshape(e["shape"]))
+    tree = _decode(header["tree"], arrays)
+    return (tree, header["meta"]) if with_meta else tree
+
+
+_KNOWN_BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "SFC64", "Philox")
+
+
+def generator_from_state(state: dict[str, Any]) -> np.random.Generator:
+    """Rebuild a ``numpy.random.Generator`` from a saved ``gen.bit_generator.state`` dict."""
+    name = state.get("bit_generator") if isinstance(state, dict) else None
+    if name not in _KNOWN_BIT_GENERATORS:
+        raise ValueError(f"state['bit_generator'] = {name!r}; allowed: {_KNOWN_BIT_GENERATORS}")
+    bitgen = getattr(np.random, name)()
+    bitgen.state = state
+    return np.random.Generator(bitgen)
+
+
+# ---------------------------------------------------------------------------------------------
+# Rotating checkpoints in a run directory.
+
+_NAME = re.compile(r"^ckpt-(\d+)\.cosil$")
+
+
+class CheckpointManager:
+    """Numbered checkpoints ``<run_dir>/checkpoints/ckpt-<step>.cosil``, keeping the last few.
+
+    ``step`` is any increasing counter chosen by the caller (e.g. episodes completed).
+    """
+
+    def __init__(
+        self, run_dir: str | os.PathLike[str], keep: int = 2, subdir: str = "checkpoints"
+    ) -> None:
+        if not isinstance(keep, int) or keep < 1:
+            raise ValueError(f"keep = {keep!r}; allowed: an int >= 1")
+        self.keep = keep
+        self.directory = Path(run_dir) / subdir
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise RunDirError(
+                f"cannot create {self.directory}: {describe_os_error(exc)}",
+                self.directory,
+                exc.errno,
+            ) from exc
+        # Temp files of a write interrupted by a crash are never trusted; reclaim their space.
+        for stale in self.directory.glob(f".ckpt-*{TMP_SUFFIX}"):
+            with contextlib.suppress(OSError):
+                stale.unlink()
+
+    def path_for(self, step: int) -> Path:
+        return self.directory / f"ckpt-{step:06d}.cosil"
+
+    def list_checkpoints(self) -> list[tuple[int, Path]]:
+        """All checkpoint files (verified or not), newest (highest step) first."""
+        found = []
+        for p in self.directory.iterdir():
+            m = _NAME.match(p.name)
+            if m:
+                found.append((int(m.group(1)), p))
+        return sorted(found, key=lambda sp: sp[0], reverse=True)
+
+    def _valid(self) -> Iterator[tuple[int, Path]]:
+        for step, p in self.list_checkpoints():
+            try:
+                verify(p)
+            except (CheckpointError, FileNotFoundError) as exc:
+                warnings.warn(f"skipping checkpoint {p.name}: {exc}", RuntimeWarning, stacklevel=3)
+                continue
+            yield step, p
+
+    def list_valid(self) -> list[tuple[int, Path]]:
+        """Checkpoints whose digest verifies, newest first (warns about each corrupt one)."""
+        return list(self._valid())
+
+    def save(self, step: int, tree: Any, *, meta: dict[str, Any] | None = None) -> Path:
+        """Write checkpoint ``step`` durably, then prune old ones; returns its path.
+
+        Pruning runs only after the new file is renamed into place and the directory fsynced,
+        so at every instant at least one complete checkpoint exists. Checkpoints with a higher
+        step than ``step`` belong to an abandoned timeline (the run resumed from an earlier
+        one) and are removed too. On a failed write (``RunDirError``) nothing is pruned.
+        """
+        if not isinstance(step, int) or isinstance(step, bool) or step < 0:
+            raise ValueError(f"step = {step!r}; allowed: an int >= 0")
+        path = self.path_for(step)
+        save_tree(path, tree, meta={"step": step, **(meta or {})})
+        rest = [(s, p) for s, p in self.list_checkpoints() if s != step]
+        newer = [p for s, p in rest if s > step]
+        older = [p for s, p in rest if s < step]
+        for p in newer + older[self.keep - 1 :]:
+            with contextlib.suppress(FileNotFoundError):
+                p.unlink()
+        return path
+
+    def load_latest(self) -> tuple[int, Any] | None:
+        """``(step, tree)`` of the newest checkpoint that verifies, or None if there is none.
+
+        A corrupt newer checkpoint is skipped with a ``RuntimeWarning``.
+        """
+        for step, p in self.list_checkpoints():
+            try:
+                return step, load_tree(p)
+            except (CheckpointError, FileNotFoundError) as exc:
+                warnings.warn(
+                    f"skipping checkpoint {p.name}: {exc}; falling back to an older one",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+        return None

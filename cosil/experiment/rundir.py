@@ -1,0 +1,261 @@
+"""The run directory: everything one co-design run writes, in one place.
+
+Layout::
+
+    <run>/
+      config.json      the full resolved config, pretty-printed JSON (indent 2, key order kept):
+                       human-readable and machine-readable, enough to rerun; no YAML dependency
+      meta.json        cosil version, git commit (+ dirty flag), python/numpy/jax/mujoco
+                       versions, hostname, pid, argv, start time; resumes appended to "resumes"
+      status           one word on the first line: running | completed | failed, then a line
+                       with the UTC time and an optional detail (written atomically)
+      metrics.csv      one row per episode (append-only; see metrics.EpisodeLog)
+      designs.jsonl    one JSON line per design (append-only; see metrics.DesignLog)
+      log.txt          the human log (see runlog)
+      tb/              TensorBoard event files
+      checkpoints/     ckpt-<step>.cosil, the last two kept (see checkpoint)
+      buffers/         append-only chunk stores, e.g. buffers/P/chunk-000000.cosil (see chunks)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import importlib.metadata
+import json
+import os
+import platform
+import shutil
+import socket
+import subprocess
+import sys
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from cosil.experiment.atomic import (
+    RunDirError,
+    atomic_write_json,
+    atomic_write_text,
+    describe_os_error,
+)
+
+__all__ = ["RUN_STATUSES", "RunDir", "collect_meta"]
+
+RUN_STATUSES = ("running", "completed", "failed")
+_MIN_FREE_BYTES = 1 << 30  # below this a multi-day run will likely fill the disk: warn
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+
+
+def _version(dist: str) -> str | None:
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def _git_info() -> dict[str, Any]:
+    """Commit of the checkout the package was imported from, best effort (None if unknown)."""
+    src = Path(__file__).resolve().parent
+    try:
+
+        def git(*args: str) -> str:
+            return subprocess.run(
+                ["git", "-C", str(src), *args],
+                capture_output=True,
+                text=True,
+                timeout=5,
+                check=True,
+            ).stdout.strip()
+
+        commit = git("rev-parse", "HEAD")
+        dirty = bool(git("status", "--porcelain", "--untracked-files=no"))
+        return {"commit": commit, "dirty": dirty}
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+
+
+def collect_meta() -> dict[str, Any]:
+    """Provenance of this process: versions, commit, host, time."""
+    return {
+        "cosil_version": _version("cosil"),
+        "git": _git_info(),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "versions": {
+            d: _version(d)
+            for d in ("numpy", "jax", "jaxlib", "flax", "optax", "mujoco", "gymnasium")
+        },
+        "hostname": socket.gethostname(),
+        "pid": os.getpid(),
+        "argv": list(sys.argv),
+        "start_time": _now(),
+    }
+
+
+def _check_writable(directory: Path) -> None:
+    probe = directory / ".write-test"
+    try:
+        atomic_write_text(probe, "ok\n")
+        probe.unlink()
+    except RunDirError as exc:
+        raise RunDirError(
+            f"run directory {directory} is not writable: {exc}", directory, exc.errno
+        ) from exc
+    free = shutil.disk_usage(directory).free
+    if free < _MIN_FREE_BYTES:
+        warnings.warn(
+            f"only {free / 2**20:.0f} MiB free under {directory}; a long run may fill the disk",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class RunDir:
+    """Paths and small state files of one run directory (see the module docstring)."""
+
+    path: Path
+
+    # -- creating and opening -------------------------------------------------------------
+    @classmethod
+    def create(
+        cls,
+        path: str | os.PathLike[str],
+        config: Mapping[str, Any] | Any,
+        *,
+        extra_meta: Mapping[str, Any] | None = None,
+    ) -> RunDir:
+        """Start a new run in ``path`` (must be absent or empty); writes config/meta/status.
+
+        ``config`` is a JSON-able mapping or a dataclass. Refuses a non-empty directory, so a
+        run is never silently overwritten; continuing one is ``cosil resume``.
+        """
+        path = Path(path)
+        if dataclasses.is_dataclass(config) and not isinstance(config, type):
+            config = dataclasses.asdict(config)
+        if not isinstance(config, Mapping):
+            raise ValueError(
+                f"config is a {type(config).__name__}; allowed: a mapping or a dataclass instance"
+            )
+        if path.exists() and (not path.is_dir() or any(path.iterdir())):
+            raise RunDirError(
+                f"run directory {path} already exists and is not empty; to "
+                f"continue that run use `cosil resume {path}`, or choose a new "
+                "output directory",
+                path,
+            )
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise RunDirError(
+                f"cannot create run directory {path}: {describe_os_error(exc)}", path, exc.errno
+            ) from exc
+        _check_writable(path)
+        run = cls(path)
+        for d in (run.tb_dir, run.checkpoints_dir, run.buffers_dir):
+            d.mkdir(exist_ok=True)
+        atomic_write_json(run.config_path, dict(config))
+        atomic_write_json(
+            run.meta_path, {**collect_meta(), "resumes": [], **dict(extra_meta or {})}
+        )
+        run.set_status("running")
+        return run
+
+    @classmethod
+    def open(cls, path: str | os.PathLike[str]) -> RunDir:
+        """Open an existing run for resuming; checks it is a run and is writable."""
+        path = Path(path)
+        run = cls(path)
+        if not run.config_path.is_file():
+            raise RunDirError(
+                f"{path} is not a cosil run directory (no config.json); start a "
+                "new run there instead",
+                path,
+            )
+        _check_writable(path)
+        for d in (run.tb_dir, run.checkpoints_dir, run.buffers_dir):
+            d.mkdir(exist_ok=True)
+        return run
+
+    def record_resume(self, *, from_step: int | None = None) -> None:
+        """Append this process's provenance to meta.json's ``resumes`` list; mark running."""
+        meta = self.meta
+        info = collect_meta()
+        meta.setdefault("resumes", []).append(
+            {
+                "time": info["start_time"],
+                "from_step": from_step,
+                "hostname": info["hostname"],
+                "cosil_version": info["cosil_version"],
+                "git": info["git"],
+                "argv": info["argv"],
+            }
+        )
+        atomic_write_json(self.meta_path, meta)
+        self.set_status("running", f"resumed from step {from_step}")
+
+    # -- paths ----------------------------------------------------------------------------
+    @property
+    def config_path(self) -> Path:
+        return self.path / "config.json"
+
+    @property
+    def meta_path(self) -> Path:
+        return self.path / "meta.json"
+
+    @property
+    def status_path(self) -> Path:
+        return self.path / "status"
+
+    @property
+    def metrics_path(self) -> Path:
+        return self.path / "metrics.csv"
+
+    @property
+    def designs_path(self) -> Path:
+        return self.path / "designs.jsonl"
+
+    @property
+    def log_path(self) -> Path:
+        return self.path / "log.txt"
+
+    @property
+    def tb_dir(self) -> Path:
+        return self.path / "tb"
+
+    @property
+    def checkpoints_dir(self) -> Path:
+        return self.path / "checkpoints"
+
+    @property
+    def buffers_dir(self) -> Path:
+        return self.path / "buffers"
+
+    # -- small state files ----------------------------------------------------------------
+    @property
+    def config(self) -> dict[str, Any]:
+        return json.loads(self.config_path.read_text(encoding="utf-8"))
+
+    @property
+    def meta(self) -> dict[str, Any]:
+        return json.loads(self.meta_path.read_text(encoding="utf-8"))
+
+    def set_status(self, status: str, detail: str = "") -> None:
+        """Atomically write the status marker (``running``, ``completed`` or ``failed``)."""
+        if status not in RUN_STATUSES:
+            raise ValueError(f"status = {status!r}; allowed: {RUN_STATUSES}")
+        detail = " ".join(detail.split())  # one line, whatever the exception text looked like
+        atomic_write_text(self.status_path, f"{status}\n{_now()} {detail}".rstrip() + "\n")
+
+    @property
+    def status(self) -> str | None:
+        """The status word, or None when the marker is missing."""
+        try:
+            return self.status_path.read_text(encoding="utf-8").split("\n", 1)[0].strip()
+        except FileNotFoundError:
+            return None

@@ -1,0 +1,73 @@
+"""Graceful stop on SIGINT/SIGTERM: finish the episode, checkpoint, exit cleanly.
+
+The first SIGINT or SIGTERM only sets ``stop_requested``; the loop checks it at each episode
+boundary, writes a checkpoint and returns. A second SIGINT (an impatient Ctrl-C) raises
+``KeyboardInterrupt`` at once. Repeated SIGTERMs are ignored: schedulers follow SIGTERM with
+SIGKILL after a grace period, and that is the escalation path there.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import threading
+from types import FrameType
+from typing import Any
+
+__all__ = ["GracefulStop"]
+
+
+class GracefulStop:
+    """Context manager installing SIGINT/SIGTERM handlers that request a stop.
+
+    Must be entered in the main thread (Python only delivers signals there). The previous
+    handlers are restored on exit. ``notify`` writes a one-line notice to stderr when a stop
+    is requested (with ``os.write``, which is safe inside a signal handler).
+    """
+
+    def __init__(
+        self, signals: tuple[int, ...] = (signal.SIGINT, signal.SIGTERM), *, notify: bool = True
+    ) -> None:
+        self.signals = tuple(signals)
+        self.notify = notify
+        self.stop_requested = False
+        self.signal_name: str | None = None
+        self._previous: dict[int, Any] = {}
+
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        if self.stop_requested and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        if self.stop_requested:
+            return
+        self.stop_requested = True
+        self.signal_name = signal.Signals(signum).name
+        if self.notify:
+            msg = (
+                f"\n{self.signal_name} received: stopping after this episode and writing a "
+                "checkpoint (Ctrl-C again to abort now)\n"
+            )
+            with contextlib.suppress(OSError):
+                os.write(2, msg.encode())
+
+    def request(self, reason: str = "requested") -> None:
+        """Request a stop programmatically (same effect as the first signal)."""
+        if not self.stop_requested:
+            self.stop_requested = True
+            self.signal_name = reason
+
+    def __enter__(self) -> GracefulStop:
+        if threading.current_thread() is not threading.main_thread():
+            raise RuntimeError(
+                "GracefulStop must be used in the main thread (signal handlers "
+                "can only be installed there)"
+            )
+        for s in self.signals:
+            self._previous[s] = signal.signal(s, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for s, prev in self._previous.items():
+            # None means the old handler was installed from C; the default is the best restore.
+            signal.signal(s, prev if prev is not None else signal.SIG_DFL)
+        self._previous.clear()

@@ -1,0 +1,190 @@
+"""Videos of a design's policy: roll it out in the design's env and write MP4 (GIF fallback)."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import tempfile
+import warnings
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["Policy", "record_video", "rollout_frames", "write_video"]
+
+#: A deterministic policy: observation -> action.
+Policy = Callable[[np.ndarray], np.ndarray]
+
+
+def rollout_frames(
+    robot: str,
+    design: Sequence[float] | NDArray[np.floating],
+    policy: Policy,
+    *,
+    steps: int | None = None,
+    max_fps: float = 30.0,
+    width: int = 320,
+    height: int = 240,
+    seed: int = 0,
+    camera_scale: float | None = None,
+    shadows: bool = False,
+) -> tuple[list[NDArray[np.uint8]], float]:
+    """Frames of ``policy`` driving ``robot`` with ``design`` for ``steps`` env steps (default:
+    10 s of simulated time), and the real-time frame rate of those frames.
+
+    Every k-th step is rendered, k the smallest that keeps the rate at or under ``max_fps``
+    (Walker and Humanoid step at 125 and 67 Hz: rendering each step would cost 4x more for no
+    visible gain). An episode that ends early (a fall, an instability) restarts from a new
+    reset so the clip keeps its length. Raises ``RenderingUnavailable`` without GL.
+    """
+    import cosil.envs
+
+    env = cosil.envs.make(robot, render_mode="rgb_array", width=width, height=height)
+    base = env.unwrapped
+    env_fps = 1.0 / float(base.dt)
+    every = max(1, math.ceil(round(env_fps / max_fps, 6)))
+    if steps is None:
+        steps = round(10.0 * env_fps)
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+        env.close()
+        raise ValueError(f"steps = {steps!r}; allowed: an integer >= 1")
+    base.camera_scale = camera_scale
+    options = {"design": np.asarray(design, dtype=np.float64)}
+    low, high = env.action_space.low, env.action_space.high
+    frames: list[NDArray[np.uint8]] = []
+    try:
+        obs, _ = env.reset(seed=seed, options=options)
+        episode = 0
+        for t in range(steps):
+            if t % every == 0:
+                frames.append(_render(env, shadows))
+            action = np.clip(np.asarray(policy(obs), dtype=np.float64), low, high)
+            obs, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                episode += 1
+                obs, _ = env.reset(seed=seed + episode, options=options)
+    finally:
+        env.close()
+    return frames, env_fps / every
+
+
+def _render(env, shadows: bool) -> NDArray[np.uint8]:
+    frame = env.render()
+    if not shadows:
+        # Shadows and reflections cost ~4x per frame on a software (llvmpipe) renderer and add
+        # little to a gait video; the flags live on the scene, which mujoco keeps between frames.
+        renderer = getattr(env.unwrapped, "_renderer", None)
+        scene = getattr(renderer, "scene", None)
+        if scene is not None:
+            import mujoco
+
+            if scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW]:
+                scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+                scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+                frame = env.render()
+    return np.asarray(frame, dtype=np.uint8)
+
+
+def _write_mp4(path: Path, frames: Sequence[NDArray[np.uint8]], fps: float) -> None:
+    import imageio.v2 as imageio
+
+    # yuv420p + libx264 plays in every browser; frame sizes must then be even, which
+    # macro_block_size=2 allows without imageio resizing the frames.
+    with imageio.get_writer(
+        path,
+        format="FFMPEG",
+        fps=fps,
+        codec="libx264",
+        pixelformat="yuv420p",
+        macro_block_size=2,
+        ffmpeg_log_level="error",
+    ) as writer:
+        for frame in frames:
+            writer.append_data(frame)
+
+
+def _write_gif(path: Path, frames: Sequence[NDArray[np.uint8]], fps: float) -> None:
+    import imageio.v3 as iio
+
+    iio.imwrite(path, np.stack(frames), extension=".gif", duration=1000.0 / fps, loop=0)
+
+
+def _atomic_media(path: Path, write: Callable[[Path], None]) -> None:
+    """Write through ``write`` to a temp file beside ``path`` (same suffix, so the writer picks
+    the right format), then rename over ``path``: a reader never sees half a video."""
+    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        write(tmp)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
+def write_video(
+    out_path: str | os.PathLike[str],
+    frames: Sequence[NDArray[np.uint8]],
+    fps: float,
+    *,
+    gif_fallback: bool = True,
+) -> Path:
+    """Write ``frames`` as MP4 (H.264) at ``out_path``; if that fails (no ffmpeg, no codec) and
+    ``gif_fallback``, write a GIF with the same stem instead. Returns the path written."""
+    if not frames:
+        raise ValueError("write_video needs at least one frame")
+    out = Path(out_path)
+    if out.suffix.lower() == ".gif":
+        _atomic_media(out, lambda p: _write_gif(p, frames, fps))
+        return out
+    try:
+        _atomic_media(out, lambda p: _write_mp4(p, frames, fps))
+        return out
+    except Exception as exc:  # noqa: BLE001 - any ffmpeg failure: fall back to GIF
+        if not gif_fallback:
+            raise
+        gif = out.with_suffix(".gif")
+        warnings.warn(
+            f"MP4 writing failed ({type(exc).__name__}: {exc}); writing {gif.name} instead "
+            "(install imageio-ffmpeg for MP4)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        _atomic_media(gif, lambda p: _write_gif(p, frames, fps))
+        return gif
+
+
+def record_video(
+    robot: str,
+    design: Sequence[float] | NDArray[np.floating],
+    policy: Policy,
+    out_path: str | os.PathLike[str],
+    *,
+    steps: int | None = None,
+    fps: float | None = None,
+    width: int = 320,
+    height: int = 240,
+    seed: int = 0,
+    camera_scale: float | None = None,
+    shadows: bool = False,
+) -> Path:
+    """Record ``policy`` on ``robot`` with ``design`` for ``steps`` env steps (default: 10 s
+    simulated) to ``out_path`` (MP4, GIF fallback); returns the path written. ``fps`` defaults
+    to real time (at most 30 frames a second are rendered)."""
+    frames, real_fps = rollout_frames(
+        robot,
+        design,
+        policy,
+        steps=steps,
+        width=width,
+        height=height,
+        seed=seed,
+        camera_scale=camera_scale,
+        shadows=shadows,
+    )
+    return write_video(out_path, frames, fps or real_fps)
