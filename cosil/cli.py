@@ -53,6 +53,68 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _config_flags(parser: argparse.ArgumentParser) -> None:
+    """One flag per config field (``--episodes-per-design 50``), documented from the field."""
+    import dataclasses
+    import typing
+
+    from cosil.coadapt.config import CoDesignConfig
+
+    hints = typing.get_type_hints(CoDesignConfig)
+    group = parser.add_argument_group("config fields (defaults: the chosen preset)")
+    for f in dataclasses.fields(CoDesignConfig):
+        if f.name in ("robot", "method", "seed", "preset"):
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        kind, help_text = hints[f.name], f.metadata["help"]
+        if kind is bool:
+            group.add_argument(flag, action=argparse.BooleanOptionalAction, help=help_text)
+        elif typing.get_origin(kind) is tuple:
+            item = typing.get_args(kind)[0]
+            group.add_argument(
+                flag, type=item, nargs="+", metavar=item.__name__.upper(), help=help_text
+            )
+        else:
+            group.add_argument(flag, type=kind, metavar=kind.__name__.upper(), help=help_text)
+
+
+def _overrides(args: argparse.Namespace) -> dict:
+    import dataclasses
+
+    from cosil.coadapt.config import CoDesignConfig
+
+    names = {f.name for f in dataclasses.fields(CoDesignConfig)} - {
+        "robot",
+        "method",
+        "seed",
+        "preset",
+    }
+    return {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}
+
+
+def _train(args: argparse.Namespace) -> int:
+    from cosil.coadapt.presets import make_config
+    from cosil.experiment.session import train
+
+    config = make_config(args.robot, args.method, args.preset, args.seed, **_overrides(args))
+    out = args.out or os.path.join("runs", f"{args.robot}-{args.method}-seed{args.seed}")
+    session = train(config, out)
+    print(
+        f"results in {session.run_dir.path}/ (cosil report {session.run_dir.path} --out "
+        f"{session.run_dir.path}/report)"
+    )
+    return 0
+
+
+def _resume(args: argparse.Namespace) -> int:
+    from cosil.experiment.session import resume
+
+    session = resume(args.dir)
+    if session is None:
+        print(f"{args.dir}: the run is already complete")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     import cosil
 
@@ -75,16 +137,52 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--width", type=int, default=480)
     render.add_argument("--height", type=int, default=480)
     render.set_defaults(run=_render)
+
+    from cosil.coadapt.config import METHODS
+    from cosil.coadapt.presets import SIZE_PRESETS
+
+    train = sub.add_parser(
+        "train",
+        help="run a co-design experiment (Algorithm 1)",
+        description="Co-design ROBOT with METHOD. Every config field can be set by a flag; "
+        "unset fields take the preset's value (paper: the paper's settings for the robot).",
+    )
+    train.add_argument("robot", choices=robots)
+    train.add_argument("--method", default="cosil", choices=METHODS)
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument(
+        "--preset",
+        default="paper",
+        choices=list(SIZE_PRESETS),
+        help="run size: paper, quick (about 15 min here) or smoke (tests)",
+    )
+    train.add_argument(
+        "--out",
+        default=None,
+        help="run directory (default runs/ROBOT-METHOD-seedN); must not exist",
+    )
+    _config_flags(train)
+    train.set_defaults(run=_train)
+
+    resume = sub.add_parser("resume", help="continue a run from its newest valid checkpoint")
+    resume.add_argument("dir", help="the run directory")
+    resume.set_defaults(run=_resume)
+
+    from cosil.experiment.report import add_report_parser, add_video_parser
+
+    add_report_parser(sub)
+    add_video_parser(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     from cosil.envs.base import RenderingUnavailable
+    from cosil.experiment.atomic import RunDirError
 
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
-    except (ValueError, RenderingUnavailable) as err:  # a clear message, no traceback
+    except (ValueError, RenderingUnavailable, RunDirError) as err:  # clear message, no trace
         print(f"cosil: error: {err}", file=sys.stderr)
         return 2
 

@@ -17,6 +17,7 @@ builds no imitation part at all.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import deque
 from collections.abc import Callable
@@ -70,7 +71,8 @@ class Hooks:
     """Callbacks for logging, progress and checkpointing; all optional."""
 
     episode: Callable[[EpisodeRecord], None] | None = None
-    design: Callable[[DesignRecord], None] | None = None
+    #: called with each finished design and the policy parameters trained on it.
+    design: Callable[[DesignRecord, Any], None] | None = None
     log: Callable[[str], None] = print
     #: called at every episode boundary; returning True stops the run there (e.g. on SIGTERM).
     boundary: Callable[[CoDesignRun, bool], bool] | None = None
@@ -114,6 +116,7 @@ class CoDesignRun:
         per_design = config.episodes_per_design * config.max_episode_steps
         self.current = transition_buffer(max(per_design, config.batch_size), *dims)
         self.everything = transition_buffer(config.buffer_capacity, *dims)
+        self.p_rows = 0  # rows ever added to P (it is a ring buffer)
         total_episodes = (config.bootstrap_designs + config.designs) * config.episodes_per_design
         self.start_obs = np.zeros((total_episodes, obs_dim), np.float32)  # R0
         self.demos: Demonstrations | None = None
@@ -222,6 +225,8 @@ class CoDesignRun:
         self.everything.add_batch(
             {k: a[: len(self.current)] for k, a in self.current.arrays.items()}
         )
+        self.p_rows += len(self.current)
+        trained_policy = self.online.agent.policy
         n_pop = config.pop_updates or self.online.updates
         if n_pop > 0 and len(self.everything) >= config.batch_size:
             self.population, _ = self.learner.population_updates(
@@ -236,7 +241,7 @@ class CoDesignRun:
             f"score {record.score:.1f} over {record.episodes} episodes"
         )
         if self.hooks.design:
-            self.hooks.design(record)
+            self.hooks.design(record, trained_policy)
 
         p.design_id += 1
         p.design_episode = 0
@@ -307,3 +312,77 @@ class CoDesignRun:
         # The optimisers work in float32: clip so a design on a bound stays inside it.
         low, high = self.env.design_space.low, self.env.design_space.high
         return np.clip(np.asarray(result.best_design, np.float64), low, high), "optimised", summary
+
+    # ------------------------------------------------------------------ checkpoint state
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue exactly from this episode boundary, except the rows
+        of P (the caller stores those incrementally; see ``p_rows``)."""
+        p = self.progress
+        demos = None
+        if self.demos is not None:
+            demos = {"episodes": list(self.demos.episodes), "returns": self.demos.returns}
+        return {
+            "population": _leaves(self.population),
+            "individual": _leaves(self.online.agent),
+            "sail": None if self.online.sail is None else _leaves(self.online.sail),
+            "online": [self.online.since_update, self.online.updates, self.online.steps],
+            "key": np.asarray(self.key),
+            "rng": self.rng.bit_generator.state,
+            "env_rng": self.env.np_random.bit_generator.state,
+            "design": np.asarray(self.design),
+            "current": {k: a[: len(self.current)] for k, a in self.current.arrays.items()},
+            "p_rows": self.p_rows,
+            "start_obs": self.start_obs[: p.episode],
+            "demos": demos,
+            "expert": self.expert,
+            "recent": [[f, r] for f, r in self.recent],
+            "progress": dataclasses.asdict(p),
+            "designs": [dataclasses.asdict(d) for d in self.designs],
+        }
+
+    def load_state_dict(self, state: dict[str, Any], p_rows: dict[str, np.ndarray]) -> None:
+        """Continue from ``state_dict()``; ``p_rows`` holds P's last ``capacity`` rows."""
+        self.population = _restore(self.population, state["population"])
+        self.online.agent = _restore(self.online.agent, state["individual"])
+        if state["sail"] is not None:
+            self.online.sail = _restore(self.online.sail, state["sail"])
+        self.online.since_update, self.online.updates, self.online.steps = state["online"]
+        self.key = jax.numpy.asarray(state["key"])
+        self.rng.bit_generator.state = state["rng"]
+        self.design = np.asarray(state["design"], np.float64)
+        self.env.set_design(self.design)
+        self.env.np_random.bit_generator.state = state["env_rng"]
+        n = len(next(iter(state["current"].values())))
+        for k, a in state["current"].items():
+            self.current.arrays[k][:n] = a
+        self.current.ptr = self.current.size = n
+        self.p_rows = int(state["p_rows"])
+        cap = self.everything.capacity
+        kept = len(next(iter(p_rows.values()))) if p_rows else 0
+        idx = np.arange(self.p_rows - kept, self.p_rows) % cap
+        for k, a in p_rows.items():
+            self.everything.arrays[k][idx] = a
+        self.everything.ptr, self.everything.size = self.p_rows % cap, min(self.p_rows, cap)
+        self.start_obs[: len(state["start_obs"])] = state["start_obs"]
+        if state["demos"] is not None:
+            self.demos = Demonstrations(state["demos"]["episodes"], state["demos"]["returns"])
+        self.expert = state["expert"]
+        self.recent.clear()
+        self.recent.extend((f, r) for f, r in state["recent"])
+        self.progress = Progress(**state["progress"])
+        self.designs = [DesignRecord(**d) for d in state["designs"]]
+
+
+def _leaves(tree: Any) -> list[np.ndarray]:
+    return [np.asarray(x) for x in jax.tree_util.tree_leaves(tree)]
+
+
+def _restore(template: Any, leaves: list[np.ndarray]) -> Any:
+    """``template``'s structure with the saved leaves (checked leaf by leaf)."""
+    old, treedef = jax.tree_util.tree_flatten(template)
+    if len(old) != len(leaves) or any(
+        np.shape(a) != np.shape(b) or np.asarray(a).dtype != np.asarray(b).dtype
+        for a, b in zip(old, leaves, strict=True)
+    ):
+        raise ValueError("the checkpoint's networks do not match this config's shapes")
+    return jax.tree_util.tree_unflatten(treedef, [jax.numpy.array(x, copy=True) for x in leaves])

@@ -379,7 +379,10 @@ def plot_design_strip(
     ]
     cols = min(columns, len(frames))
     rows_n = -(-len(frames) // cols)
-    fig = Figure(figsize=(2.4 * cols, 2.4 * height / width * rows_n + 0.7))
+    # Constrained layout leaves room for each tile's two-line label between the rows.
+    fig = Figure(
+        figsize=(2.4 * cols, (2.4 * height / width + 0.45) * rows_n + 0.4), layout="constrained"
+    )
     axes = np.atleast_1d(fig.subplots(rows_n, cols, squeeze=False)).ravel()
     for ax in axes:
         ax.set_axis_off()
@@ -391,7 +394,6 @@ def plot_design_strip(
         "left to right, row by row",
         fontsize=10,
     )
-    fig.tight_layout()
     _save(fig, out_path)
     return {
         "robot": robot,

@@ -123,7 +123,11 @@ class RunData:
         """Seconds from the run's start to ``until`` (default: its last episode)."""
         if self.wall_time.size == 0:
             return None
-        start = self.start_time if self.start_time is not None else float(self.wall_time.min())
+        first = float(self.wall_time.min())
+        # meta.json's start precedes the first episode; a clock that disagrees is not trusted.
+        start = (
+            self.start_time if self.start_time is not None and self.start_time <= first else first
+        )
         end = float(self.wall_time.max()) if until is None else until
         return max(0.0, end - start)
 

@@ -1,0 +1,132 @@
+"""The design-optimisation objective of Eq. (14): the population agent's critics as a surrogate.
+
+For a candidate design xi the value is the mean over start states s0 ~ R0 (a buffer of start
+observations) of ``(1 - omega_opt) min_j Q_j^RL + omega_opt min_j Q_j^IL`` at the policy's
+deterministic action, with the design part of each observation replaced by xi. The critic/policy
+evaluation is supplied by the agent as ``q_fn(obs[k, obs_dim]) -> (min_q_rl[k], min_q_il[k])``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.tree_util import Partial
+
+from cosil.design.base import check_float, check_int
+
+QFn = Callable[[jax.Array], tuple[jax.Array, jax.Array | None]]
+"""obs ``[k, obs_dim]`` -> (min over the twin RL critics ``[k]``, same for IL or ``None``)."""
+
+
+def replace_design(start_obs: jax.Array, designs: jax.Array, start: int, stop: int) -> jax.Array:
+    """Pair every design with every start observation: ``[n, m, obs_dim]``, design swapped in."""
+    n, m = designs.shape[0], start_obs.shape[0]
+    obs = jnp.broadcast_to(start_obs[None], (n, m, start_obs.shape[1]))
+    return obs.at[:, :, start:stop].set(
+        jnp.broadcast_to(designs[:, None, :].astype(obs.dtype), (n, m, stop - start))
+    )
+
+
+@dataclass(frozen=True)
+class _Eq14:
+    """Hashable objective body, so equal settings share one compiled optimiser across steps."""
+
+    start: int
+    stop: int
+    omega_opt: float
+    chunk: int | None
+
+    def block(self, q_fn: QFn, start_obs: jax.Array, designs: jax.Array) -> jax.Array:
+        """Eq. (14) for a block of designs: one q_fn call on all designs x start states."""
+        n, m = designs.shape[0], start_obs.shape[0]
+        obs = replace_design(start_obs, designs, self.start, self.stop).reshape(n * m, -1)
+        q_rl, q_il = q_fn(obs)
+        # Branch on the Python weight so a zero-weighted stream is never used (no 0 * inf NaN,
+        # and q_fn may return None for IL when omega_opt == 0).
+        if self.omega_opt == 0.0:
+            value = jnp.reshape(q_rl, (n, m))
+        elif self.omega_opt == 1.0:
+            value = self._il(q_il, n, m)
+        else:
+            # Eq. (14)
+            value = (1.0 - self.omega_opt) * jnp.reshape(q_rl, (n, m)) + self.omega_opt * self._il(
+                q_il, n, m
+            )
+        return value.mean(axis=1)
+
+    @staticmethod
+    def _il(q_il: jax.Array | None, n: int, m: int) -> jax.Array:
+        if q_il is None:
+            raise ValueError("q_fn returned None for min_q_il but omega_opt > 0 needs it")
+        return jnp.reshape(q_il, (n, m))
+
+    def __call__(self, q_fn: QFn, start_obs: jax.Array, designs: jax.Array) -> jax.Array:
+        if designs.ndim != 2 or designs.shape[1] != self.stop - self.start:
+            raise ValueError(
+                f"designs must have shape [n, {self.stop - self.start}] to fill the design slice "
+                f"[{self.start}:{self.stop}], got {designs.shape}"
+            )
+        n = designs.shape[0]
+        if self.chunk is None or self.chunk >= n:
+            return self.block(q_fn, start_obs, designs)
+        # Chunked: lax.map runs blocks sequentially, bounding the [chunk * m, hidden] activations.
+        n_chunks = -(-n // self.chunk)
+        pad = n_chunks * self.chunk - n
+        # Pad with copies of the first design (finite values), then drop the padded results.
+        padded = jnp.concatenate([designs, jnp.broadcast_to(designs[:1], (pad, designs.shape[1]))])
+        blocks = padded.reshape(n_chunks, self.chunk, -1)
+        values = jax.lax.map(lambda b: self.block(q_fn, start_obs, b), blocks)
+        return values.reshape(-1)[:n]
+
+
+def design_objective(
+    q_fn: QFn,
+    start_obs: jax.Array | np.ndarray,
+    design_slice: slice | tuple[int, int],
+    omega_opt: float,
+    chunk: int | None = None,
+) -> Partial:
+    """Build the batched Eq. (14) objective ``f(designs[n, d]) -> [n]`` (higher is better).
+
+    Args:
+        q_fn: population agent's ``obs -> (min_q_rl, min_q_il)`` at its deterministic action.
+            Pass a ``jax.tree_util.Partial`` binding the network parameters so that a new step
+            with new parameters re-uses the compiled optimiser; a plain function also works.
+        start_obs: start observations ``[m, obs_dim]`` (the R0 buffer sample), design included.
+        design_slice: where the design sits in an observation (the authors append it at the
+            end): a ``slice`` with step 1 or ``(start, stop)``; negative indices are allowed.
+        omega_opt: weight of the self-imitation critic in [0, 1]; 0 is Co-Adaptation's objective.
+        chunk: if set, evaluate particles ``chunk`` at a time (``lax.map``) to bound memory when
+            there are many start states (the authors' CoSIL code used 256).
+    """
+    if not callable(q_fn):
+        raise ValueError(f"q_fn must be callable, got {type(q_fn).__name__}")
+    obs = jnp.asarray(start_obs, dtype=jnp.float32)
+    if obs.ndim != 2 or obs.shape[0] < 1:
+        raise ValueError(f"start_obs must have shape [m >= 1, obs_dim], got {obs.shape}")
+    if isinstance(design_slice, slice):
+        if design_slice.step not in (None, 1):
+            raise ValueError(f"design_slice must have step 1, got {design_slice!r}")
+        start, stop, _ = design_slice.indices(obs.shape[1])
+    elif (
+        isinstance(design_slice, tuple)
+        and len(design_slice) == 2
+        and all(isinstance(i, int) for i in design_slice)
+    ):
+        start, stop, _ = slice(*design_slice).indices(obs.shape[1])
+    else:
+        raise ValueError(f"design_slice must be a slice or (start, stop), got {design_slice!r}")
+    if stop <= start:
+        raise ValueError(
+            f"design_slice must select at least one of the {obs.shape[1]} observation entries, "
+            f"got {design_slice!r}"
+        )
+    check_float("omega_opt", omega_opt, 0.0, 1.0)
+    if chunk is not None:
+        check_int("chunk", chunk, 1)
+    q = q_fn if isinstance(q_fn, Partial) else Partial(q_fn)
+    return Partial(_Eq14(start, stop, float(omega_opt), chunk), q, obs)

@@ -1,0 +1,195 @@
+"""A co-design run's lifecycle: run directory, logs, progress, checkpoints, exact resume.
+
+``train(config, out)`` creates the run directory and runs; ``resume(out)`` continues from the
+newest valid checkpoint. Checkpoints are written at every design boundary and every
+``checkpoint_minutes`` at an episode boundary, and on SIGINT/SIGTERM before exiting. P is stored
+in append-only chunks (``buffers/P``), so a checkpoint costs the same at hour 1 and hour 60.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cosil.coadapt.config import CoDesignConfig
+from cosil.coadapt.loop import CoDesignRun, DesignRecord, EpisodeRecord, Hooks
+from cosil.coadapt.policy_io import save_policy
+from cosil.experiment.checkpoint import CheckpointManager
+from cosil.experiment.chunks import ChunkedArrayStore
+from cosil.experiment.metrics import DesignLog, EpisodeLog, TBWriter
+from cosil.experiment.progress import RunProgress
+from cosil.experiment.rundir import RunDir
+from cosil.experiment.runlog import FILE_ONLY, close_run_logger, setup_run_logger
+from cosil.experiment.signals import GracefulStop
+
+
+class Session:
+    """Wires a :class:`CoDesignRun` to its run directory."""
+
+    def __init__(self, run_dir: RunDir, config: CoDesignConfig, interactive: bool | None = None):
+        self.run_dir = run_dir
+        self.config = config
+        self.interactive = interactive
+        self.logger = setup_run_logger(run_dir.log_path)
+        self.checkpoints = CheckpointManager(run_dir.path)
+        self.p_store = ChunkedArrayStore(run_dir.buffers_dir / "P")
+        self.episodes = EpisodeLog(run_dir.metrics_path)
+        self.design_log = DesignLog(run_dir.designs_path)
+        self.tb: TBWriter | None = None
+        self.progress: RunProgress | None = None
+        self.stop: GracefulStop | None = None
+        self.last_checkpoint = time.monotonic()
+        self.run = CoDesignRun(
+            config,
+            Hooks(
+                episode=self._on_episode,
+                design=self._on_design,
+                log=self.logger.info,
+                boundary=self._on_boundary,
+            ),
+        )
+
+    # --------------------------------------------------------------------------- hooks
+    def _on_episode(self, r: EpisodeRecord) -> None:
+        self.episodes.append(asdict(r))
+        il = "" if r.il_return is None else f" imitation {r.il_return:.2f}"
+        msg = (
+            f"design {r.design_id} episode {r.episode}: return {r.env_return:.2f}{il} "
+            f"({r.episode_length} steps{', unstable' if r.unstable else ''})"
+        )
+        if self.progress is not None:
+            self.progress.update(design=r.design_id, episode=r.episode, ret=r.env_return)
+            self.progress.log_episode(self.logger, msg)
+        if self.tb is not None:
+            self.tb.scalars({"episode/env_return": r.env_return}, r.episode)
+            self.tb.scalars({"episode/length": r.episode_length}, r.episode)
+            if r.il_return is not None:
+                self.tb.scalars({"episode/il_return": r.il_return}, r.episode)
+
+    def _on_design(self, r: DesignRecord, policy: Any) -> None:
+        save_policy(self.run_dir.path, r.design_id, policy, self.config.hidden, r.design)
+        self.design_log.append(
+            r.design_id,
+            r.design,
+            r.score,
+            r.episodes,
+            r.optimiser,
+            phase=r.phase,
+            wall_time=r.wall_time,
+        )
+        if self.tb is not None:
+            self.tb.scalars({"design/score": r.score}, r.design_id)
+
+    def _on_boundary(self, run: CoDesignRun, design_end: bool) -> bool:
+        stop = self.stop is not None and self.stop.stop_requested
+        due = time.monotonic() - self.last_checkpoint >= 60 * self.config.checkpoint_minutes
+        if design_end or due or stop or run.progress.done:
+            self.save_checkpoint()
+        if stop:
+            self.logger.info(f"stopping on {self.stop.signal_name}: checkpoint written")
+        return stop
+
+    # ----------------------------------------------------------------------- checkpoints
+    def save_checkpoint(self) -> None:
+        run = self.run
+        manifest = self.p_store.sync(run.everything.arrays, run.p_rows)
+        state = run.state_dict()
+        meta = {
+            "episode": run.progress.episode,
+            "design_id": run.progress.design_id,
+            "metrics_rows": self.episodes.n_rows,
+            "design_rows": self.design_log.n_rows,
+            "p_manifest": manifest,
+        }
+        self.checkpoints.save(run.progress.episode, state, meta=meta)
+        self.last_checkpoint = time.monotonic()
+        self.logger.info(
+            f"checkpoint at episode {run.progress.episode}", extra={FILE_ONLY: True}
+        )
+
+    def restore(self) -> bool:
+        """Load the newest valid checkpoint; False when there is none (a fresh start)."""
+        from cosil.experiment.checkpoint import read_meta
+
+        latest = self.checkpoints.load_latest()
+        if latest is None:
+            return False
+        step, state = latest
+        meta = read_meta(self.checkpoints.path_for(step))
+        self.p_store = ChunkedArrayStore(self.run_dir.buffers_dir / "P", meta["p_manifest"])
+        n = meta["p_manifest"]["n_rows"]
+        keep = min(n, self.run.everything.capacity)
+        self.run.load_state_dict(state, self.p_store.load(n, start=n - keep))
+        self.episodes.truncate_to(meta["metrics_rows"])
+        self.design_log.truncate_to(meta["design_rows"])
+        self.logger.info(f"resumed from the checkpoint at episode {step}")
+        return True
+
+    # ------------------------------------------------------------------------------ run
+    def execute(self) -> list[DesignRecord]:
+        run, c = self.run, self.config
+        total = run.total_designs * c.episodes_per_design
+        self.tb = TBWriter(self.run_dir.tb_dir, purge_step=run.progress.episode)
+        self.run_dir.set_status("running")
+        try:
+            with (
+                GracefulStop() as self.stop,
+                RunProgress(
+                    total, interactive=self.interactive, completed=run.progress.episode
+                ) as self.progress,
+            ):
+                designs = run.run()
+        except BaseException as exc:
+            self.run_dir.set_status("failed", f"{type(exc).__name__}: {exc}")
+            raise
+        finally:
+            self.tb.close()
+            self.episodes.close()
+        if run.progress.done:
+            self.run_dir.set_status("completed")
+            best = max(designs, key=lambda d: d.score)
+            self.logger.info(
+                f"done: {len(designs)} designs; best {best.design_id} score {best.score:.1f}; "
+                f"results in {self.run_dir.path}"
+            )
+        else:
+            self.run_dir.set_status("running", "stopped; continue with cosil resume")
+        close_run_logger(self.logger)
+        return designs
+
+
+def train(
+    config: CoDesignConfig, out: str | Path, interactive: bool | None = None
+) -> Session:
+    """Start a new run in ``out`` (which must not hold a run) and run it."""
+    run_dir = RunDir.create(out, config.to_dict())
+    session = Session(run_dir, config, interactive)
+    session.execute()
+    return session
+
+
+def resume(out: str | Path, interactive: bool | None = None) -> Session | None:
+    """Continue the run in ``out`` from its newest valid checkpoint; None if it is complete."""
+    run_dir = RunDir.open(out)
+    if run_dir.status == "completed":
+        logging.getLogger("cosil").info(f"{out}: the run is already complete")
+        return None
+    config = CoDesignConfig.from_dict(dict(run_dir.config))
+    session = Session(run_dir, config, interactive)
+    resumed = session.restore()
+    run_dir.record_resume(from_step=session.run.progress.episode if resumed else None)
+    session.execute()
+    return session
+
+
+def load_state(out: str | Path) -> dict[str, np.ndarray]:
+    """The newest checkpoint's state tree of a run (for analysis and tests)."""
+    latest = CheckpointManager(Path(out)).load_latest()
+    if latest is None:
+        raise ValueError(f"{out} has no valid checkpoint")
+    return latest[1]

@@ -1,0 +1,441 @@
+"""cosil report / cosil video: figures, HTML, video, and their data checked against the logs."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import re
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cosil
+from cosil.experiment import plots, report, video
+from cosil.experiment.metrics import DesignLog, EpisodeLog
+from cosil.experiment.rundir import RunDir
+from cosil.experiment.score import design_score
+
+ROBOT = "halfcheetah"
+METHODS = ("cosil", "coadapt")
+SEEDS = (0, 1)
+EPISODES_PER_DESIGN = 4
+DESIGNS = (6, 5)  # designs per seed: unequal, so rank alignment has to truncate
+
+
+def fabricate_run(path: Path, method: str, seed: int, n_designs: int) -> Path:
+    """A finished run directory in the co-design loop's exact layout: 1 bootstrap design,
+    then optimised ones, ``EPISODES_PER_DESIGN`` episodes each, designs inside the bounds."""
+    env = cosil.envs.make(ROBOT).unwrapped
+    low, high = env.design_space.low, env.design_space.high
+    rng = np.random.default_rng(100 * seed + len(method))
+    config = {
+        "robot": ROBOT,
+        "method": method,
+        "seed": seed,
+        "preset": "smoke",
+        "designs": n_designs - 1,
+        "bootstrap_designs": 1,
+        "episodes_per_design": EPISODES_PER_DESIGN,
+        "max_episode_steps": 25,
+        "score_top_fraction": 0.2,
+        "omega": 0.0 if method == "coadapt" else 0.1,
+    }
+    run = RunDir.create(path, config)
+    t = time.time()
+    episode = 0
+    with EpisodeLog(run.metrics_path) as ep_log, DesignLog(run.designs_path) as d_log:
+        for did in range(n_designs):
+            design = rng.uniform(low, high)
+            returns = []
+            for _ in range(EPISODES_PER_DESIGN):
+                t += 3.0
+                r = float(50.0 * did + 20.0 * episode / EPISODES_PER_DESIGN + rng.normal(0, 15))
+                returns.append(r)
+                ep_log.append(
+                    design_id=did,
+                    episode=episode,
+                    env_return=r,
+                    il_return=None if method == "coadapt" else float(rng.normal(0, 1)),
+                    episode_length=25,
+                    unstable=False,
+                    wall_time=t,
+                )
+                episode += 1
+            d_log.append(
+                did,
+                design,
+                design_score(returns),
+                EPISODES_PER_DESIGN,
+                None if did == 0 else {"best_value": 1.0},
+                phase="bootstrap" if did == 0 else "optimised",
+                wall_time=t,
+            )
+    run.set_status("completed")
+    return path
+
+
+class SinePolicy:
+    """Open-loop sinusoidal gait: a stand-in for a trained policy."""
+
+    def __init__(self, action_size: int) -> None:
+        self.phase = np.linspace(0, np.pi, action_size)
+        self.t = 0
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        self.t += 1
+        return np.sin(0.6 * self.t + self.phase)
+
+
+def sine_loader(run_dir: Path, design_id: int) -> SinePolicy:
+    assert (run_dir / "config.json").is_file()
+    return SinePolicy(cosil.envs.make(ROBOT).action_space.shape[0])
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("sweep")
+    for method in METHODS:
+        for seed, n in zip(SEEDS, DESIGNS, strict=True):
+            fabricate_run(root / f"{ROBOT}-{method}-s{seed}", method, seed, n)
+    return root
+
+
+@pytest.fixture(scope="module")
+def built(sweep: Path, tmp_path_factory: pytest.TempPathFactory) -> report.Report:
+    out = tmp_path_factory.mktemp("report")
+    runs = sorted(p for p in sweep.iterdir())
+    return report.build_report(
+        runs,  # run directories given one by one (the sweep directory is tested below)
+        out,
+        max_strip_designs=3,
+        tile=(96, 72),
+        video_steps=8,
+        video_size=(96, 72),
+        policy_loader=sine_loader,
+    )
+
+
+def _recomputed(run_dir: Path) -> list[float]:
+    """Each design's score straight from metrics.csv, in design order."""
+    returns: dict[int, list[float]] = defaultdict(list)
+    with open(run_dir / "metrics.csv", newline="") as f:
+        for row in csv.DictReader(f):
+            returns[int(row["design_id"])].append(float(row["env_return"]))
+    return [design_score(returns[d]) for d in sorted(returns)]
+
+
+# ----------------------------------------------------------------------------- the report
+def test_every_figure_and_the_html_exist_and_are_referenced(built: report.Report) -> None:
+    out = built.out
+    expected = [
+        f"{ROBOT}-sorted.png",
+        f"{ROBOT}-order.png",
+        f"{ROBOT}-design-params.png",
+        f"{ROBOT}-returns.png",
+        *(f"{ROBOT}-{m}-strip.png" for m in METHODS),
+        *(f"{ROBOT}-{m}-best.mp4" for m in METHODS),
+        "report.json",
+        "index.html",
+    ]
+    for name in expected:
+        path = out / name
+        assert path.is_file() and path.stat().st_size > 1000, name
+    for png in out.glob("*.png"):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    page = (out / "index.html").read_text()
+    refs = set(re.findall(r"(?:src|href)='([^'#]+)'", page))
+    for name in expected[:-1]:
+        assert name in refs, name
+    for ref in refs:  # every reference is relative and resolves beside index.html
+        assert not ref.startswith(("/", "http")) and (out / ref).is_file(), ref
+    assert "<table>" in page and "halfcheetah" in page
+    assert not built.notes, built.notes  # nothing was skipped
+    assert not list(out.glob(".*")), "temporary files left behind"
+
+
+def test_sorted_figure_data_equals_scores_recomputed_from_metrics(
+    built: report.Report, sweep: Path
+) -> None:
+    fig1 = built.data["tasks"][ROBOT]["figures"]["sorted"]
+    assert set(fig1["methods"]) == set(METHODS)
+    n = min(DESIGNS)
+    for method in METHODS:
+        entry = fig1["methods"][method]
+        per_seed = [sorted(_recomputed(sweep / f"{ROBOT}-{method}-s{s}")) for s in SEEDS]
+        assert entry["seeds"] == list(SEEDS)
+        np.testing.assert_allclose(entry["per_seed"][0], per_seed[0])
+        np.testing.assert_allclose(entry["per_seed"][1], per_seed[1])
+        stack = np.array([p[:n] for p in per_seed])
+        assert entry["rank"] == list(range(1, n + 1))
+        np.testing.assert_allclose(entry["mean"], stack.mean(axis=0))
+        np.testing.assert_allclose(entry["std"], stack.std(axis=0))
+        assert entry["truncated_from"] == max(DESIGNS)
+        assert np.all(np.diff(entry["mean"]) >= 0)  # worst to best
+
+
+def test_order_figure_is_scores_in_design_order_against_cumulative_episodes(
+    built: report.Report, sweep: Path
+) -> None:
+    fig4 = built.data["tasks"][ROBOT]["figures"]["order"]
+    n = min(DESIGNS)
+    for method in METHODS:
+        entry = fig4["methods"][method]
+        scores = [_recomputed(sweep / f"{ROBOT}-{method}-s{s}")[:n] for s in SEEDS]
+        np.testing.assert_allclose(entry["mean"], np.mean(scores, axis=0))
+        assert entry["episodes"] == [EPISODES_PER_DESIGN * (k + 1) for k in range(n)]
+
+
+def test_design_parameter_figure_shows_bounds_and_the_logged_designs(
+    built: report.Report, sweep: Path
+) -> None:
+    fig5 = built.data["tasks"][ROBOT]["figures"]["design-params"]
+    env = cosil.envs.make(ROBOT).unwrapped
+    assert fig5["names"] == list(env.design_names)
+    np.testing.assert_allclose(fig5["low"], env.design_space.low)
+    np.testing.assert_allclose(fig5["high"], env.design_space.high)
+    logged = [
+        json.loads(line)["design"]
+        for line in (sweep / f"{ROBOT}-cosil-s0" / "designs.jsonl").read_text().splitlines()
+    ]
+    np.testing.assert_allclose(fig5["methods"]["cosil"]["per_seed"][0], logged[: min(DESIGNS)])
+
+
+def test_return_figure_marks_every_design_change(built: report.Report) -> None:
+    fig = built.data["tasks"][ROBOT]["figures"]["returns"]
+    n_episodes = min(DESIGNS) * EPISODES_PER_DESIGN
+    assert fig["methods"]["cosil"]["episodes"] == list(range(1, n_episodes + 1))
+    assert fig["design_changes"] == [EPISODES_PER_DESIGN * k for k in range(1, max(DESIGNS))]
+
+
+def test_colours_are_fixed_per_method_in_every_figure(built: report.Report) -> None:
+    task = built.data["tasks"][ROBOT]
+    for kind in ("sorted", "order", "design-params", "returns"):
+        for method, entry in task["figures"][kind]["methods"].items():
+            assert entry["color"] == plots.PALETTE[method], (kind, method)
+    assert plots.PALETTE["cosil"] != plots.PALETTE["coadapt"]
+    assert plots.method_color("my-method") == plots.method_color("my-method")
+
+
+def test_table_lists_the_best_design_per_method(built: report.Report, sweep: Path) -> None:
+    rows = {r["method"]: r for r in built.data["tasks"][ROBOT]["table"]}
+    for method in METHODS:
+        best = max(
+            (score, seed, did)
+            for seed in SEEDS
+            for did, score in enumerate(_recomputed(sweep / f"{ROBOT}-{method}-s{seed}"))
+        )
+        row = rows[method]
+        assert (row["best_score"], row["seed"], row["design_id"]) == pytest.approx(best)
+        assert row["episodes_to_best"] == EPISODES_PER_DESIGN * (row["design_id"] + 1)
+        assert list(row["design"]) == list(cosil.envs.make(ROBOT).unwrapped.design_names)
+        assert 0 < row["wall_time_to_best"] <= row["wall_time_total"]
+    page = (built.out / "index.html").read_text()
+    assert f"{rows['cosil']['best_score']:.1f}" in page
+
+
+def test_strip_shows_designs_in_evolved_order(built: report.Report) -> None:
+    strip = built.data["tasks"][ROBOT]["figures"]["cosil-strip"]
+    assert strip["design_ids"] == sorted(strip["design_ids"]) and len(strip["design_ids"]) == 3
+    assert strip["design_ids"][0] == 0  # first and last designs are always shown
+    assert plots.strip_indices(20, 10)[-1] == 19 and len(plots.strip_indices(20, 10)) == 10
+
+
+# ----------------------------------------------------------------------------- rendering
+def _robot_mask(frame: np.ndarray) -> np.ndarray:
+    """Pixels of the cheetah's tan body (the floor is green/white/black, the sky grey)."""
+    r, g, b = (frame[..., i].astype(int) for i in range(3))
+    return (r - b > 40) & (r - g > 15)
+
+
+def test_render_of_two_designs_differs_where_the_legs_are() -> None:
+    from cosil.envs.render import render_design
+
+    env = cosil.envs.make(ROBOT).unwrapped
+    stock = env.default_design.copy()
+    short_front = stock.copy()
+    short_front[3:6] *= 0.5  # fthigh, fshin, ffoot
+    a, b = (
+        render_design(ROBOT, d, width=160, height=120, camera_scale=1.0)
+        for d in (stock, short_front)
+    )
+    ma, mb = _robot_mask(a), _robot_mask(b)
+    assert ma.sum() > 100 and mb.sum() > 100
+    ys, xs = np.nonzero(ma)
+    torso_row, centre = np.percentile(ys, 10), xs.mean()
+    changed = ma & ~mb  # body pixels of the stock leg that the short leg no longer covers
+    cy, cx = np.nonzero(changed)
+    assert changed.sum() > 20
+    assert cy.mean() > torso_row  # below the torso: legs, not the body
+    assert cx.mean() > centre  # on the front (head) side: the front leg that changed
+
+
+def test_missing_gl_gives_a_note_naming_the_package_and_the_rest_is_written(
+    sweep: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import cosil.envs.base
+
+    def no_gl(*args: object, **kwargs: object) -> None:
+        raise RuntimeError("gladLoadGL error")
+
+    monkeypatch.setattr(cosil.envs.base.mujoco, "Renderer", no_gl)
+    rep = report.build_report(
+        [sweep],
+        tmp_path,
+        max_strip_designs=2,
+        tile=(64, 48),
+        video_steps=4,
+        video_size=(64, 48),
+        policy_loader=sine_loader,
+    )
+    page = (tmp_path / "index.html").read_text()
+    assert "libegl1" in page and "MUJOCO_GL" in page
+    assert not list(tmp_path.glob("*-strip.png")) and not list(tmp_path.glob("*.mp4"))
+    for kind in ("sorted", "order", "design-params", "returns"):
+        assert (tmp_path / f"{ROBOT}-{kind}.png").is_file()
+        assert f"{ROBOT}-{kind}.png" in page
+    assert any("libegl1" in n for n in rep.notes)
+
+
+# ----------------------------------------------------------------------------- video
+def test_record_video_writes_an_mp4_of_the_policy_moving(tmp_path: Path) -> None:
+    import imageio.v2 as imageio
+
+    design = cosil.envs.make(ROBOT).unwrapped.default_design
+    path = video.record_video(
+        ROBOT, design, SinePolicy(6), tmp_path / "clip.mp4", steps=12, width=96, height=72
+    )
+    assert path == tmp_path / "clip.mp4"
+    with imageio.get_reader(path, format="FFMPEG") as reader:
+        frames = [f for f in reader]
+    assert len(frames) == 12 and frames[0].shape == (72, 96, 3)
+    assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 1.0  # it moved
+
+
+def test_video_falls_back_to_gif_when_mp4_fails(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import imageio.v3 as iio
+
+    def broken(*args: object) -> None:
+        raise OSError("no ffmpeg")
+
+    monkeypatch.setattr(video, "_write_mp4", broken)
+    frames = [np.full((32, 48, 3), 40 * i, np.uint8) for i in range(5)]
+    with pytest.warns(RuntimeWarning, match="clip.gif"):
+        path = video.write_video(tmp_path / "clip.mp4", frames, fps=10)
+    assert path == tmp_path / "clip.gif" and not (tmp_path / "clip.mp4").exists()
+    assert iio.imread(path).shape[0] == 5
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["clip.gif"]  # no temp files
+
+
+# ----------------------------------------------------------------------------- input, CLI
+def test_a_dir_without_runs_is_a_clear_error(tmp_path: Path) -> None:
+    (tmp_path / "empty" / "deeper").mkdir(parents=True)
+    with pytest.raises(ValueError, match=re.escape(str(tmp_path / "empty")) + ".*not a cosil run"):
+        report.build_report([tmp_path / "empty"], tmp_path / "out")
+    with pytest.raises(ValueError, match="does not exist"):
+        report.discover_runs([tmp_path / "missing"])
+    assert not (tmp_path / "out").exists()  # nothing written before the input is checked
+
+
+def test_a_live_run_skips_torn_rows_and_unfinished_designs(tmp_path: Path) -> None:
+    run = fabricate_run(tmp_path / "run", "cosil", 0, 3)
+    with open(run / "metrics.csv", "a") as f:
+        f.write(f"3,12,999.0,,25,0,{time.time()}\n3,13,99")  # design 3 in progress, a torn last row
+    data = report.load_run(run)
+    assert [d.design_id for d in data.designs] == [0, 1, 2]
+    assert data.n_episodes == 13 and data.env_return[-1] == 999.0
+    assert np.isnan(report.load_run(fabricate_run(tmp_path / "c", "coadapt", 0, 1)).il_return).all()
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="cosil")
+    sub = parser.add_subparsers(dest="command", required=True)
+    report.add_report_parser(sub)
+    report.add_video_parser(sub)
+    return parser
+
+
+def test_cli_report_from_a_sweep_dir_overwrites_only_its_own_files(
+    sweep: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "mine.txt").write_text("keep me")
+    for _ in range(2):  # a second report into the same OUT replaces the first
+        args = _parser().parse_args(["report", str(sweep), "--out", str(out), "--no-render"])
+        assert args.run(args) == 0
+    assert (out / "mine.txt").read_text() == "keep me"
+    assert (out / "index.html").is_file() and (out / f"{ROBOT}-sorted.png").is_file()
+    assert "open" in capsys.readouterr().out
+    data = json.loads((out / "report.json").read_text())
+    assert len(data["runs"]) == len(METHODS) * len(SEEDS)
+
+
+def test_cli_video_records_the_best_design_with_the_loader(
+    sweep: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    calls = []
+
+    def loader(run_dir: Path, design_id: int) -> SinePolicy:
+        calls.append(design_id)
+        return sine_loader(run_dir, design_id)
+
+    monkeypatch.setattr(report, "_default_loader", lambda: loader)
+    run = sweep / f"{ROBOT}-cosil-s0"
+    best = int(np.argmax(_recomputed(run)))
+    args = _parser().parse_args(
+        [
+            "video",
+            str(run),
+            "--design",
+            "best",
+            "--out",
+            str(tmp_path / "v.mp4"),
+            "--steps",
+            "4",
+            "--size",
+            "64x48",
+        ]
+    )
+    assert args.run(args) == 0
+    assert calls == [best] and (tmp_path / "v.mp4").stat().st_size > 0
+    with pytest.raises(ValueError, match="has designs"):
+        report.resolve_design(report.load_run(run), "99")
+
+
+def test_cli_video_uses_cosil_coadapt_policy_io(
+    sweep: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    policy_io = pytest.importorskip(
+        "cosil.coadapt.policy_io",
+        reason="cosil.coadapt.policy_io (the policy loader) not written yet",
+    )
+    calls = []
+
+    def load_policy(run_dir: Path, design_id: int) -> SinePolicy:
+        calls.append((Path(run_dir), design_id))
+        return sine_loader(Path(run_dir), design_id)
+
+    monkeypatch.setattr(policy_io, "load_policy", load_policy)
+    run = sweep / f"{ROBOT}-cosil-s1"
+    args = _parser().parse_args(
+        [
+            "video",
+            str(run),
+            "--design",
+            "last",
+            "--out",
+            str(tmp_path / "v.mp4"),
+            "--steps",
+            "3",
+            "--size",
+            "64x48",
+        ]
+    )
+    assert args.run(args) == 0
+    assert calls == [(run, DESIGNS[1] - 1)]
