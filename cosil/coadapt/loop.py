@@ -120,6 +120,7 @@ class CoDesignRun:
         total_episodes = (config.bootstrap_designs + config.designs) * config.episodes_per_design
         self.start_obs = np.zeros((total_episodes, obs_dim), np.float32)  # R0
         self.demos: Demonstrations | None = None
+        self.demo_replacements = 0  # demonstrations replaced by own episodes so far
         self.expert: dict | None = None
         self.recent: deque = deque(maxlen=config.demo_candidates)
         self.progress = Progress(phase="bootstrap" if config.bootstrap_designs else "random")
@@ -207,7 +208,9 @@ class CoDesignRun:
         returns = [r for f, r in self.recent if len(f) >= 2]
         if not features:
             return 0
-        return self.demos.update(features, returns, self.config.demo_update_fraction)
+        replaced = self.demos.update(features, returns, self.config.demo_update_fraction)
+        self.demo_replacements += replaced
+        return replaced
 
     def _end_design(self) -> None:
         config, p, log = self.config, self.progress, self.hooks.log
@@ -276,7 +279,8 @@ class CoDesignRun:
         """Eq. (14) over start states s0 ~ R0 for the population agent: f(designs) -> [n]."""
         config = self.config
         seen = self.progress.episode
-        idx = self.rng.choice(seen, size=min(config.start_states, seen), replace=False)
+        # Always start_states rows (with replacement while R0 is smaller): one compiled shape.
+        idx = self.rng.choice(seen, size=config.start_states, replace=seen < config.start_states)
         start_obs = self.start_obs[np.sort(idx)]
         q_fn = Partial(PopulationQ(self.learner.sac), self.population)
         obs_dim = start_obs.shape[1]
@@ -284,7 +288,8 @@ class CoDesignRun:
             q_fn, start_obs, (obs_dim - self.design_dim, obs_dim), config.omega_opt
         )
 
-    def optimise_design(self) -> tuple[np.ndarray, str, dict]:
+    def optimise_design(self, objective: Any = None) -> tuple[np.ndarray, str, dict]:
+        """Line 21: the design maximising ``objective`` (default: a fresh Eq. 14 surrogate)."""
         config = self.config
         if config.optimiser == "pso":
             optimiser = make_optimiser(
@@ -300,9 +305,9 @@ class CoDesignRun:
         else:
             optimiser = make_optimiser("cmaes", iterations=config.pso_iterations)
         key = jax.random.PRNGKey(int(self.rng.integers(0, 2**31 - 1)))
-        result = optimiser.optimise(
-            self.surrogate(), self.env.design_space.low, self.env.design_space.high, key
-        )
+        objective = self.surrogate() if objective is None else objective
+        low, high = self.env.design_space.low, self.env.design_space.high
+        result = optimiser.optimise(objective, low, high, key)
         summary = {
             "name": config.optimiser,
             "value": float(result.best_value),
@@ -310,7 +315,6 @@ class CoDesignRun:
             "seconds": float(result.wall_s),
         }
         # The optimisers work in float32: clip so a design on a bound stays inside it.
-        low, high = self.env.design_space.low, self.env.design_space.high
         return np.clip(np.asarray(result.best_design, np.float64), low, high), "optimised", summary
 
     # ------------------------------------------------------------------ checkpoint state
@@ -336,6 +340,7 @@ class CoDesignRun:
             "demos": demos,
             "expert": self.expert,
             "recent": [[f, r] for f, r in self.recent],
+            "demo_replacements": self.demo_replacements,
             "progress": dataclasses.asdict(p),
             "designs": [dataclasses.asdict(d) for d in self.designs],
         }
@@ -369,6 +374,7 @@ class CoDesignRun:
         self.expert = state["expert"]
         self.recent.clear()
         self.recent.extend((f, r) for f, r in state["recent"])
+        self.demo_replacements = int(state["demo_replacements"])
         self.progress = Progress(**state["progress"])
         self.designs = [DesignRecord(**d) for d in state["designs"]]
 

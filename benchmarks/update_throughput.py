@@ -1,0 +1,149 @@
+"""Update throughput of plain SAC and the full CoSIL update, against this machine's matmul peak.
+
+Peak = GFLOP/s of a float32 256x256 @ 256x256 matmul on the same XLA CPU backend (same thread
+count), measured in this run. FLOPs per update come from XLA's cost analysis of one compiled
+update. Updates run K at a time in one compiled call, batches sampled from preallocated replay
+buffers on the host right before each call (overlapping the previous call's compute).
+Shapes: HalfCheetah with the design appended (17 + 6 = 23 obs), 6 actions, 8 marker features.
+The last line is one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from cosil.agents.cosil import cosil_update, cosil_update_many
+from cosil.agents.replay import ReplayBuffer
+from cosil.agents.sac import SACConfig, init_sac, sac_update, sac_update_many
+from cosil.imitation.demos import Demonstrations
+from cosil.imitation.sail import SailConfig, init_sail
+
+OBS, ACT, FEAT = 23, 6, 8
+
+
+def matmul_peak(n: int = 256, chain: int = 200, repeats: int = 7) -> float:
+    """Median GFLOP/s of a chain of n x n matmuls inside one compiled call."""
+    a = jnp.asarray(np.linalg.qr(np.random.default_rng(0).normal(size=(n, n)))[0], jnp.float32)
+
+    @jax.jit
+    def f(a, c):
+        return jax.lax.fori_loop(0, chain, lambda i, c: a @ c, c)
+
+    c = jnp.eye(n, dtype=jnp.float32)
+    f(a, c).block_until_ready()
+    rates = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        f(a, c).block_until_ready()
+        rates.append(chain * 2 * n**3 / (time.perf_counter() - t) / 1e9)
+    return statistics.median(rates)
+
+
+def make_buffer(rng: np.random.Generator, n: int) -> ReplayBuffer:
+    buf = ReplayBuffer(n, {"obs": (OBS,), "action": (ACT,), "reward": (), "next_obs": (OBS,),
+                           "done": (), "feat": (FEAT,), "next_feat": (FEAT,)})
+    buf.add_batch({k: rng.normal(size=(n, *a.shape[1:])).astype(np.float32)
+                   for k, a in buf.arrays.items()} | {"done": np.zeros(n, np.float32)})
+    return buf
+
+
+def flops_of(fn, *args, **kw) -> float:
+    cost = jax.jit(fn, static_argnames=tuple(kw)).lower(*args, **kw).compile().cost_analysis()
+    cost = cost[0] if isinstance(cost, list | tuple) else cost
+    return float(cost["flops"])
+
+
+def time_loop(step, repeats: int, calls: int, k: int, flops: float) -> tuple[float, float, list]:
+    """Median updates/s, median paired fraction of peak, and the peaks measured.
+
+    A short peak measurement precedes every repeat, so on a shared machine each rate is paired
+    with the peak available at that moment."""
+    step()  # compile / warm
+    rates, fracs, peaks = [], [], []
+    for _ in range(repeats):
+        peak = matmul_peak(chain=100, repeats=1)
+        t = time.perf_counter()
+        for _ in range(calls):
+            out = step()
+        jax.block_until_ready(out)
+        rate = calls * k / (time.perf_counter() - t)
+        rates.append(rate)
+        peaks.append(peak)
+        fracs.append(rate * flops / (peak * 1e9))
+    return statistics.median(rates), statistics.median(fracs), peaks
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--k", type=int, default=50, help="updates per compiled call")
+    p.add_argument("--calls", type=int, default=6, help="calls per repeat")
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--buffer", type=int, default=100_000)
+    args = p.parse_args()
+    k = args.k
+    rng = np.random.default_rng(0)
+    buf = make_buffer(rng, args.buffer)
+    demos = Demonstrations([rng.normal(size=(1000, FEAT)) for _ in range(10)], np.arange(10.0))
+    key = jax.random.PRNGKey(0)
+    load_before = os.getloadavg()[0]
+    peak = matmul_peak()
+
+    # ---- plain SAC (omega = 0, no il stream)
+    sac_cfg = SACConfig()
+    sac_fields = ("obs", "action", "reward", "next_obs", "done")
+    state = {"s": init_sac(key, OBS, ACT, sac_cfg, use_il=False)}
+    one = {f: v for f, v in buf.sample(rng, sac_cfg.batch_size).items() if f in sac_fields}
+    sac_flops = flops_of(sac_update.__wrapped__, state["s"], one, config=sac_cfg)
+
+    def sac_step():
+        b = buf.sample_stacked(rng, k, sac_cfg.batch_size)
+        state["s"], m = sac_update_many(state["s"], {f: b[f] for f in sac_fields}, sac_cfg)
+        return m
+
+    sac_rate, sac_frac, p1 = time_loop(sac_step, args.repeats, args.calls, k, sac_flops)
+
+    # ---- CoSIL: 4 critics + actor + SAIL critic with gradient penalty
+    cos_cfg = SACConfig(omega=0.1)
+    sail_cfg = SailConfig()
+    st = {"s": init_sac(key, OBS, ACT, cos_cfg, use_il=True),
+          "t": init_sail(jax.random.PRNGKey(1), FEAT, sail_cfg)}
+    one = buf.sample(rng, cos_cfg.batch_size)
+    ex = demos.sample(rng, sail_cfg.batch_size)
+    cos_flops = flops_of(cosil_update.__wrapped__, st["s"], st["t"], one, ex,
+                         sac_config=cos_cfg, sail_config=sail_cfg)
+
+    def cos_step():
+        b = buf.sample_stacked(rng, k, cos_cfg.batch_size)
+        e = demos.sample(rng, sail_cfg.batch_size, k=k)
+        st["s"], st["t"], m = cosil_update_many(st["s"], st["t"], b, e, cos_cfg, sail_cfg)
+        return m
+
+    cos_rate, cos_frac, p2 = time_loop(cos_step, args.repeats, args.calls, k, cos_flops)
+    peak_after = matmul_peak()
+
+    peak = statistics.median([peak, peak_after, *p1, *p2])
+
+    def entry(rate: float, flops: float, paired: float) -> dict:
+        return {"updates_per_s": round(rate, 1), "flops_per_update": int(flops),
+                "fraction_of_peak": round(rate * flops / (peak * 1e9), 3),
+                "fraction_of_peak_paired": round(paired, 3)}
+
+    print(json.dumps({
+        "peak_gflops": round(peak, 1),
+        "peak_gflops_samples": [round(x, 1) for x in [*p1, *p2, peak_after]],
+        "threads": os.cpu_count(), "k": k, "load_avg_1m_before": load_before,
+        "load_avg_1m_after": os.getloadavg()[0], "device": str(jax.devices()[0]),
+        "sac": entry(sac_rate, sac_flops, sac_frac), "cosil": entry(cos_rate, cos_flops, cos_frac),
+    }))
+
+
+if __name__ == "__main__":
+    main()

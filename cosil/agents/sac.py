@@ -1,0 +1,442 @@
+"""SAC with reward-specific twin critics (paper Sec. 3.4, Eqs. 12-13, Table 2).
+
+Pure jitted updates over an explicit :class:`SACState`. Reward streams: ``rl`` (environment
+reward) and, when the state was built with ``use_il=True``, ``il`` (imitation reward). The
+critics of all active streams run fused as one stacked ensemble (4 members for CoSIL).
+
+omega = 0 never touches the ``il`` stream (no il forward, no il optimiser step), so the
+Co-Adaptation baseline costs what plain SAC costs. omega = 1 is pure imitation for the policy;
+the rl critics are still trained (Eq. 14 may weigh them in the design objective).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from functools import partial
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from cosil.agents.networks import CriticEnsemble, GaussianPolicy, ensemble_apply, squashed_sample
+from cosil.agents.normalizer import (
+    NormalizerConfig,
+    NormalizerState,
+    init_normalizer,
+    normalize,
+)
+
+Batch = dict[str, jax.Array]
+Params = Any
+
+
+@dataclass(frozen=True)
+class SACConfig:
+    """SAC hyper-parameters; defaults are the paper's Table 2 (and Table 1 batch size).
+
+    Attributes:
+        hidden_sizes: hidden layers of policy and every critic (paper: 256; the authors' code
+            used three layers, ``(256, 256, 256)``).
+        lr: Adam learning rate of policy, critics and alpha.
+        gamma: discount.
+        tau: Polyak rate of the target critics (target <- tau * online + (1 - tau) * target).
+        alpha: fixed entropy weight (paper 0.2; authors' experiment configs 0.05).
+        auto_entropy: learn alpha towards ``target_entropy`` (paper: off).
+        target_entropy: entropy target when auto_entropy; None means -act_dim.
+        q_weight_decay: L2 weight decay of the critics, added to the gradient (torch Adam style).
+        grad_clip_norm: global-norm gradient clip per network; None = off (authors: 10).
+        batch_size: SAC batch size (Table 1: 256); used by samplers, not by the update itself.
+        omega: weight of the il critics in the policy loss, Eq. (13).
+        rl_reward_scale: env reward multiplied by this before normalisation (authors: 0.05).
+        rl_norm: normaliser of the env reward stream.
+        il_norm: normaliser of the imitation reward stream.
+        prior_weight: weight of the optional policy-prior term (SAIL inverse-dynamics prior);
+            used only when the batch carries ``prior_action``.
+    """
+
+    hidden_sizes: tuple[int, ...] = (256, 256)
+    lr: float = 3e-4
+    gamma: float = 0.99
+    tau: float = 0.005
+    alpha: float = 0.2
+    auto_entropy: bool = False
+    target_entropy: float | None = None
+    q_weight_decay: float = 1e-5
+    grad_clip_norm: float | None = None
+    batch_size: int = 256
+    omega: float = 0.0
+    rl_reward_scale: float = 1.0
+    rl_norm: NormalizerConfig = field(default_factory=NormalizerConfig)
+    il_norm: NormalizerConfig = field(default_factory=NormalizerConfig)
+    prior_weight: float = 1.0
+    log_std_min: float = -20.0
+    log_std_max: float = 2.0
+
+    def __post_init__(self) -> None:
+        checks = [
+            ("omega", 0.0 <= self.omega <= 1.0, "in [0, 1]"),
+            ("lr", self.lr > 0, "> 0"),
+            ("gamma", 0.0 <= self.gamma < 1.0, "in [0, 1)"),
+            ("tau", 0.0 < self.tau <= 1.0, "in (0, 1]"),
+            ("alpha", self.alpha >= 0, ">= 0"),
+            ("q_weight_decay", self.q_weight_decay >= 0, ">= 0"),
+            ("batch_size", self.batch_size > 0, "> 0"),
+            (
+                "hidden_sizes",
+                len(self.hidden_sizes) > 0 and min(self.hidden_sizes) > 0,
+                "a non-empty tuple of positive ints",
+            ),
+            (
+                "grad_clip_norm",
+                self.grad_clip_norm is None or self.grad_clip_norm > 0,
+                "None or > 0",
+            ),
+        ]
+        for name, ok, allowed in checks:
+            if not ok:
+                raise ValueError(f"SACConfig.{name}={getattr(self, name)!r}; must be {allowed}")
+        object.__setattr__(self, "hidden_sizes", tuple(self.hidden_sizes))
+
+    @classmethod
+    def authors(cls, **overrides: Any) -> SACConfig:
+        """The authors' code deviations from the paper (REFERENCE.md section 1).
+
+        Three hidden layers, alpha 0.05, gradient clip 10, env reward scaled by 0.05, and both
+        streams normalised as ``10 * (z + 1)`` with running statistics.
+        """
+        norm = NormalizerConfig(mode="running", scale=10.0, shift=1.0)
+        kw: dict[str, Any] = dict(
+            hidden_sizes=(256, 256, 256),
+            alpha=0.05,
+            grad_clip_norm=10.0,
+            rl_reward_scale=0.05,
+            rl_norm=norm,
+            il_norm=norm,
+        )
+        kw.update(overrides)
+        return cls(**kw)
+
+    def with_omega(self, omega: float) -> SACConfig:
+        return replace(self, omega=omega)
+
+
+@struct.dataclass
+class SACState:
+    """Everything an SAC agent learns. ``critic``/``target``/``critic_opt`` are dicts keyed by
+    stream name (``rl`` and optionally ``il``); each critic is a 2-member CriticEnsemble."""
+
+    policy: Params
+    policy_opt: optax.OptState
+    critic: dict[str, Params]
+    target: dict[str, Params]
+    critic_opt: dict[str, optax.OptState]
+    log_alpha: jax.Array
+    alpha_opt: optax.OptState
+    norm: dict[str, NormalizerState]
+    rng: jax.Array
+    step: jax.Array
+    obs_dim: int = struct.field(pytree_node=False, default=0)
+    act_dim: int = struct.field(pytree_node=False, default=0)
+
+    @property
+    def has_il(self) -> bool:
+        return "il" in self.critic
+
+
+# ---------------------------------------------------------------- construction
+
+
+def _policy_net(cfg: SACConfig, act_dim: int) -> GaussianPolicy:
+    return GaussianPolicy(cfg.hidden_sizes, act_dim, cfg.log_std_min, cfg.log_std_max)
+
+
+def _critic_net(cfg: SACConfig) -> CriticEnsemble:
+    return CriticEnsemble(cfg.hidden_sizes, n=2)
+
+
+def _critic_tx(cfg: SACConfig) -> optax.GradientTransformation:
+    parts = [] if cfg.grad_clip_norm is None else [optax.clip_by_global_norm(cfg.grad_clip_norm)]
+    if cfg.q_weight_decay > 0:
+        parts.append(optax.add_decayed_weights(cfg.q_weight_decay))
+    parts.append(optax.adam(cfg.lr))
+    return optax.chain(*parts)
+
+
+def _policy_tx(cfg: SACConfig) -> optax.GradientTransformation:
+    parts = [] if cfg.grad_clip_norm is None else [optax.clip_by_global_norm(cfg.grad_clip_norm)]
+    parts.append(optax.adam(cfg.lr))
+    return optax.chain(*parts)
+
+
+def _alpha_tx(cfg: SACConfig) -> optax.GradientTransformation:
+    return optax.adam(cfg.lr)
+
+
+def init_sac(
+    key: jax.Array, obs_dim: int, act_dim: int, config: SACConfig, use_il: bool = False
+) -> SACState:
+    """Initialise policy, critics (rl, and il if use_il), targets, optimisers and normalisers."""
+    if obs_dim <= 0 or act_dim <= 0:
+        raise ValueError(f"obs_dim={obs_dim}, act_dim={act_dim}; both must be > 0")
+    if config.omega > 0 and not use_il:
+        raise ValueError(f"SACConfig.omega={config.omega} > 0 needs use_il=True")
+    streams = ("rl", "il") if use_il else ("rl",)
+    k_pol, k_rl, k_il, k_rng = jax.random.split(key, 4)
+    obs0, act0 = jnp.zeros((1, obs_dim)), jnp.zeros((1, act_dim))
+    policy = _policy_net(config, act_dim).init(k_pol, obs0)
+    ckeys = {"rl": k_rl, "il": k_il}
+    critic = {s: _critic_net(config).init(ckeys[s], obs0, act0) for s in streams}
+    log_alpha = jnp.asarray(jnp.log(jnp.maximum(config.alpha, 1e-8)), jnp.float32)
+    state = SACState(
+        policy=policy,
+        policy_opt=_policy_tx(config).init(policy),
+        critic=critic,
+        target=jax.tree_util.tree_map(jnp.array, critic),
+        critic_opt={s: _critic_tx(config).init(critic[s]) for s in streams},
+        log_alpha=log_alpha,
+        alpha_opt=_alpha_tx(config).init(log_alpha),
+        norm={s: init_normalizer() for s in streams},
+        rng=k_rng,
+        step=jnp.zeros((), jnp.int32),
+        obs_dim=obs_dim,
+        act_dim=act_dim,
+    )
+    # Distinct buffers for every leaf, so the donating updates never see an aliased input.
+    return jax.tree_util.tree_map(lambda x: jnp.array(x, copy=True), state)
+
+
+# ---------------------------------------------------------------- losses
+
+
+def soft_td_target(
+    reward: jax.Array,
+    done: jax.Array,
+    next_q_min: jax.Array,
+    next_logp: jax.Array,
+    gamma: float,
+    alpha: jax.Array,
+) -> jax.Array:
+    """Eq. (12) target: r + gamma (1 - done) (min_k Q_k(s', a') - alpha log pi(a' | s'))."""
+    return reward + gamma * (1.0 - done) * (next_q_min - alpha * next_logp)
+
+
+def critic_td_loss(q: jax.Array, target: jax.Array) -> jax.Array:
+    """Eq. (12): 1/2 (Q_k - y)^2, summed over the twins k (axis 0), mean over the batch."""
+    return jnp.mean(jnp.sum(0.5 * (q - jax.lax.stop_gradient(target)) ** 2, axis=0))
+
+
+def policy_loss(
+    min_q_rl: jax.Array,
+    min_q_il: jax.Array | None,
+    logp: jax.Array,
+    omega: float,
+    alpha: jax.Array,
+) -> jax.Array:
+    """Eq. (13), as a loss to minimise: alpha log pi - [(1 - w) min Q_RL + w min Q_IL]."""
+    q = min_q_rl if min_q_il is None or omega == 0 else (1 - omega) * min_q_rl + omega * min_q_il
+    return jnp.mean(alpha * logp - q)
+
+
+def alpha_loss(log_alpha: jax.Array, logp: jax.Array, target_entropy: float) -> jax.Array:
+    """Automatic entropy tuning (Haarnoja et al. 2018b): -log_alpha (log pi + H_target)."""
+    return -jnp.mean(log_alpha * jax.lax.stop_gradient(logp + target_entropy))
+
+
+def polyak(target: Params, online: Params, tau: float) -> Params:
+    """target <- tau * online + (1 - tau) * target."""
+    return jax.tree_util.tree_map(lambda t, o: t + tau * (o - t), target, online)
+
+
+# ---------------------------------------------------------------- helpers
+
+
+def active_streams(state: SACState, config: SACConfig) -> tuple[str, ...]:
+    """Streams the update computes: the il stream only when it exists and omega > 0."""
+    if config.omega > 0 and not state.has_il:
+        raise ValueError(f"SACConfig.omega={config.omega} > 0 but the state has no il critics")
+    return ("rl", "il") if state.has_il and config.omega > 0 else ("rl",)
+
+
+def _policy_dist(cfg: SACConfig, act_dim: int, policy: Params, obs: jax.Array):
+    return _policy_net(cfg, act_dim).apply(policy, obs)
+
+
+def _stream_min(q: jax.Array, n_streams: int) -> jax.Array:
+    """(2 S, B) fused ensemble output -> (S, B) clipped double-Q per stream."""
+    return jnp.min(q.reshape(n_streams, 2, -1), axis=1)
+
+
+def alpha_value(state: SACState, config: SACConfig) -> jax.Array:
+    return jnp.exp(state.log_alpha) if config.auto_entropy else jnp.asarray(config.alpha)
+
+
+# ---------------------------------------------------------------- update
+
+
+def _normalised_rewards(
+    state: SACState, batch: Batch, config: SACConfig, streams: tuple[str, ...]
+) -> tuple[dict[str, NormalizerState], dict[str, jax.Array]]:
+    norm = dict(state.norm)
+    rewards = {}
+    norm["rl"], rewards["rl"] = normalize(
+        state.norm["rl"], batch["reward"] * config.rl_reward_scale, config.rl_norm
+    )
+    if "il" in streams:
+        if "il_reward" not in batch:
+            raise ValueError("batch has no 'il_reward'; use cosil_update or add it (omega > 0)")
+        norm["il"], rewards["il"] = normalize(state.norm["il"], batch["il_reward"], config.il_norm)
+    return norm, rewards
+
+
+def _sac_step(state: SACState, batch: Batch, config: SACConfig) -> tuple[SACState, dict]:
+    streams = active_streams(state, config)
+    n_s = len(streams)
+    act_dim = state.act_dim
+    rng, k_next, k_pi = jax.random.split(state.rng, 3)
+    alpha = alpha_value(state, config)
+    done = batch["done"].astype(jnp.float32)
+    norm, rewards = _normalised_rewards(state, batch, config, streams)
+    reward = jnp.stack([rewards[s] for s in streams])  # (S, B)
+
+    # Eq. (12) targets for all active streams in one fused target-ensemble call.
+    mean_n, log_std_n = _policy_dist(config, act_dim, state.policy, batch["next_obs"])
+    next_a, next_logp = squashed_sample(mean_n, log_std_n, k_next)
+    q_next = ensemble_apply([state.target[s] for s in streams], batch["next_obs"], next_a)
+    target = soft_td_target(reward, done, _stream_min(q_next, n_s), next_logp, config.gamma, alpha)
+
+    def critic_loss_fn(critic: dict[str, Params]) -> tuple[jax.Array, jax.Array]:
+        q = ensemble_apply([critic[s] for s in streams], batch["obs"], batch["action"])
+        q = q.reshape(n_s, 2, -1)
+        losses = jax.vmap(critic_td_loss)(q, target)  # (S,)
+        return jnp.sum(losses), (losses, jnp.mean(q, axis=(1, 2)))
+
+    active = {s: state.critic[s] for s in streams}
+    (_, (c_losses, q_means)), c_grads = jax.value_and_grad(critic_loss_fn, has_aux=True)(active)
+    tx = _critic_tx(config)
+    critic, critic_opt = dict(state.critic), dict(state.critic_opt)
+    for s in streams:
+        upd, critic_opt[s] = tx.update(c_grads[s], state.critic_opt[s], state.critic[s])
+        critic[s] = optax.apply_updates(state.critic[s], upd)
+
+    # Eq. (13) with the freshly updated critics.
+    def actor_loss_fn(policy: Params) -> tuple[jax.Array, jax.Array]:
+        mean, log_std = _policy_dist(config, act_dim, policy, batch["obs"])
+        a, logp = squashed_sample(mean, log_std, k_pi)
+        q = _stream_min(ensemble_apply([critic[s] for s in streams], batch["obs"], a), n_s)
+        loss = policy_loss(q[0], q[1] if n_s > 1 else None, logp, config.omega, alpha)
+        if "prior_action" in batch and config.prior_weight > 0:
+            loss = loss + config.prior_weight * policy_prior_loss(
+                jnp.tanh(mean), batch["prior_action"]
+            )
+        return loss, logp
+
+    (p_loss, logp), p_grads = jax.value_and_grad(actor_loss_fn, has_aux=True)(state.policy)
+    upd, policy_opt = _policy_tx(config).update(p_grads, state.policy_opt, state.policy)
+    policy = optax.apply_updates(state.policy, upd)
+
+    log_alpha, alpha_opt = state.log_alpha, state.alpha_opt
+    if config.auto_entropy:
+        h_target = -float(act_dim) if config.target_entropy is None else config.target_entropy
+        a_grad = jax.grad(alpha_loss)(state.log_alpha, logp, h_target)
+        upd, alpha_opt = _alpha_tx(config).update(a_grad, state.alpha_opt, state.log_alpha)
+        log_alpha = optax.apply_updates(state.log_alpha, upd)
+
+    tgt = dict(state.target)
+    for s in streams:
+        tgt[s] = polyak(state.target[s], critic[s], config.tau)
+
+    new_state = state.replace(
+        policy=policy,
+        policy_opt=policy_opt,
+        critic=critic,
+        target=tgt,
+        critic_opt=critic_opt,
+        log_alpha=log_alpha,
+        alpha_opt=alpha_opt,
+        norm=norm,
+        rng=rng,
+        step=state.step + 1,
+    )
+    metrics = {"policy_loss": p_loss, "entropy": -jnp.mean(logp), "alpha": alpha}
+    for i, s in enumerate(streams):
+        metrics[f"critic_loss_{s}"] = c_losses[i]
+        metrics[f"q_{s}"] = q_means[i]
+        metrics[f"reward_{s}"] = jnp.mean(rewards[s])
+    return new_state, metrics
+
+
+def policy_prior_loss(policy_action: jax.Array, prior_action: jax.Array) -> jax.Array:
+    """SAIL policy prior: squared distance of the policy mean action to the prior's action."""
+    return jnp.mean(jnp.sum((policy_action - jax.lax.stop_gradient(prior_action)) ** 2, -1))
+
+
+@partial(jax.jit, static_argnames="config", donate_argnums=0)
+def sac_update(state: SACState, batch: Batch, config: SACConfig) -> tuple[SACState, dict]:
+    """One SAC update (Eqs. 12-13). ``batch``: obs (design appended), action, reward (raw env
+    reward), next_obs, done (terminated, not truncated), and ``il_reward`` (raw) when
+    omega > 0; optional ``prior_action``. The input state is donated."""
+    return _sac_step(state, batch, config)
+
+
+def _scan(step_fn, state, batches):
+    def body(carry, b):
+        return step_fn(carry, b)
+
+    state, metrics = jax.lax.scan(body, state, batches)
+    return state, jax.tree_util.tree_map(lambda m: m[-1], metrics)
+
+
+@partial(jax.jit, static_argnames="config", donate_argnums=0)
+def sac_update_many(state: SACState, batches: Batch, config: SACConfig) -> tuple[SACState, dict]:
+    """K SAC updates in one compiled call; every array in ``batches`` has a leading K axis.
+    Returns the metrics of the last update."""
+    return _scan(lambda s, b: _sac_step(s, b, config), state, batches)
+
+
+# ---------------------------------------------------------------- acting / design objective
+
+
+@partial(jax.jit, static_argnames=("config", "deterministic"))
+def _act(
+    policy: Params, obs: jax.Array, key: jax.Array, config: SACConfig, deterministic: bool
+) -> jax.Array:
+    act_dim = policy_act_dim(policy)
+    mean, log_std = _policy_net(config, act_dim).apply(policy, obs)
+    if deterministic:
+        return jnp.tanh(mean)
+    return squashed_sample(mean, log_std, key)[0]
+
+
+def policy_act_dim(policy: Params) -> int:
+    """Action dimension read off the policy's output layer (it emits mean and log_std)."""
+    dense = policy["params"]["MLP_0"]
+    last = max(dense, key=lambda k: int(k.rsplit("_", 1)[1]))
+    return dense[last]["bias"].shape[0] // 2
+
+
+def act(
+    state_or_policy: SACState | Params,
+    obs: jax.Array,
+    key: jax.Array,
+    config: SACConfig,
+    deterministic: bool = False,
+) -> jax.Array:
+    """Action in [-1, 1] for obs of shape (obs_dim,) or (B, obs_dim); jitted per shape."""
+    policy = state_or_policy.policy if isinstance(state_or_policy, SACState) else state_or_policy
+    return _act(policy, obs, key, config, deterministic)
+
+
+def policy_mean_q(
+    state: SACState, obs: jax.Array, config: SACConfig
+) -> tuple[jax.Array, jax.Array | None]:
+    """Inner term of Eq. (14): (min_k Q_k^RL, min_k Q_k^IL) at the deterministic policy action
+    tanh(mean(obs)), for obs of shape (B, obs_dim). Pure; call it inside jit. The il value is
+    None when the state has no il critics."""
+    mean, _ = _policy_dist(config, state.act_dim, state.policy, obs)
+    streams = ("rl", "il") if state.has_il else ("rl",)
+    q = _stream_min(
+        ensemble_apply([state.critic[s] for s in streams], obs, jnp.tanh(mean)), len(streams)
+    )
+    return q[0], (q[1] if state.has_il else None)

@@ -1,0 +1,149 @@
+"""Algorithm 1 end to end on the smoke preset, and the properties the methods rely on."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+import cosil
+from cosil.coadapt.config import METHODS
+from cosil.coadapt.expert import expert_cache_path
+from cosil.coadapt.loop import CoDesignRun, Hooks
+from cosil.coadapt.presets import make_config
+
+
+def smoke(robot: str, method: str, tmp_path, **overrides):
+    config = make_config(robot, method, "smoke", cache_dir=str(tmp_path / "cache"), **overrides)
+    return CoDesignRun(config, Hooks(log=lambda _msg: None))
+
+
+def leaves_equal(a, b) -> bool:
+    return all(
+        np.array_equal(x, y)
+        for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True)
+    )
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("robot", ["halfcheetah", "walker", "humanoid", "go1"])
+def test_smoke_preset_runs_end_to_end(robot, method, tmp_path):
+    episodes = []
+    run = smoke(robot, method, tmp_path)
+    run.hooks.episode = episodes.append
+    designs = run.run()
+    c = run.config
+    assert run.progress.done
+    assert [d.design_id for d in designs] == list(range(c.bootstrap_designs + c.designs))
+    assert [d.phase for d in designs] == ["bootstrap"] * c.bootstrap_designs + ["optimised"] * (
+        c.designs
+    )
+    assert len(episodes) == len(designs) * c.episodes_per_design
+    space = run.env.design_space
+    for d in designs:
+        assert np.all(d.design >= space.low) and np.all(d.design <= space.high)
+        assert np.isfinite(d.score)
+        assert d.score == pytest.approx(max(d.env_returns))  # 3 episodes: the best 20% is 1
+    assert len({tuple(d.design) for d in designs}) == len(designs)
+    assert all(d.optimiser["evaluations"] > 0 for d in designs if d.phase == "optimised")
+    uses_il = method != "coadapt"
+    assert (run.demos is not None) == uses_il
+    assert all((e.il_return is not None) == uses_il for e in episodes)
+
+
+def test_coadapt_never_builds_imitation_parts(tmp_path):
+    run = smoke("halfcheetah", "coadapt", tmp_path)
+    run.run()
+    assert not run.learner.use_il
+    assert run.online.sail is None and run.demos is None and run.expert is None
+    assert set(run.population.critic) == {"rl"}
+    assert not expert_cache_path(run.config).exists()  # no expert was trained
+
+
+def test_no_update_methods_keep_the_initial_demonstrations(tmp_path):
+    for method in ("cosil-no-update", "coil"):
+        run = smoke("halfcheetah", method, tmp_path)
+        run.run()
+        with np.load(expert_cache_path(run.config)) as cached:
+            np.testing.assert_array_equal(run.demos.returns, cached["returns"])
+        assert run.demo_replacements == 0
+
+
+def test_cosil_replaces_worse_demonstrations_with_own_episodes(tmp_path):
+    run = smoke("halfcheetah", "cosil", tmp_path)
+    run.demos, run.expert = cosil.coadapt.expert.expert_demonstrations(
+        run.config, run.learner, run.make_env, lambda _m: None
+    )
+    run.demos.returns[:] = -1e9  # every own episode is better than these demonstrations
+    run.run()
+    assert run.demo_replacements > 0
+    assert np.sum(run.demos.returns > -1e9) == run.demo_replacements
+
+
+def test_design_change_reinitialises_the_individual_from_the_population(tmp_path):
+    run = smoke("walker", "cosil", tmp_path)
+    seen = []
+
+    def on_design(record, trained_policy):
+        seen.append(
+            (
+                leaves_equal(run.online.agent, run.population),
+                leaves_equal(trained_policy, run.population.policy),
+            )
+        )
+
+    run.hooks.design = on_design
+    run.run()
+    # After each design the individual agent (policy and both critics) equals the population
+    # agent, which the offline updates moved away from the policy trained online.
+    assert seen and all(copied and not same for copied, same in seen)
+
+
+def test_optimised_design_beats_random_designs_on_the_surrogate(tmp_path):
+    run = smoke("halfcheetah", "cosil", tmp_path, pso_particles=200, pso_iterations=60)
+    run.run()
+    objective = run.surrogate()
+    design, phase, info = run.optimise_design(objective)
+    assert phase == "optimised"
+    space = run.env.design_space
+    random_designs = np.random.default_rng(0).uniform(space.low, space.high, (1000, space.shape[0]))
+    best_random = float(np.max(objective(jax.numpy.asarray(random_designs, np.float32))))
+    chosen = float(objective(jax.numpy.asarray(design[None], np.float32))[0])
+    assert chosen >= best_random - 1e-4 * abs(best_random)
+    assert np.all(design >= space.low) and np.all(design <= space.high)
+
+
+def test_alternating_random_designs(tmp_path):
+    run = smoke("halfcheetah", "coadapt", tmp_path, designs=3, alternate_random=True)
+    phases = [d.phase for d in run.run()]
+    assert phases == ["bootstrap", "optimised", "random", "optimised"]
+    assert [d.optimiser is None for d in run.designs] == [True, False, True, False]
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("omega", 1.5, "omega = 1.5"),
+        ("episodes_per_design", 0, "episodes_per_design = 0"),
+        ("designs", -1, "designs = -1"),
+        ("optimiser", "bayes", "optimiser = 'bayes'"),
+        ("markers", ("hand",), "markers"),
+    ],
+)
+def test_bad_config_values_name_field_value_and_allowed(field, value, message):
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        make_config("walker", "cosil", "smoke", **{field: value})
+
+
+def test_method_presets():
+    assert make_config("walker", "coadapt").omega == 0.0
+    coil = make_config("walker", "coil")
+    assert (coil.omega, coil.omega_opt, coil.update_demos) == (1.0, 1.0, False)
+    cosil_cfg = make_config("walker", "cosil")
+    assert (cosil_cfg.omega, cosil_cfg.episodes_per_design, cosil_cfg.demos) == (0.2, 200, 20)
+    assert make_config("humanoid", "cosil").markers == ("foot", "hand")
+    assert make_config("go1", "cosil").max_episode_steps == 600
+    with pytest.raises(ValueError, match="robot = 'dog'"):
+        make_config("dog")
+    with pytest.raises(ValueError, match="coadapt uses omega = 0"):
+        make_config("walker", "coadapt", omega=0.2)

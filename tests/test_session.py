@@ -1,0 +1,168 @@
+"""Runs that survive: SIGKILL anywhere, SIGTERM, corrupt checkpoints, refusing to overwrite."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosil.coadapt.presets import make_config
+from cosil.experiment.atomic import TMP_SUFFIX
+from cosil.experiment.session import load_state, resume, train
+
+ROBOT, METHOD = "halfcheetah", "cosil"
+FLAGS = ["--preset", "smoke", "--checkpoint-minutes", "1e-6"]  # a checkpoint every episode
+
+
+def config(tmp_path: Path):
+    return make_config(
+        ROBOT, METHOD, "smoke", cache_dir=str(tmp_path / "cache"), checkpoint_minutes=1e-6
+    )
+
+
+def cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "cosil.cli", *args]
+
+
+def cli_train(out: Path, cache: Path) -> list[str]:
+    return cli(
+        "train", ROBOT, "--method", METHOD, *FLAGS, "--out", str(out), "--cache-dir", str(cache)
+    )
+
+
+def results(run_dir: Path) -> tuple[list, list, list[np.ndarray]]:
+    designs = [json.loads(line) for line in (run_dir / "designs.jsonl").read_text().splitlines()]
+    state = load_state(run_dir)
+    return (
+        [d["score"] for d in designs],
+        [d["design"] for d in designs],
+        state["population"] + state["individual"] + state["sail"],
+    )
+
+
+def assert_same_results(a: Path, b: Path) -> None:
+    scores_a, designs_a, params_a = results(a)
+    scores_b, designs_b, params_b = results(b)
+    assert scores_a == scores_b
+    assert designs_a == designs_b
+    assert all(np.array_equal(x, y) for x, y in zip(params_a, params_b, strict=True))
+    metrics_a = (a / "metrics.csv").read_text().splitlines()
+    metrics_b = (b / "metrics.csv").read_text().splitlines()
+    assert len(metrics_a) == len(metrics_b)
+    strip = [[line.rsplit(",", 1)[0]] for line in metrics_a]  # all but the wall time
+    assert strip == [[line.rsplit(",", 1)[0]] for line in metrics_b]
+
+
+def metric_rows(run_dir: Path) -> int:
+    path = run_dir / "metrics.csv"
+    return max(0, len(path.read_text().splitlines()) - 1) if path.exists() else 0
+
+
+def writing_checkpoint(run_dir: Path) -> bool:
+    return any(p.name.endswith(TMP_SUFFIX) for p in run_dir.rglob("*"))
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("reference")
+    train(config(tmp), tmp / "run", interactive=False)
+    return tmp / "run"
+
+
+def kill_when(cmd: list[str], run_dir: Path, ready, timeout: float = 300) -> bool:
+    """Start ``cmd``; SIGKILL it once ``ready(run_dir)``. False if it finished first."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + timeout
+    while proc.poll() is None and time.monotonic() < deadline:
+        if ready(run_dir):
+            proc.kill()
+            proc.wait()
+            return True
+        time.sleep(0.001)
+    proc.wait(timeout=timeout)
+    return False
+
+
+def test_sigkill_at_random_points_then_resume_is_bit_exact(reference, tmp_path):
+    cache = reference.parent / "cache"
+    run_dir = tmp_path / "run"
+    rng = np.random.default_rng(0)
+    late = int(rng.integers(4, metric_rows(reference) - 1))
+    kill_points = [
+        lambda d: metric_rows(d) >= 1,  # during the first design
+        writing_checkpoint,  # in the middle of writing a checkpoint
+        lambda d: metric_rows(d) >= late,  # a random later episode
+    ]
+    cmd = cli_train(run_dir, cache)
+    killed = 0
+    for ready in kill_points:
+        killed += kill_when(cmd, run_dir, ready)
+        cmd = cli("resume", str(run_dir))
+    subprocess.run(cmd, check=True, capture_output=True)
+    assert killed >= 2
+    assert (run_dir / "status").read_text().startswith("completed")
+    assert_same_results(reference, run_dir)
+
+
+def test_sigterm_checkpoints_and_exits_cleanly_then_a_corrupt_newest_checkpoint_falls_back(
+    reference, tmp_path
+):
+    cache = reference.parent / "cache"
+    run_dir = tmp_path / "run"
+    proc = subprocess.Popen(
+        cli_train(run_dir, cache), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    while metric_rows(run_dir) < 4 and proc.poll() is None:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0, out
+    assert "stopping on SIGTERM" in (run_dir / "log.txt").read_text()
+    assert (run_dir / "status").read_text().startswith("running")
+    rows = metric_rows(run_dir)
+    assert rows < metric_rows(reference)
+
+    checkpoints = sorted((run_dir / "checkpoints").glob("ckpt-*.cosil"))
+    assert len(checkpoints) == 2  # the last two are kept
+    newest = checkpoints[-1]
+    data = bytearray(newest.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    newest.write_bytes(bytes(data))
+    resume(run_dir, interactive=False)
+    log = (run_dir / "log.txt").read_text()
+    assert f"skipping checkpoint {newest.name}" in log
+    assert (run_dir / "status").read_text().startswith("completed")
+    assert_same_results(reference, run_dir)
+
+
+def test_train_refuses_an_existing_run_and_resume_of_a_completed_run_says_so(reference, tmp_path):
+    cache = reference.parent / "cache"
+    before = (reference / "metrics.csv").read_text()
+    refused = subprocess.run(cli_train(reference, cache), capture_output=True, text=True)
+    assert refused.returncode != 0
+    assert "cosil resume" in refused.stderr
+    assert (reference / "metrics.csv").read_text() == before
+    done = subprocess.run(cli("resume", str(reference)), capture_output=True, text=True)
+    assert done.returncode == 0
+    assert "already complete" in done.stdout
+    assert (reference / "metrics.csv").read_text() == before
+
+
+def test_unwritable_output_fails_before_any_work(tmp_path):
+    target = tmp_path / "file"
+    target.write_text("not a directory")
+    result = subprocess.run(
+        cli_train(target / "run", tmp_path),
+        capture_output=True,
+        text=True,
+        env={**os.environ, "CI": "true"},
+    )
+    assert result.returncode != 0
+    assert str(target) in result.stderr and "Traceback" not in result.stderr
