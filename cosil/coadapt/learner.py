@@ -135,7 +135,8 @@ class Learner:
 
     # ------------------------------------------------------------------------ acting
     def act(self, state: SACState, obs: np.ndarray, key: np.ndarray, deterministic=False):
-        action = act(state.policy, jnp.asarray(obs, jnp.float32), key, self.sac, deterministic)
+        # numpy in, numpy out: a jnp.asarray per step costs more than the policy itself.
+        action = act(state.policy, np.asarray(obs, np.float32), key, self.sac, deterministic)
         return np.asarray(action, dtype=np.float64)
 
     # ----------------------------------------------------------------------- updates

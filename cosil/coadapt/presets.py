@@ -45,7 +45,7 @@ SIZE_PRESETS: dict[str, dict[str, Any]] = {
     "quick": {
         "designs": 3,
         "bootstrap_designs": 2,
-        "episodes_per_design": 6,
+        "episodes_per_design": 5,
         "expert_episodes": 8,
         "demo_update_every": 3,
         "demo_candidates": 3,
