@@ -12,12 +12,19 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e ".[dev]"
 	touch $(STAMP)
 
+DEMO_RUN := runs/quick-halfcheetah
+
+# A short co-design of HalfCheetah (the quick preset, about a quarter of an hour on 2 cores),
+# then its report. Running it again continues or re-reports the same run.
 demo: $(STAMP)
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/cosil demo halfcheetah --out runs/demo
+	@if [ -d $(DEMO_RUN) ]; then $(BIN)/cosil resume $(DEMO_RUN); \
+	else $(BIN)/cosil train halfcheetah --method cosil --preset quick --out $(DEMO_RUN); fi
+	$(BIN)/cosil report $(DEMO_RUN) --out $(DEMO_RUN)/report
+	@echo "results: $(DEMO_RUN)/ (open $(DEMO_RUN)/report/index.html)"
 
 test: $(STAMP)
 	$(BIN)/ruff check .
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .

@@ -1,0 +1,403 @@
+"""Sweeps: a grid of real smoke runs on the local engine and on a loopback Ray instance, a sweep
+killed and rerun, and the scheduler's retry and shared-preparation bookkeeping."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from cosil.coadapt.presets import make_config
+from cosil.experiment import sweep as sweep_mod
+from cosil.experiment.rundir import RunDir
+from cosil.experiment.sweep import SweepSpec, add_sweep_parser, parse_seeds, plan_runs, run_sweep
+from cosil.experiment.sweep_engines import Outcome
+
+ROBOTS, METHODS, SEEDS = ("halfcheetah", "walker"), ("cosil", "coadapt"), (0, 1)
+NAMES = [f"{r}-{m}-seed{s}" for r in ROBOTS for m in METHODS for s in SEEDS]
+# The smoke preset, one optimised design after the bootstrap one: every step of Algorithm 1.
+FAST = ["--designs", "1"]
+
+
+def sweep_cmd(out: Path, *extra: str) -> list[str]:
+    return [
+        sys.executable, "-m", "cosil.experiment.sweep",
+        "--robots", *ROBOTS, "--methods", *METHODS, "--seeds", "0-1",
+        "--preset", "smoke", *FAST, "--out", str(out), *extra,
+    ]  # fmt: skip
+
+
+def env() -> dict[str, str]:
+    return {**os.environ, "CI": "true"}
+
+
+def run_results(run_dir: Path) -> tuple[list, list[str]]:
+    """What must not depend on the engine: each design's id, design, score and episodes, and
+    every metrics row but its wall time."""
+    designs = [json.loads(x) for x in (run_dir / "designs.jsonl").read_text().splitlines()]
+    keys = ("design_id", "design", "score", "episodes")
+    metrics = [line.rsplit(",", 1)[0] for line in (run_dir / "metrics.csv").read_text().split()]
+    return [{k: d[k] for k in keys} for d in designs], metrics
+
+
+def manifest(out: Path) -> dict:
+    return json.loads((out / "sweep.json").read_text())
+
+
+def status(run_dir: Path) -> str:
+    return (run_dir / "status").read_text().split("\n", 1)[0]
+
+
+def assert_all_completed(out: Path) -> list[dict[str, str]]:
+    for name in NAMES:
+        assert status(out / name) == "completed", name
+    with open(out / "summary.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["run"] for r in rows] == NAMES
+    assert all(r["state"] == "completed" for r in rows)
+    assert all(float(r["best_score"]) == float(r["best_score"]) for r in rows)  # a number
+    assert all(r["designs_done"] == r["designs_total"] == "2" for r in rows)
+    assert all(float(r["wall_time_s"]) > 0 for r in rows)
+    return rows
+
+
+@pytest.fixture(scope="module")
+def local_sweep(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("local") / "sweep"
+    done = subprocess.run(
+        sweep_cmd(out, "--parallel", "2"), capture_output=True, text=True, env=env(), timeout=600
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    (out / "console.txt").write_text(done.stdout)
+    return out
+
+
+# ----------------------------------------------------------------- real sweeps
+def test_local_sweep_completes_in_parallel_with_the_expert_trained_once(local_sweep):
+    out = local_sweep
+    assert_all_completed(out)
+    m = manifest(out)
+    attempts = [(a["start"], a["end"], a["cpus"]) for n in NAMES for a in m["runs"][n]["attempts"]]
+    assert len(attempts) == len(NAMES)  # one attempt each
+    # Each worker pinned to its own core: 2 of them on 2 cores.
+    assert all(cpus is not None and len(cpus) == 1 for _, _, cpus in attempts) or (
+        os.cpu_count() == 1
+    )
+    # Parallelism 2: some runs overlapped, never more than 2 at once.
+    events = sorted([(s, 1) for s, _, _ in attempts] + [(e, -1) for _, e, _ in attempts])
+    level, peak = 0, 0
+    for _, step in sorted(events, key=lambda x: (x[0], x[1])):
+        level += step
+        peak = max(peak, level)
+    assert peak == 2
+
+    # The expert of each (robot, seed) is computed once, in the sweep's preparation job; every
+    # imitation run finds it in the cache and coadapt needs none.
+    experts = sorted((out / ".cache" / "experts").glob("*.npz"))
+    assert len(experts) == len(ROBOTS) * len(SEEDS)
+    logs = [p.read_text() for p in (out / ".sweep" / "logs").glob("*.log")]
+    logs += [(out / n / "log.txt").read_text() for n in NAMES]
+    trained = sum(text.count("expert demonstrations (mean return") for text in logs)
+    assert trained == len(experts)
+    for name in NAMES:
+        log = (out / name / "log.txt").read_text()
+        assert ("expert demonstrations from the cache" in log) == ("-cosil-" in name), name
+    console = (out / "console.txt").read_text()
+    assert "completed" in console and "best score" in console
+
+
+def test_report_reads_a_sweep_directory(local_sweep, tmp_path):
+    from cosil.experiment.report import build_report
+
+    report = build_report([local_sweep], tmp_path / "report", strips=False, videos=False)
+    runs = sorted(Path(p).name for p in report.data["runs"])
+    assert runs == sorted(NAMES)  # run directories only: .cache and .sweep are not runs
+    assert (tmp_path / "report" / "index.html").is_file()
+
+
+def wait_for(predicate, proc: subprocess.Popen, timeout: float = 300) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert proc.poll() is None, "the sweep finished before it could be killed"
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.05)
+
+
+def test_killed_sweep_rerun_finishes_without_redoing_finished_runs(local_sweep, tmp_path):
+    out = tmp_path / "sweep"
+    proc = subprocess.Popen(
+        sweep_cmd(out, "--parallel", "2"),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=env(),
+        start_new_session=True,  # the sweep and its workers: one process group to kill
+    )
+
+    def completed() -> list[str]:
+        return [
+            n for n in NAMES if (out / n / "status").exists() and status(out / n) == "completed"
+        ]
+
+    try:
+        wait_for(lambda: len(completed()) >= 1, proc)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    finished = completed()
+    assert 1 <= len(finished) < len(NAMES)
+    stamps = {
+        n: [(out / n / f).stat().st_mtime_ns for f in ("status", "metrics.csv", "designs.jsonl")]
+        for n in finished
+    }
+    started = [n for n in NAMES if (out / n / "meta.json").exists()]
+
+    rerun = subprocess.run(
+        sweep_cmd(out, "--parallel", "2"), capture_output=True, text=True, env=env(), timeout=600
+    )
+    assert rerun.returncode == 0, rerun.stdout + rerun.stderr
+    assert_all_completed(out)
+    m = manifest(out)
+    for n in finished:  # not redone: untouched files, a single attempt
+        assert [
+            (out / n / f).stat().st_mtime_ns for f in ("status", "metrics.csv", "designs.jsonl")
+        ] == stamps[n]
+        assert len(m["runs"][n]["attempts"]) == 1
+    for n in set(started) - set(finished):  # interrupted, then resumed in its directory
+        outcomes = [a["outcome"] for a in m["runs"][n]["attempts"]]
+        assert outcomes == ["interrupted", "completed"], (n, outcomes)
+        assert m["runs"][n]["attempts"][1]["action"] == "resume"
+    # Resumed or not, every run ends exactly where the uninterrupted sweep's run ended.
+    for n in NAMES:
+        assert run_results(out / n) == run_results(local_sweep / n), n
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def ray_head():
+    pytest.importorskip("ray", reason="Ray is not installed (pip install 'cosil[ray]')")
+    ray_bin = Path(sys.executable).with_name("ray")
+    port = free_port()
+    # Ray's socket paths must stay under 107 characters: a short directory of its own.
+    temp_dir = tempfile.mkdtemp(prefix="cosil-ray-")
+    head = subprocess.Popen(
+        [
+            str(ray_bin), "start", "--head", "--block", "--node-ip-address=127.0.0.1",
+            f"--port={port}", "--num-cpus=2", "--num-gpus=0", "--include-dashboard=false",
+            "--disable-usage-stats", "--object-store-memory=200000000",
+            f"--temp-dir={temp_dir}",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env={**env(), "RAY_USAGE_STATS_ENABLED": "0"},
+        start_new_session=True,  # every Ray process it starts is in this session
+    )  # fmt: skip
+    address = f"127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 120
+        while True:
+            assert head.poll() is None, "ray start exited"
+            probe = subprocess.run(
+                [str(ray_bin), "status", f"--address={address}"], capture_output=True, env=env()
+            )
+            if probe.returncode == 0:
+                break
+            assert time.monotonic() < deadline, "the Ray head did not come up"
+            time.sleep(1)
+        yield address
+    finally:
+        head.terminate()  # --block: ray start stops the processes it started
+        try:
+            head.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            head.kill()
+            head.wait()
+        # Ray's processes stay in the process group of `ray start` (its session): none may
+        # outlive the test; whatever is slow to go is killed through that group.
+        deadline = time.monotonic() + 30
+        try:
+            while True:
+                os.killpg(head.pid, signal.SIGKILL if time.monotonic() > deadline else 0)
+                time.sleep(0.5)
+        except ProcessLookupError:
+            pass
+        shutil.rmtree(temp_dir, ignore_errors=True)
+
+
+def test_ray_sweep_on_loopback_matches_the_local_engine(local_sweep, ray_head, tmp_path):
+    out = tmp_path / "sweep"
+    done = subprocess.run(
+        sweep_cmd(out, "--engine", "ray", "--address", ray_head, "--cpus-per-run", "1"),
+        capture_output=True,
+        text=True,
+        env=env(),
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "ray at 127.0.0.1" in done.stdout
+    assert_all_completed(out)
+    assert len(list((out / ".cache" / "experts").glob("*.npz"))) == len(ROBOTS) * len(SEEDS)
+    for n in NAMES:
+        assert run_results(out / n) == run_results(local_sweep / n), n
+
+
+# ------------------------------------------------------------ grid and command line
+def test_seed_syntax():
+    assert parse_seeds(["0-3"]) == [0, 1, 2, 3]
+    assert parse_seeds(["0", "2", "5-6", "2"]) == [0, 2, 5, 6]
+    assert parse_seeds(["1,3"]) == [1, 3]
+    for bad in ("x", "3-1", "-1", ""):
+        with pytest.raises(ValueError, match="seeds"):
+            parse_seeds([bad])
+
+
+def test_parser_builds_the_grid_and_config_overrides(tmp_path):
+    parser = argparse.ArgumentParser(prog="cosil")
+    add_sweep_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(
+        ["sweep", "--robots", "walker", "--methods", "coil", "cosil", "--out", str(tmp_path),
+         "--preset", "smoke", "--designs", "1", "--episodes-per-design", "2"]
+    )  # fmt: skip
+    spec = sweep_mod.spec_from_args(args)
+    assert (spec.robots, spec.methods, spec.seeds) == (["walker"], ["coil", "cosil"], [0, 1, 2, 3])
+    assert spec.overrides == {"designs": 1, "episodes_per_design": 2}
+    runs = plan_runs(spec)
+    assert [r.name for r in runs][:2] == ["walker-coil-seed0", "walker-coil-seed1"]
+    assert runs[0].config.designs == 1 and runs[0].config.episodes_per_design == 2
+    assert runs[0].config.cache_dir == str(tmp_path.resolve() / ".cache")
+    assert runs[0].path == tmp_path.resolve() / "walker-coil-seed0"
+
+
+@pytest.mark.parametrize(
+    ("flag", "value", "allowed"),
+    [("--robots", "hopper", "halfcheetah"), ("--methods", "sac", "coadapt")],
+)
+def test_unknown_names_fail_at_once(tmp_path, capsys, flag, value, allowed):
+    args = ["--robots", "walker", "--methods", "cosil", "--out", str(tmp_path / "s")]
+    args[args.index(flag) + 1] = value
+    assert sweep_mod.main(args) == 2
+    err = capsys.readouterr().err
+    assert repr(value) in err and allowed in err and "Traceback" not in err
+    assert not (tmp_path / "s").exists()  # no work, not even the directory
+
+
+def test_a_changed_config_is_refused_before_any_work(tmp_path):
+    spec = SweepSpec(["walker"], ["coadapt"], [0], tmp_path / "s", preset="smoke")
+    other = make_config("walker", "coadapt", "smoke", 0, designs=7)
+    RunDir.create(tmp_path / "s" / "walker-coadapt-seed0", other.to_dict())
+    with pytest.raises(ValueError, match=r"walker-coadapt-seed0.*designs: stored 7, now 2"):
+        plan_runs(spec)
+
+
+def test_workers_share_the_cores_without_oversubscribing(tmp_path, monkeypatch):
+    monkeypatch.setattr(sweep_mod, "_cores", lambda: 8)
+    spec = lambda **kw: SweepSpec(["walker"], ["cosil"], [0], tmp_path, **kw)  # noqa: E731
+    assert spec().resources() == (8, 1)
+    assert spec(parallel=2).resources() == (2, 4)
+    assert spec(cpus_per_run=3).resources() == (2, 3)
+    assert spec(engine="ray").resources() == (None, 1)
+    with pytest.raises(ValueError, match="address"):
+        spec(address="127.0.0.1:6379")  # only with engine ray
+
+
+# ------------------------------------------------- scheduler with a scripted engine
+class ScriptedEngine:
+    """Stands in for the local engine: each job "runs" at once with a scripted outcome."""
+
+    name = "scripted"
+
+    def __init__(self, fail: dict[str, int]) -> None:
+        self.fail = dict(fail)  # run name -> how many attempts fail before one succeeds
+        self.parallel = 2
+        self.done: list = []
+        self.jobs: list = []
+
+    def describe(self) -> str:
+        return "scripted"
+
+    def capacity(self) -> int:
+        return self.parallel - len(self.done)
+
+    def inflight(self) -> int:
+        return len(self.done)
+
+    def submit(self, job) -> None:
+        self.jobs.append(job)
+        if job.kind == "prepare":
+            Path(job.result_path).parent.mkdir(parents=True, exist_ok=True)
+            Path(job.result_path).write_text(json.dumps({"paths": []}))
+            self.done.append((job, Outcome(0, 0.5, "host", [0])))
+            return
+        path = Path(job.payload["run_dir"])
+        run = RunDir(path) if path.exists() else RunDir.create(path, job.payload["config"])
+        failing = self.fail.get(job.name, 0) > 0
+        self.fail[job.name] = self.fail.get(job.name, 0) - 1
+        run.set_status("failed" if failing else "completed", "scripted")
+        self.done.append((job, Outcome(1 if failing else 0, 0.5, "host", [0])))
+
+    def wait(self, timeout: float):
+        done, self.done = self.done, []
+        return done
+
+    def stop(self) -> None:
+        pass
+
+    def kill(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def test_failed_runs_are_retried_up_to_the_limit_across_reruns(tmp_path, monkeypatch):
+    from rich.console import Console
+
+    spec = SweepSpec(["walker"], ["cosil", "coadapt"], [0, 1], tmp_path / "s", preset="smoke")
+    spec.retries = 1
+    engine = ScriptedEngine({"walker-cosil-seed0": 99, "walker-coadapt-seed1": 1})
+    monkeypatch.setattr(sweep_mod, "make_engine", lambda *a: engine)
+    console = Console(file=open(os.devnull, "w"))  # noqa: SIM115
+
+    result = run_sweep(spec, console=console, live=False)
+    states = {r["run"]: (r["state"], r["attempts"]) for r in result.rows}
+    assert states == {
+        "walker-cosil-seed0": ("failed", 2),  # 1 + retries attempts, then given up
+        "walker-cosil-seed1": ("completed", 1),
+        "walker-coadapt-seed0": ("completed", 1),
+        "walker-coadapt-seed1": ("completed", 2),  # failed once, retried
+    }
+    assert not result.ok
+    # One preparation job per (robot, seed), each with the distinct configs of its group.
+    preps = [j for j in engine.jobs if j.kind == "prepare"]
+    assert sorted(j.name for j in preps) == ["walker-seed0", "walker-seed1"]
+    assert all({c["method"] for c in j.payload["configs"]} == {"cosil", "coadapt"} for j in preps)
+    # Prepare jobs come before the runs of their group.
+    order = [j.name for j in engine.jobs]
+    assert order.index("walker-seed0") < order.index("walker-cosil-seed0")
+
+    engine.jobs.clear()
+    result = run_sweep(spec, console=console, live=False)
+    assert engine.jobs == []  # completed runs skipped, the given-up one not retried
+    row = next(r for r in result.rows if r["run"] == "walker-cosil-seed0")
+    assert row["state"] == "failed" and "gave up after 2 failures" in row["detail"]
+    spec.retries = 2  # a higher limit on the rerun gives the failed run one more attempt
+    run_sweep(spec, console=console, live=False)
+    assert [j.name for j in engine.jobs if j.kind == "run"] == ["walker-cosil-seed0"]
+    assert [j.name for j in engine.jobs if j.kind == "prepare"] == []  # shared data is ready
+    summary = json.loads((tmp_path / "s" / "summary.json").read_text())["runs"]
+    assert [r["attempts"] for r in summary if r["run"] == "walker-cosil-seed0"] == [3]
