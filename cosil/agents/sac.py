@@ -182,6 +182,16 @@ def init_sac(
         raise ValueError(f"obs_dim={obs_dim}, act_dim={act_dim}; both must be > 0")
     if config.omega > 0 and not use_il:
         raise ValueError(f"SACConfig.omega={config.omega} > 0 needs use_il=True")
+    state = _build_sac(key, obs_dim, act_dim, config, use_il)
+    # Distinct buffers for every leaf, so the donating updates never see an aliased input.
+    return jax.tree_util.tree_map(lambda x: jnp.array(x, copy=True), state)
+
+
+@partial(jax.jit, static_argnames=("obs_dim", "act_dim", "config", "use_il"))
+def _build_sac(
+    key: jax.Array, obs_dim: int, act_dim: int, config: SACConfig, use_il: bool
+) -> SACState:
+    # One compiled initialiser: eager flax init would compile every layer shape separately.
     streams = ("rl", "il") if use_il else ("rl",)
     k_pol, k_rl, k_il, k_rng = jax.random.split(key, 4)
     obs0, act0 = jnp.zeros((1, obs_dim)), jnp.zeros((1, act_dim))
@@ -203,8 +213,7 @@ def init_sac(
         obs_dim=obs_dim,
         act_dim=act_dim,
     )
-    # Distinct buffers for every leaf, so the donating updates never see an aliased input.
-    return jax.tree_util.tree_map(lambda x: jnp.array(x, copy=True), state)
+    return state
 
 
 # ---------------------------------------------------------------- losses

@@ -124,19 +124,25 @@ def init_sail(
     """Initialise rho (and the prior nets when ``config.use_prior``; then act_dim is needed)."""
     if feat_dim <= 0:
         raise ValueError(f"feat_dim={feat_dim}; must be > 0")
+    if config.use_prior and not act_dim:
+        raise ValueError("init_sail: act_dim must be given when SailConfig.use_prior")
+    state = _build_sail(key, feat_dim, config, act_dim)
+    return jax.tree_util.tree_map(lambda x: jnp.array(x, copy=True), state)
+
+
+@partial(jax.jit, static_argnames=("feat_dim", "config", "act_dim"))
+def _build_sail(key: jax.Array, feat_dim: int, config: SailConfig, act_dim: int | None):
+    # One compiled initialiser instead of one eager compile per layer shape.
     k_rho, k_inv, k_fwd, k_rng = jax.random.split(key, 4)
     params = _rho_net(config).init(k_rho, jnp.zeros((1, 2 * feat_dim)))
     prior = None
     if config.use_prior:
-        if not act_dim:
-            raise ValueError("init_sail: act_dim must be given when SailConfig.use_prior")
         inv = MLP(config.prior_hidden_sizes, act_dim).init(
             k_inv, jnp.zeros((1, 2 * feat_dim + config.design_dim))
         )
         fwd = MLP(config.prior_hidden_sizes, feat_dim).init(k_fwd, jnp.zeros((1, feat_dim)))
         prior = PriorState(inv, _prior_tx(config).init(inv), fwd, _prior_tx(config).init(fwd))
-    state = SailState(params, _tx(config).init(params), k_rng, jnp.zeros((), jnp.int32), prior)
-    return jax.tree_util.tree_map(lambda x: jnp.array(x, copy=True), state)
+    return SailState(params, _tx(config).init(params), k_rng, jnp.zeros((), jnp.int32), prior)
 
 
 def rho(params: Params, x: jax.Array, config: SailConfig) -> jax.Array:
