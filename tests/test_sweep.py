@@ -7,6 +7,7 @@ import argparse
 import csv
 import json
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -195,6 +196,10 @@ def ray_head():
     port = free_port()
     # Ray's socket paths must stay under 107 characters: a short directory of its own.
     temp_dir = tempfile.mkdtemp(prefix="cosil-ray-")
+    # Ray's token authentication stays on, with a throwaway token of this test's own.
+    token = Path(temp_dir) / "token"
+    token.write_text(secrets.token_hex(32))
+    os.environ["RAY_AUTH_TOKEN_PATH"] = str(token)  # for the head and the sweep it runs
     head = subprocess.Popen(
         [
             str(ray_bin), "start", "--head", "--block", "--node-ip-address=127.0.0.1",
@@ -236,6 +241,7 @@ def ray_head():
                 time.sleep(0.5)
         except ProcessLookupError:
             pass
+        os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
         shutil.rmtree(temp_dir, ignore_errors=True)
 
 

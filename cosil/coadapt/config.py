@@ -94,7 +94,14 @@ class CoDesignConfig:
     # --- bookkeeping
     score_top_fraction: float = _f(0.2, "a design's score: mean of its best fraction of episodes")
     checkpoint_minutes: float = _f(10.0, "minutes between checkpoints within a design")
-    cache_dir: str = _f("", "where expert demonstrations are cached (default ~/.cache/cosil)")
+    cache_dir: str = _f(
+        "", "where experts and bootstrap designs are cached (default ~/.cache/cosil)"
+    )
+    share_bootstrap: bool = _f(
+        True,
+        "reuse the cached bootstrap designs of runs with the same robot, seed and settings "
+        "(identical results: the bootstrap is plain SAC for every method)",
+    )
 
     def __post_init__(self) -> None:
         _validate(self)

@@ -179,20 +179,22 @@ class Learner:
         n: int,
         everything: ReplayBuffer,
         chunk: int = 500,
+        imitate: bool = True,
     ) -> tuple[SACState, dict]:
         """n updates of the population agent on P (lines 14-17), in compiled chunks of one
-        size (n rounds up to whole chunks, so one compiled function serves every design)."""
+        size (n rounds up to whole chunks, so one compiled function serves every design);
+        ``imitate=False``: plain SAC (the bootstrap designs)."""
         metrics: dict = {}
         done, k = 0, max(1, min(chunk, n))
         while done < n:
             batches = everything.sample_stacked(rng, k, self.sac.batch_size)
-            if self.use_il:
+            if self.use_il and imitate:
                 experts = demos.sample(rng, self.sail.batch_size, k)
                 state, metrics = population_update_many(
                     state, sail.params, batches, experts, self.sac, self.sail
                 )
             else:
-                state, metrics = sac_update_many(state, batches, self.sac)
+                state, metrics = sac_update_many(state, batches, self.sac_rl_only)
             done += k
         return state, metrics
 

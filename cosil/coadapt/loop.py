@@ -88,6 +88,8 @@ class Progress:
     phase: str = "bootstrap"
     optimiser: dict | None = None
     design_returns: list[float] = field(default_factory=list)
+    #: whether the current design was opened (population trained, design chosen)
+    opened: bool = True
     done: bool = False
 
 
@@ -145,12 +147,17 @@ class CoDesignRun:
             self.demos, self.expert = expert_demonstrations(
                 config, self.learner, self.make_env, log
             )
-        while not self.progress.done:
+        p = self.progress
+        while not p.done:
+            if not p.opened:
+                self._open_design()
+                if self._at_boundary(design_end=True):
+                    return self.designs
             if self._at_boundary(design_end=False):
                 return self.designs
             self._episode()
-            if self.progress.design_episode == config.episodes_per_design:
-                self._end_design()
+            if p.design_episode == config.episodes_per_design:
+                self._close_design()
                 if self._at_boundary(design_end=True):
                     return self.designs
         return self.designs
@@ -176,7 +183,7 @@ class CoDesignRun:
         )
         self.start_obs[p.episode] = episode.start_obs
         il_return = None
-        if self.learner.use_il:
+        if self.learner.use_il and not bootstrap:  # bootstrap designs are the same for all
             il_return = self.learner.episode_imitation_return(
                 self.online.sail, self.demos, episode.features, self.rng
             )
@@ -200,6 +207,8 @@ class CoDesignRun:
 
     def _demo_update_due(self) -> bool:
         c, e = self.config, self.progress.design_episode
+        if self.progress.design_id < c.bootstrap_designs:
+            return False
         return bool(c.update_demos and c.demo_update_every and e % c.demo_update_every == 0)
 
     def _update_demos(self) -> int:
@@ -212,7 +221,8 @@ class CoDesignRun:
         self.demo_replacements += replaced
         return replaced
 
-    def _end_design(self) -> None:
+    def _close_design(self) -> None:
+        """The design's episodes are done: record it; P <- C (line 13); C <- {} (line 23)."""
         config, p, log = self.config, self.progress, self.hooks.log
         record = DesignRecord(
             design_id=p.design_id,
@@ -224,46 +234,50 @@ class CoDesignRun:
             optimiser=p.optimiser,
             wall_time=time.time(),
         )
-        # Lines 13-19: P <- C; U_pop offline updates; the individual agent <- population agent.
         self.everything.add_batch(
             {k: a[: len(self.current)] for k, a in self.current.arrays.items()}
         )
         self.p_rows += len(self.current)
-        trained_policy = self.online.agent.policy
-        n_pop = config.pop_updates or self.online.updates
-        if n_pop > 0 and len(self.everything) >= config.batch_size:
-            self.population, _ = self.learner.population_updates(
-                self.population, self.online.sail, self.demos, self.rng, n_pop, self.everything
-            )
-        self.online.agent = self.learner.copy_agent(self.population)
-        self.online.updates = 0
-        self.online.since_update = 0
+        self.current.ptr = self.current.size = 0
         self.designs.append(record)
         log(
             f"design {p.design_id} ({p.phase}) {np.round(self.design, 3).tolist()}: "
             f"score {record.score:.1f} over {record.episodes} episodes"
         )
         if self.hooks.design:
-            self.hooks.design(record, trained_policy)
-
+            self.hooks.design(record, self.online.agent.policy)
         p.design_id += 1
         p.design_episode = 0
         p.design_returns = []
-        self.current.ptr = self.current.size = 0  # line 23: C <- {}
-        if p.design_id >= self.total_designs:
-            p.done = True
-            return
-        # Line 22: re-select the demonstrations; then the SAIL critic's offline pre-training.
-        if self.learner.use_il:
+        p.opened = False
+        p.done = p.design_id >= self.total_designs
+
+    def _open_design(self) -> None:
+        """Lines 14-22 before the next design: U_pop population updates on P, the individual
+        agent <- population agent, the demonstrations re-selected and the SAIL critic
+        pre-trained, and the next design chosen. Bootstrap designs use plain SAC only, so
+        they are the same for every method (and can be shared between runs)."""
+        config, p = self.config, self.progress
+        imitate = self.learner.use_il and p.design_id >= config.bootstrap_designs
+        n_pop = config.pop_updates or self.online.updates
+        if n_pop > 0 and len(self.everything) >= config.batch_size:
+            self.population, _ = self.learner.population_updates(
+                self.population, self.online.sail, self.demos, self.rng, n_pop,
+                self.everything, imitate=imitate,
+            )  # fmt: skip
+        self.online.agent = self.learner.copy_agent(self.population)
+        self.online.updates = 0
+        self.online.since_update = 0
+        if imitate:
             if config.update_demos:
                 self._update_demos()
             self.online.sail, _ = self.learner.sail_pretrain(
                 self.online.sail, self.demos, self.rng, self.everything
             )
         self.recent.clear()
-        # Line 21: the next design.
         self.design, p.phase, p.optimiser = self._next_design()
         self.env.set_design(self.design)
+        p.opened = True
 
     # ----------------------------------------------------------------------- Eq. (14)
     def _next_design(self) -> tuple[np.ndarray, str, dict | None]:
@@ -345,12 +359,23 @@ class CoDesignRun:
             "designs": [dataclasses.asdict(d) for d in self.designs],
         }
 
-    def load_state_dict(self, state: dict[str, Any], p_rows: dict[str, np.ndarray]) -> None:
-        """Continue from ``state_dict()``; ``p_rows`` holds P's last ``capacity`` rows."""
-        self.population = _restore(self.population, state["population"])
-        self.online.agent = _restore(self.online.agent, state["individual"])
-        if state["sail"] is not None:
-            self.online.sail = _restore(self.online.sail, state["sail"])
+    def load_state_dict(
+        self, state: dict[str, Any], p_rows: dict[str, np.ndarray], bootstrap: bool = False
+    ) -> None:
+        """Continue from ``state_dict()``; ``p_rows`` holds P's last ``capacity`` rows.
+
+        ``bootstrap``: ``state`` is a shared bootstrap (a plain-SAC run stopped after its
+        bootstrap designs): it gives the agents' policy and RL critics; this run keeps its own
+        untouched imitation parts, exactly what it would have had after the same bootstrap."""
+        if bootstrap:
+            template = self.learner.init_expert(jax.random.PRNGKey(0))
+            self.population = _with_rl(self.population, _restore(template, state["population"]))
+            self.online.agent = _with_rl(self.online.agent, _restore(template, state["individual"]))
+        else:
+            self.population = _restore(self.population, state["population"])
+            self.online.agent = _restore(self.online.agent, state["individual"])
+            if state["sail"] is not None:
+                self.online.sail = _restore(self.online.sail, state["sail"])
         self.online.since_update, self.online.updates, self.online.steps = state["online"]
         self.key = jax.numpy.asarray(state["key"])
         self.rng.bit_generator.state = state["rng"]
@@ -369,14 +394,33 @@ class CoDesignRun:
             self.everything.arrays[k][idx] = a
         self.everything.ptr, self.everything.size = self.p_rows % cap, min(self.p_rows, cap)
         self.start_obs[: len(state["start_obs"])] = state["start_obs"]
-        if state["demos"] is not None:
-            self.demos = Demonstrations(state["demos"]["episodes"], state["demos"]["returns"])
-        self.expert = state["expert"]
+        if not bootstrap:
+            if state["demos"] is not None:
+                self.demos = Demonstrations(state["demos"]["episodes"], state["demos"]["returns"])
+            self.expert = state["expert"]
+            self.demo_replacements = int(state["demo_replacements"])
         self.recent.clear()
         self.recent.extend((f, r) for f, r in state["recent"])
-        self.demo_replacements = int(state["demo_replacements"])
         self.progress = Progress(**state["progress"])
+        if bootstrap:  # the bootstrap run ended there; this run goes on to its own designs
+            self.progress.done = self.progress.design_id >= self.total_designs
         self.designs = [DesignRecord(**d) for d in state["designs"]]
+
+
+def _with_rl(own: Any, rl: Any) -> Any:
+    """``own`` with the policy, RL critics and shared counters of the RL-only state ``rl``."""
+    return own.replace(
+        policy=rl.policy,
+        policy_opt=rl.policy_opt,
+        critic={**own.critic, "rl": rl.critic["rl"]},
+        target={**own.target, "rl": rl.target["rl"]},
+        critic_opt={**own.critic_opt, "rl": rl.critic_opt["rl"]},
+        log_alpha=rl.log_alpha,
+        alpha_opt=rl.alpha_opt,
+        norm={**own.norm, "rl": rl.norm["rl"]},
+        rng=rl.rng,
+        step=rl.step,
+    )
 
 
 def _leaves(tree: Any) -> list[np.ndarray]:

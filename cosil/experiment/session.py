@@ -108,9 +108,7 @@ class Session:
         }
         self.checkpoints.save(run.progress.episode, state, meta=meta)
         self.last_checkpoint = time.monotonic()
-        self.logger.info(
-            f"checkpoint at episode {run.progress.episode}", extra={FILE_ONLY: True}
-        )
+        self.logger.info(f"checkpoint at episode {run.progress.episode}", extra={FILE_ONLY: True})
 
     def restore(self) -> bool:
         """Load the newest valid checkpoint; False when there is none (a fresh start)."""
@@ -129,6 +127,36 @@ class Session:
         self.design_log.truncate_to(meta["design_rows"])
         self.logger.info(f"resumed from the checkpoint at episode {step}")
         return True
+
+    def adopt_bootstrap(self, path: Path) -> None:
+        """Start from the shared bootstrap run at ``path`` (see cosil.coadapt.shared)."""
+        import csv
+        import json
+        import shutil
+
+        from cosil.experiment.checkpoint import read_meta
+
+        manager = CheckpointManager(path)
+        step, state = manager.load_latest()
+        meta = read_meta(manager.path_for(step))
+        store = ChunkedArrayStore(path / "buffers" / "P", meta["p_manifest"])
+        n = meta["p_manifest"]["n_rows"]
+        keep = min(n, self.run.everything.capacity)
+        self.run.load_state_dict(state, store.load(n, start=n - keep), bootstrap=True)
+        with open(path / "metrics.csv", newline="") as f:
+            for row in list(csv.DictReader(f))[: meta["metrics_rows"]]:
+                self.episodes.append(row)
+        lines = (path / "designs.jsonl").read_text().splitlines()[: meta["design_rows"]]
+        for line in lines:
+            record = json.loads(line)
+            fields = ("design_id", "design", "score", "episodes", "optimiser")
+            values = [record.pop(k) for k in fields]
+            self.design_log.append(*values, **record)
+        (self.run_dir.path / "policies").mkdir(exist_ok=True)
+        for policy in sorted((path / "policies").glob("design-*.cosil")):
+            shutil.copyfile(policy, self.run_dir.path / "policies" / policy.name)
+        self.logger.info(f"bootstrap designs from the shared run {path}")
+        self.save_checkpoint()
 
     # ------------------------------------------------------------------------------ run
     def execute(self) -> list[DesignRecord]:
@@ -163,12 +191,23 @@ class Session:
         return designs
 
 
-def train(
-    config: CoDesignConfig, out: str | Path, interactive: bool | None = None
-) -> Session:
+def _start(run_dir: RunDir, config: CoDesignConfig, interactive: bool | None) -> Session:
+    """Continue from the newest checkpoint, else from the shared bootstrap, else afresh."""
+    from cosil.coadapt.shared import prepare_bootstrap
+
+    resumable = bool(CheckpointManager(run_dir.path).list_valid())
+    # Before this run's logger exists: the bootstrap is a run (and a logger) of its own.
+    bootstrap = None if resumable else prepare_bootstrap(config)
+    session = Session(run_dir, config, interactive)
+    if not (resumable and session.restore()) and bootstrap is not None:
+        session.adopt_bootstrap(bootstrap)
+    return session
+
+
+def train(config: CoDesignConfig, out: str | Path, interactive: bool | None = None) -> Session:
     """Start a new run in ``out`` (which must not hold a run) and run it."""
     run_dir = RunDir.create(out, config.to_dict())
-    session = Session(run_dir, config, interactive)
+    session = _start(run_dir, config, interactive)
     session.execute()
     return session
 
@@ -180,9 +219,8 @@ def resume(out: str | Path, interactive: bool | None = None) -> Session | None:
         logging.getLogger("cosil").info(f"{out}: the run is already complete")
         return None
     config = CoDesignConfig.from_dict(dict(run_dir.config))
-    session = Session(run_dir, config, interactive)
-    resumed = session.restore()
-    run_dir.record_resume(from_step=session.run.progress.episode if resumed else None)
+    session = _start(run_dir, config, interactive)
+    run_dir.record_resume(from_step=session.run.progress.episode)
     session.execute()
     return session
 
