@@ -172,6 +172,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_report_parser(sub)
     add_video_parser(sub)
+
+    from cosil.experiment.sweep import add_sweep_parser
+
+    add_sweep_parser(sub)
     return parser
 
 

@@ -48,7 +48,9 @@ def test_smoke_preset_runs_end_to_end(robot, method, tmp_path):
     assert all(d.optimiser["evaluations"] > 0 for d in designs if d.phase == "optimised")
     uses_il = method != "coadapt"
     assert (run.demos is not None) == uses_il
-    assert all((e.il_return is not None) == uses_il for e in episodes)
+    # Bootstrap designs are plain SAC for every method: no imitation return there.
+    boot = c.bootstrap_designs
+    assert all((e.il_return is not None) == (uses_il and e.design_id >= boot) for e in episodes)
 
 
 def test_coadapt_never_builds_imitation_parts(tmp_path):
@@ -82,21 +84,25 @@ def test_cosil_replaces_worse_demonstrations_with_own_episodes(tmp_path):
 
 def test_design_change_reinitialises_the_individual_from_the_population(tmp_path):
     run = smoke("walker", "cosil", tmp_path)
-    seen = []
+    trained, seen = [], []
+    run.hooks.design = lambda record, policy: trained.append(policy)
 
-    def on_design(record, trained_policy):
-        seen.append(
-            (
-                leaves_equal(run.online.agent, run.population),
-                leaves_equal(trained_policy, run.population.policy),
+    def boundary(run, design_end):
+        if design_end and run.progress.opened:  # a new design was just opened
+            seen.append(
+                (
+                    leaves_equal(run.online.agent, run.population),
+                    leaves_equal(trained[-1], run.population.policy),
+                )
             )
-        )
+        return False
 
-    run.hooks.design = on_design
+    run.hooks.boundary = boundary
     run.run()
-    # After each design the individual agent (policy and both critics) equals the population
+    # At each new design the individual agent (policy and both critics) equals the population
     # agent, which the offline updates moved away from the policy trained online.
-    assert seen and all(copied and not same for copied, same in seen)
+    assert len(seen) == run.total_designs - 1
+    assert all(copied and not same for copied, same in seen)
 
 
 def test_optimised_design_beats_random_designs_on_the_surrogate(tmp_path):

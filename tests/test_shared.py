@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import json
 
+from test_session import assert_same_results
+
 from cosil.coadapt.presets import make_config
 from cosil.experiment.session import train
-from test_session import assert_same_results
 
 
 def designs(run_dir):

@@ -73,58 +73,21 @@ def assert_all_completed(out: Path) -> list[dict[str, str]]:
     return rows
 
 
-@pytest.fixture(scope="module")
-def local_sweep(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("local") / "sweep"
-    done = subprocess.run(
-        sweep_cmd(out, "--parallel", "2"), capture_output=True, text=True, env=env(), timeout=600
-    )
-    assert done.returncode == 0, done.stdout + done.stderr
-    (out / "console.txt").write_text(done.stdout)
-    return out
-
-
-# ----------------------------------------------------------------- real sweeps
-def test_local_sweep_completes_in_parallel_with_the_expert_trained_once(local_sweep):
-    out = local_sweep
-    assert_all_completed(out)
-    m = manifest(out)
-    attempts = [(a["start"], a["end"], a["cpus"]) for n in NAMES for a in m["runs"][n]["attempts"]]
-    assert len(attempts) == len(NAMES)  # one attempt each
-    # Each worker pinned to its own core: 2 of them on 2 cores.
-    assert all(cpus is not None and len(cpus) == 1 for _, _, cpus in attempts) or (
-        os.cpu_count() == 1
-    )
-    # Parallelism 2: some runs overlapped, never more than 2 at once.
-    events = sorted([(s, 1) for s, _, _ in attempts] + [(e, -1) for _, e, _ in attempts])
-    level, peak = 0, 0
-    for _, step in sorted(events, key=lambda x: (x[0], x[1])):
-        level += step
-        peak = max(peak, level)
-    assert peak == 2
-
-    # The expert of each (robot, seed) is computed once, in the sweep's preparation job; every
-    # imitation run finds it in the cache and coadapt needs none.
-    experts = sorted((out / ".cache" / "experts").glob("*.npz"))
-    assert len(experts) == len(ROBOTS) * len(SEEDS)
+def expert_trainings(out: Path) -> int:
+    """How many times an expert was trained in the sweep: the line the training ends with, in
+    every job's console output and every run's log."""
     logs = [p.read_text() for p in (out / ".sweep" / "logs").glob("*.log")]
     logs += [(out / n / "log.txt").read_text() for n in NAMES]
-    trained = sum(text.count("expert demonstrations (mean return") for text in logs)
-    assert trained == len(experts)
-    for name in NAMES:
+    return sum(text.count("expert demonstrations (mean return") for text in logs)
+
+
+def assert_experts_trained_once(out: Path) -> None:
+    experts = sorted((out / ".cache" / "experts").glob("*.npz"))
+    assert len(experts) == len(ROBOTS) * len(SEEDS)  # one per (robot, seed) group
+    assert expert_trainings(out) == len(experts)
+    for name in NAMES:  # the imitation runs find it in the cache; coadapt needs none
         log = (out / name / "log.txt").read_text()
         assert ("expert demonstrations from the cache" in log) == ("-cosil-" in name), name
-    console = (out / "console.txt").read_text()
-    assert "completed" in console and "best score" in console
-
-
-def test_report_reads_a_sweep_directory(local_sweep, tmp_path):
-    from cosil.experiment.report import build_report
-
-    report = build_report([local_sweep], tmp_path / "report", strips=False, videos=False)
-    runs = sorted(Path(p).name for p in report.data["runs"])
-    assert runs == sorted(NAMES)  # run directories only: .cache and .sweep are not runs
-    assert (tmp_path / "report" / "index.html").is_file()
 
 
 def wait_for(predicate, proc: subprocess.Popen, timeout: float = 300) -> None:
@@ -135,8 +98,15 @@ def wait_for(predicate, proc: subprocess.Popen, timeout: float = 300) -> None:
         time.sleep(0.05)
 
 
-def test_killed_sweep_rerun_finishes_without_redoing_finished_runs(local_sweep, tmp_path):
-    out = tmp_path / "sweep"
+def stamps(run_dir: Path) -> list[int]:
+    return [(run_dir / f).stat().st_mtime_ns for f in ("status", "metrics.csv", "designs.jsonl")]
+
+
+@pytest.fixture(scope="module")
+def local_sweep(tmp_path_factory) -> dict:
+    """The grid on the local engine with 2 workers: killed (the whole process group, SIGKILL)
+    once a run has completed, then the same command again until it finishes."""
+    out = tmp_path_factory.mktemp("local") / "sweep"
     proc = subprocess.Popen(
         sweep_cmd(out, "--parallel", "2"),
         stdout=subprocess.DEVNULL,
@@ -150,37 +120,91 @@ def test_killed_sweep_rerun_finishes_without_redoing_finished_runs(local_sweep, 
             n for n in NAMES if (out / n / "status").exists() and status(out / n) == "completed"
         ]
 
+    def started() -> list[str]:
+        return [n for n in NAMES if (out / n / "meta.json").exists()]
+
+    def preparations_done() -> bool:  # so that the kill cannot hit an expert being trained
+        prep = manifest(out)["prepare"] if (out / "sweep.json").exists() else {}
+        return len(prep) == len(ROBOTS) * len(SEEDS) and all(p.get("done") for p in prep.values())
+
     try:
-        wait_for(lambda: len(completed()) >= 1, proc)
+        # A run completed, another one under way (it has started: meta.json is written).
+        wait_for(
+            lambda: (
+                len(completed()) >= 1 and len(started()) > len(completed()) and preparations_done()
+            ),
+            proc,
+        )
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-    finished = completed()
-    assert 1 <= len(finished) < len(NAMES)
-    stamps = {
-        n: [(out / n / f).stat().st_mtime_ns for f in ("status", "metrics.csv", "designs.jsonl")]
-        for n in finished
+    time.sleep(0.5)  # the workers got the same SIGKILL; let the kernel finish them
+    killed = {
+        "finished": {n: stamps(out / n) for n in completed()},
+        "started": started(),
     }
-    started = [n for n in NAMES if (out / n / "meta.json").exists()]
-
+    start = time.monotonic()
     rerun = subprocess.run(
         sweep_cmd(out, "--parallel", "2"), capture_output=True, text=True, env=env(), timeout=600
     )
     assert rerun.returncode == 0, rerun.stdout + rerun.stderr
+    return {
+        "out": out,
+        "killed": killed,
+        "console": rerun.stdout,
+        "rerun_s": time.monotonic() - start,
+    }
+
+
+# ----------------------------------------------------------------- real sweeps
+def test_local_sweep_completes_with_two_workers(local_sweep):
+    out = local_sweep["out"]
     assert_all_completed(out)
     m = manifest(out)
-    for n in finished:  # not redone: untouched files, a single attempt
-        assert [
-            (out / n / f).stat().st_mtime_ns for f in ("status", "metrics.csv", "designs.jsonl")
-        ] == stamps[n]
-        assert len(m["runs"][n]["attempts"]) == 1
-    for n in set(started) - set(finished):  # interrupted, then resumed in its directory
-        outcomes = [a["outcome"] for a in m["runs"][n]["attempts"]]
-        assert outcomes == ["interrupted", "completed"], (n, outcomes)
-        assert m["runs"][n]["attempts"][1]["action"] == "resume"
-    # Resumed or not, every run ends exactly where the uninterrupted sweep's run ended.
-    for n in NAMES:
-        assert run_results(out / n) == run_results(local_sweep / n), n
+    # Attempts the sweep saw end (not those the kill cut short) say where they ran: each
+    # worker pinned to a core of its own (2 workers on this 2-core machine).
+    attempts = [a for n in NAMES for a in m["runs"][n]["attempts"] if "returncode" in a]
+    assert len(attempts) >= len(NAMES) - 2
+    if len(os.sched_getaffinity(0)) >= 2:
+        assert all(a["cpus"] is not None and len(a["cpus"]) == 1 for a in attempts)
+    # Two workers: in the rerun, some runs overlapped and never more than 2 at once.
+    rerun = [a for a in attempts if a["outcome"] == "completed"]
+    rerun = [a for a in rerun if a["start"] >= m["invocations"][-1]["start"]]
+    events = sorted([(a["start"], 1) for a in rerun] + [(a["end"], -1) for a in rerun])
+    level = peak = 0
+    for _, step in events:  # at equal times an end sorts first: no overlap is invented
+        level += step
+        peak = max(peak, level)
+    assert peak == 2
+    assert_experts_trained_once(out)
+    console = local_sweep["console"]
+    assert "best score" in console and f"{len(NAMES)}/{len(NAMES)} completed" in console
+
+
+def test_killed_sweep_rerun_finishes_without_redoing_finished_runs(local_sweep):
+    out, killed = local_sweep["out"], local_sweep["killed"]
+    finished = killed["finished"]
+    assert 1 <= len(finished) < len(NAMES)
+    m = manifest(out)
+    for n, before in finished.items():  # not redone: untouched files, a single attempt
+        assert stamps(out / n) == before, n
+        assert len(m["runs"][n]["attempts"]) == 1, n
+    interrupted = set(killed["started"]) - set(finished)
+    assert interrupted  # two workers: another run was in flight when the sweep was killed
+    for n in interrupted:  # resumed in its own directory
+        attempts = m["runs"][n]["attempts"]
+        assert [a["outcome"] for a in attempts] == ["interrupted", "completed"], n
+        assert attempts[1]["action"] == "resume", n
+    assert "left open by a sweep process that died" in local_sweep["console"]
+
+
+def test_report_reads_a_sweep_directory(local_sweep, tmp_path):
+    from cosil.experiment.report import build_report
+
+    report = build_report([local_sweep["out"]], tmp_path / "report", strips=False, videos=False)
+    runs = sorted(Path(p).name for p in report.data["runs"])
+    assert runs == sorted(NAMES)  # run directories only: .cache and .sweep are not runs
+    assert (tmp_path / "report" / "index.html").is_file()
 
 
 def free_port() -> int:
@@ -257,9 +281,10 @@ def test_ray_sweep_on_loopback_matches_the_local_engine(local_sweep, ray_head, t
     assert done.returncode == 0, done.stdout + done.stderr
     assert "ray at 127.0.0.1" in done.stdout
     assert_all_completed(out)
-    assert len(list((out / ".cache" / "experts").glob("*.npz"))) == len(ROBOTS) * len(SEEDS)
+    assert_experts_trained_once(out)  # the preparation jobs ran as Ray tasks too
+    # The same runs as the local engine's (which were killed and resumed on the way).
     for n in NAMES:
-        assert run_results(out / n) == run_results(local_sweep / n), n
+        assert run_results(out / n) == run_results(local_sweep["out"] / n), n
 
 
 # ------------------------------------------------------------ grid and command line
@@ -397,6 +422,13 @@ def test_failed_runs_are_retried_up_to_the_limit_across_reruns(tmp_path, monkeyp
     assert order.index("walker-seed0") < order.index("walker-cosil-seed0")
 
     engine.jobs.clear()
+    plan = run_sweep(spec, console=console, dry_run=True)  # what a rerun would do
+    assert {r["run"]: r["detail"] for r in plan.rows} == {
+        "walker-cosil-seed0": "skip (gave up after 2 failures)",
+        "walker-cosil-seed1": "skip (completed)",
+        "walker-coadapt-seed0": "skip (completed)",
+        "walker-coadapt-seed1": "skip (completed)",
+    }
     result = run_sweep(spec, console=console, live=False)
     assert engine.jobs == []  # completed runs skipped, the given-up one not retried
     row = next(r for r in result.rows if r["run"] == "walker-cosil-seed0")

@@ -199,8 +199,12 @@ def _start(run_dir: RunDir, config: CoDesignConfig, interactive: bool | None) ->
     # Before this run's logger exists: the bootstrap is a run (and a logger) of its own.
     bootstrap = None if resumable else prepare_bootstrap(config)
     session = Session(run_dir, config, interactive)
-    if not (resumable and session.restore()) and bootstrap is not None:
-        session.adopt_bootstrap(bootstrap)
+    if not (resumable and session.restore()):
+        # A fresh start: drop rows an attempt killed before its first checkpoint left behind.
+        session.episodes.truncate_to(0)
+        session.design_log.truncate_to(0)
+        if bootstrap is not None:
+            session.adopt_bootstrap(bootstrap)
     return session
 
 

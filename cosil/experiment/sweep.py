@@ -586,7 +586,18 @@ class _Sweep:
             m.entry("run", run.name, robot=run.robot, method=run.method, seed=run.seed)
         m.save()
 
-        todo = self.pending_runs()
+        # Seed-major: the first results compare every robot and method, and runs in flight
+        # together differ in robot or method, so they rarely compile the same XLA programs at
+        # once (with JAX's persistent compilation cache, later runs load them instead).
+        spec = self.spec
+        todo = sorted(
+            self.pending_runs(),
+            key=lambda r: (
+                spec.seeds.index(r.seed),
+                spec.robots.index(r.robot),
+                spec.methods.index(r.method),
+            ),
+        )
         preps = self.prepare_jobs(todo)
         skipped = len(self.runs) - len(todo)
         self.say(
