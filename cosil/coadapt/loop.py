@@ -33,7 +33,8 @@ from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.expert import expert_demonstrations
 from cosil.coadapt.learner import Learner, PopulationQ
 from cosil.coadapt.online import OnlineAgent, train_episode, transition_buffer
-from cosil.design import make_optimiser
+from cosil.coadapt.shared import make_env
+from cosil.design import make_optimiser, uses_random_design
 from cosil.design.surrogate import design_objective
 from cosil.experiment.score import design_score
 from cosil.imitation import Demonstrations
@@ -133,7 +134,7 @@ class CoDesignRun:
         self.env.reset(seed=config.seed, options={"design": self.design})
 
     def make_env(self) -> cosil.envs.CoDesignEnv:
-        return cosil.envs.make(self.config.robot, markers=tuple(self.config.markers)).unwrapped
+        return make_env(self.config)
 
     @property
     def total_designs(self) -> int:
@@ -284,7 +285,7 @@ class CoDesignRun:
         config, p = self.config, self.progress
         low, high = self.env.design_space.low, self.env.design_space.high
         optimised_index = p.design_id - config.bootstrap_designs
-        if optimised_index < 0 or (config.alternate_random and optimised_index % 2 == 1):
+        if optimised_index < 0 or uses_random_design(optimised_index, config.alternate_random):
             phase = "bootstrap" if optimised_index < 0 else "random"
             return low + self.rng.random(self.design_dim) * (high - low), phase, None
         return self.optimise_design()
