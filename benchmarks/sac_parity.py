@@ -3,6 +3,11 @@
 Prints the deterministic test return every --eval-every env steps, then one JSON line.
 One update per env step on average: after each block of K env steps, K updates run in one
 compiled call (batches sampled from the buffer as it is at that point).
+
+Defaults follow the reference figure's protocol (Tianshou's ``examples/mujoco/mujoco_sac.py``:
+lr 1e-3 for actor and critics, alpha 0.2 fixed, 10k uniformly random start steps, 2 x 256
+networks, batch 256, 10 test episodes); the co-design presets use the paper's lr 3e-4.
+Compare speed with ``benchmarks/peer_sbx.py`` run on the same machine.
 """
 
 from __future__ import annotations
@@ -39,26 +44,32 @@ def evaluate(env: gym.Env, policy, config: SACConfig, episodes: int, seed: int) 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--steps", type=int, default=100_000)
-    p.add_argument("--warmup", type=int, default=5000)
+    p.add_argument("--warmup", type=int, default=10_000)
     p.add_argument("--k", type=int, default=20, help="updates per compiled call")
     p.add_argument("--eval-every", type=int, default=10_000)
     p.add_argument("--eval-episodes", type=int, default=10)
-    p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--alpha", type=float, default=0.2)
     p.add_argument("--auto-entropy", action="store_true")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args()
 
-    config = SACConfig(lr=args.lr, alpha=args.alpha, auto_entropy=args.auto_entropy,
-                       rl_norm=NormalizerConfig(mode="none"))
+    config = SACConfig(
+        lr=args.lr,
+        alpha=args.alpha,
+        auto_entropy=args.auto_entropy,
+        rl_norm=NormalizerConfig(mode="none"),
+    )
     env, eval_env = gym.make("HalfCheetah-v5"), gym.make("HalfCheetah-v5")
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
     k_init, k_act, k_np = jax.random.split(jax.random.PRNGKey(args.seed), 3)
     state = init_sac(k_init, obs_dim, act_dim, config)
     rng = as_generator(k_np)
     act_keys = np.asarray(jax.random.split(k_act, args.steps))
-    buf = ReplayBuffer(args.steps, {"obs": (obs_dim,), "action": (act_dim,), "reward": (),
-                                    "next_obs": (obs_dim,), "done": ()})
+    buf = ReplayBuffer(
+        args.steps,
+        {"obs": (obs_dim,), "action": (act_dim,), "reward": (), "next_obs": (obs_dim,), "done": ()},
+    )
     obs, _ = env.reset(seed=args.seed)
     obs = np.asarray(obs, np.float32)
     log, ep_ret, train_returns = [], 0.0, []
@@ -90,20 +101,39 @@ def main() -> None:
             eval_time += time.perf_counter() - te
             log.append({"step": t, "test_return": round(ret, 1)})
             elapsed = time.perf_counter() - t0 - eval_time
-            print(json.dumps({"step": t, "test_return": round(ret, 1),
-                              "train_wall_s": round(elapsed, 1),
-                              "load": os.getloadavg()[0]}), flush=True)
+            print(
+                json.dumps(
+                    {
+                        "step": t,
+                        "test_return": round(ret, 1),
+                        "train_wall_s": round(elapsed, 1),
+                        "load": os.getloadavg()[0],
+                    }
+                ),
+                flush=True,
+            )
     wall = time.perf_counter() - t0
     learn_wall = time.perf_counter() - (learn_start or t0) - eval_time
-    print(json.dumps({
-        "env": "HalfCheetah-v5", "steps": args.steps, "warmup": args.warmup, "k": args.k,
-        "lr": args.lr, "alpha": args.alpha, "auto_entropy": args.auto_entropy,
-        "test_returns": log, "final_test_return": log[-1]["test_return"] if log else None,
-        "wall_s": round(wall, 1), "eval_s": round(eval_time, 1),
-        "env_steps_per_s_learning": round((args.steps - args.warmup) / learn_wall, 1),
-        "env_steps_per_s_overall": round(args.steps / (wall - eval_time), 1),
-        "load_avg_1m": os.getloadavg()[0],
-    }))
+    print(
+        json.dumps(
+            {
+                "env": "HalfCheetah-v5",
+                "steps": args.steps,
+                "warmup": args.warmup,
+                "k": args.k,
+                "lr": args.lr,
+                "alpha": args.alpha,
+                "auto_entropy": args.auto_entropy,
+                "test_returns": log,
+                "final_test_return": log[-1]["test_return"] if log else None,
+                "wall_s": round(wall, 1),
+                "eval_s": round(eval_time, 1),
+                "env_steps_per_s_learning": round((args.steps - args.warmup) / learn_wall, 1),
+                "env_steps_per_s_overall": round(args.steps / (wall - eval_time), 1),
+                "load_avg_1m": os.getloadavg()[0],
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -48,10 +48,22 @@ def matmul_peak(n: int = 256, chain: int = 200, repeats: int = 7) -> float:
 
 
 def make_buffer(rng: np.random.Generator, n: int) -> ReplayBuffer:
-    buf = ReplayBuffer(n, {"obs": (OBS,), "action": (ACT,), "reward": (), "next_obs": (OBS,),
-                           "done": (), "feat": (FEAT,), "next_feat": (FEAT,)})
-    buf.add_batch({k: rng.normal(size=(n, *a.shape[1:])).astype(np.float32)
-                   for k, a in buf.arrays.items()} | {"done": np.zeros(n, np.float32)})
+    buf = ReplayBuffer(
+        n,
+        {
+            "obs": (OBS,),
+            "action": (ACT,),
+            "reward": (),
+            "next_obs": (OBS,),
+            "done": (),
+            "feat": (FEAT,),
+            "next_feat": (FEAT,),
+        },
+    )
+    buf.add_batch(
+        {k: rng.normal(size=(n, *a.shape[1:])).astype(np.float32) for k, a in buf.arrays.items()}
+        | {"done": np.zeros(n, np.float32)}
+    )
     return buf
 
 
@@ -113,12 +125,21 @@ def main() -> None:
     # ---- CoSIL: 4 critics + actor + SAIL critic with gradient penalty
     cos_cfg = SACConfig(omega=0.1)
     sail_cfg = SailConfig()
-    st = {"s": init_sac(key, OBS, ACT, cos_cfg, use_il=True),
-          "t": init_sail(jax.random.PRNGKey(1), FEAT, sail_cfg)}
+    st = {
+        "s": init_sac(key, OBS, ACT, cos_cfg, use_il=True),
+        "t": init_sail(jax.random.PRNGKey(1), FEAT, sail_cfg),
+    }
     one = buf.sample(rng, cos_cfg.batch_size)
     ex = demos.sample(rng, sail_cfg.batch_size)
-    cos_flops = flops_of(cosil_update.__wrapped__, st["s"], st["t"], one, ex,
-                         sac_config=cos_cfg, sail_config=sail_cfg)
+    cos_flops = flops_of(
+        cosil_update.__wrapped__,
+        st["s"],
+        st["t"],
+        one,
+        ex,
+        sac_config=cos_cfg,
+        sail_config=sail_cfg,
+    )
 
     def cos_step():
         b = buf.sample_stacked(rng, k, cos_cfg.batch_size)
@@ -132,17 +153,28 @@ def main() -> None:
     peak = statistics.median([peak, peak_after, *p1, *p2])
 
     def entry(rate: float, flops: float, paired: float) -> dict:
-        return {"updates_per_s": round(rate, 1), "flops_per_update": int(flops),
-                "fraction_of_peak": round(rate * flops / (peak * 1e9), 3),
-                "fraction_of_peak_paired": round(paired, 3)}
+        return {
+            "updates_per_s": round(rate, 1),
+            "flops_per_update": int(flops),
+            "fraction_of_peak": round(rate * flops / (peak * 1e9), 3),
+            "fraction_of_peak_paired": round(paired, 3),
+        }
 
-    print(json.dumps({
-        "peak_gflops": round(peak, 1),
-        "peak_gflops_samples": [round(x, 1) for x in [*p1, *p2, peak_after]],
-        "threads": os.cpu_count(), "k": k, "load_avg_1m_before": load_before,
-        "load_avg_1m_after": os.getloadavg()[0], "device": str(jax.devices()[0]),
-        "sac": entry(sac_rate, sac_flops, sac_frac), "cosil": entry(cos_rate, cos_flops, cos_frac),
-    }))
+    print(
+        json.dumps(
+            {
+                "peak_gflops": round(peak, 1),
+                "peak_gflops_samples": [round(x, 1) for x in [*p1, *p2, peak_after]],
+                "threads": os.cpu_count(),
+                "k": k,
+                "load_avg_1m_before": load_before,
+                "load_avg_1m_after": os.getloadavg()[0],
+                "device": str(jax.devices()[0]),
+                "sac": entry(sac_rate, sac_flops, sac_frac),
+                "cosil": entry(cos_rate, cos_flops, cos_frac),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":
