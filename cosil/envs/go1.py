@@ -65,7 +65,6 @@ DESIGN_HIGH = (0.4, 0.4, 0.4, 0.4, 0.8)
 HEIGHT_BONUSES = ((1.0, -0.2, 1.0), (1.0, -0.1, 0.25), (0.25, 0.0, 1.0))
 
 
-
 def roll_pitch(quat: NDArray[np.float64]) -> tuple[float, float]:
     """Roll (about x) and pitch (about y) of a (w, x, y, z) quaternion, Z-Y-X Euler angles."""
     w, x, y, z = np.asarray(quat, dtype=np.float64) / np.linalg.norm(quat)
