@@ -89,10 +89,12 @@ def test_design_change_reinitialises_the_individual_from_the_population(tmp_path
 
     def boundary(run, design_end):
         if design_end and run.progress.opened:  # a new design was just opened
+            individual = run.online.agent
             seen.append(
                 (
-                    leaves_equal(run.online.agent, run.population),
+                    leaves_equal(individual.replace(rng=run.population.rng), run.population),
                     leaves_equal(trained[-1], run.population.policy),
+                    np.array_equal(individual.rng, run.population.rng),
                 )
             )
         return False
@@ -100,9 +102,53 @@ def test_design_change_reinitialises_the_individual_from_the_population(tmp_path
     run.hooks.boundary = boundary
     run.run()
     # At each new design the individual agent (policy and both critics) equals the population
-    # agent, which the offline updates moved away from the policy trained online.
+    # agent, which the offline updates moved away from the policy trained online; its random
+    # key is its own, so it does not replay the population agent's random numbers.
     assert len(seen) == run.total_designs - 1
-    assert all(copied and not same for copied, same in seen)
+    assert all(copied and not same and not same_key for copied, same, same_key in seen)
+
+
+def test_each_own_episode_is_offered_to_the_demonstrations_once(tmp_path):
+    # E a multiple of demo_update_every: the last periodic update coincides with the design
+    # change, where the same recent episodes must not be offered again (D would hold copies).
+    run = smoke(
+        "halfcheetah", "cosil", tmp_path,
+        episodes_per_design=4, demo_update_every=2, demo_candidates=2, demo_update_fraction=0.5,
+    )  # fmt: skip
+    run.demos, run.expert = cosil.coadapt.expert.expert_demonstrations(
+        run.config, run.learner, run.make_env, lambda _m: None
+    )
+    run.demos.returns[:] = -1e9
+    offered, update = [], run.demos.update
+
+    def recording_update(episodes, returns, fraction):
+        offered.extend(episodes)
+        return update(episodes, returns, fraction)
+
+    run.demos.update = recording_update
+    run.run()
+    assert len(offered) >= run.config.designs * run.config.episodes_per_design
+    assert not any(a is b for i, a in enumerate(offered) for b in offered[i + 1 :])
+    stored = run.demos.episodes
+    assert not any(np.array_equal(a, b) for i, a in enumerate(stored) for b in stored[i + 1 :])
+
+
+def test_population_updates_use_a_pretrained_sail_critic(tmp_path):
+    run = smoke("walker", "cosil", tmp_path)
+    initial = jax.tree_util.tree_map(np.array, run.online.sail)
+    calls, population_updates = [], run.learner.population_updates
+
+    def recording(population, sail, *args, imitate):
+        calls.append((imitate, imitate and leaves_equal(sail, initial)))
+        return population_updates(population, sail, *args, imitate=imitate)
+
+    run.learner.population_updates = recording
+    run.run()
+    # Before each imitating design (here every design after the one bootstrap design) the
+    # population learns Q_IL from a critic already pre-trained on P against D, never from its
+    # random initialisation (the bootstrap designs never train it).
+    assert run.config.bootstrap_designs == 1
+    assert calls == [(True, False)] * (run.total_designs - 1)
 
 
 def test_optimised_design_beats_random_designs_on_the_surrogate(tmp_path):
@@ -134,11 +180,19 @@ def test_alternating_random_designs(tmp_path):
         ("designs", -1, "designs = -1"),
         ("optimiser", "bayes", "optimiser = 'bayes'"),
         ("markers", ("hand",), "markers"),
+        ("reward_norm_scale", 0.0, "reward_norm_scale = 0.0"),
+        ("reward_norm_shift", float("nan"), "reward_norm_shift = nan"),
     ],
 )
 def test_bad_config_values_name_field_value_and_allowed(field, value, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
         make_config("walker", "cosil", "smoke", **{field: value})
+
+
+def test_reward_normalisation_options_reach_both_streams(tmp_path):
+    run = smoke("walker", "cosil", tmp_path, reward_norm_scale=10.0, reward_norm_shift=1.0)
+    for norm in (run.learner.sac.rl_norm, run.learner.sac.il_norm):
+        assert (norm.mode, norm.scale, norm.shift) == ("running", 10.0, 1.0)
 
 
 def test_method_presets():

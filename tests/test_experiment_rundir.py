@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+import cosil
 from cosil.experiment import atomic, metrics
 from cosil.experiment.atomic import RunDirError
 from cosil.experiment.metrics import EPISODE_FIELDS, DesignLog, EpisodeLog, TBWriter
@@ -47,7 +48,7 @@ def test_create_writes_layout_and_config(tmp_path: Path) -> None:
     assert run.config == {"env": "halfcheetah", "episodes": 1000, "lr": 3e-4}
     assert "\n  " in run.config_path.read_text()  # pretty: readable by people
     meta = run.meta
-    assert meta["cosil_version"] == "0.1.0"
+    assert meta["cosil_version"] == cosil.__version__
     assert {"git", "python", "hostname", "start_time", "versions"} <= set(meta)
     assert "commit" in meta["git"]
     assert run.status == "running"

@@ -7,6 +7,7 @@ from :mod:`cosil.coadapt.presets`. ``cosil train --help`` lists each field with 
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -77,6 +78,10 @@ class CoDesignConfig:
     buffer_capacity: int = _f(2_000_000, "capacity of the all-designs buffer P (Table 1)")
     normalisation: str = _f("running", f"reward z-score statistics: {', '.join(NORMALISATIONS)}")
     rl_reward_scale: float = _f(1.0, "env reward multiplier before normalising (authors: 0.05)")
+    reward_norm_scale: float = _f(
+        1.0, "both streams' reward is scale * (z + shift) (paper: plain z-score; authors: 10)"
+    )
+    reward_norm_shift: float = _f(0.0, "shift inside the normalised reward (authors: 1)")
 
     # --- design optimisation (Sec. 3.5, Eq. 14)
     optimiser: str = _f("pso", f"design optimiser: {', '.join(OPTIMISERS)}")
@@ -170,6 +175,8 @@ def _validate(c: CoDesignConfig) -> None:
     for name in ("alpha", "q_weight_decay", "grad_clip", "sail_weight_decay", "gradient_penalty"):
         need(getattr(c, name) >= 0, name, "it must be >= 0")
     need(c.rl_reward_scale > 0, "rl_reward_scale", "it must be > 0")
+    need(c.reward_norm_scale > 0, "reward_norm_scale", "it must be > 0")
+    need(math.isfinite(c.reward_norm_shift), "reward_norm_shift", "it must be a finite number")
     for name in ("hidden", "sail_hidden"):
         sizes = getattr(c, name)
         need(len(sizes) > 0 and all(int(h) >= 1 for h in sizes), name, "positive layer sizes")

@@ -85,7 +85,11 @@ class Learner:
     def __init__(self, config: CoDesignConfig, obs_dim: int, act_dim: int, design_dim: int):
         self.config = config
         self.obs_dim, self.act_dim = obs_dim, act_dim
-        norm = NormalizerConfig(mode=config.normalisation)
+        norm = NormalizerConfig(
+            mode=config.normalisation,
+            scale=config.reward_norm_scale,
+            shift=config.reward_norm_shift,
+        )
         self.sac = SACConfig(
             hidden_sizes=tuple(config.hidden),
             lr=config.lr,
@@ -129,9 +133,12 @@ class Learner:
         return init_sail(key, feat_dim, self.sail, act_dim=self.act_dim)
 
     @staticmethod
-    def copy_agent(state: SACState) -> SACState:
-        """A deep copy (updates donate their input, so shared buffers must not alias)."""
-        return jax.tree_util.tree_map(lambda x: jnp.array(x, copy=True), state)
+    def copy_agent(state: SACState, key: jax.Array) -> SACState:
+        """A deep copy with its own random key ``key``: the copy must not replay the random
+        numbers of the agent it was copied from. (Updates donate their input, so the copy
+        must not alias the original's buffers.)"""
+        copy = jax.tree_util.tree_map(lambda x: jnp.array(x, copy=True), state)
+        return copy.replace(rng=jnp.asarray(key, dtype=state.rng.dtype))
 
     # ------------------------------------------------------------------------ acting
     def act(self, state: SACState, obs: np.ndarray, key: np.ndarray, deterministic=False):

@@ -109,11 +109,12 @@ class CoDesignRun:
 
         self.rng = np.random.default_rng(config.seed)
         key = jax.random.PRNGKey(config.seed)
-        key, k_agent, k_sail = jax.random.split(key, 3)
+        key, k_agent, k_sail, k_individual = jax.random.split(key, 4)
         self.key = key
         self.population = self.learner.init_agent(k_agent)
         self.online = OnlineAgent(
-            self.learner.copy_agent(self.population), self.learner.init_sail(k_sail, self.feat_dim)
+            self.learner.copy_agent(self.population, k_individual),
+            self.learner.init_sail(k_sail, self.feat_dim),
         )
         dims = (obs_dim, act_dim, self.feat_dim)
         per_design = config.episodes_per_design * config.max_episode_steps
@@ -220,6 +221,7 @@ class CoDesignRun:
             return 0
         replaced = self.demos.update(features, returns, self.config.demo_update_fraction)
         self.demo_replacements += replaced
+        self.recent.clear()  # each episode is a candidate once (else D fills with copies)
         return replaced
 
     def _close_design(self) -> None:
@@ -254,27 +256,34 @@ class CoDesignRun:
         p.done = p.design_id >= self.total_designs
 
     def _open_design(self) -> None:
-        """Lines 14-22 before the next design: U_pop population updates on P, the individual
-        agent <- population agent, the demonstrations re-selected and the SAIL critic
-        pre-trained, and the next design chosen. Bootstrap designs use plain SAC only, so
-        they are the same for every method (and can be shared between runs)."""
+        """Lines 14-22 before the next design: the demonstrations re-selected (line 22) and
+        the SAIL critic pre-trained on P against them (Table 3), U_pop population updates on
+        P given that r^IL (lines 14-18), the individual agent <- population agent (line 19)
+        and the next design chosen (line 21, Eq. 14).
+
+        The critic is pre-trained *before* the population updates so that Q_IL^pop learns the
+        reward the individual agent will go on using; otherwise the first imitating design's
+        population updates would use an untrained critic (the bootstrap designs never train
+        it). Bootstrap designs use plain SAC only, so they are the same for every method (and
+        can be shared between runs)."""
         config, p = self.config, self.progress
         imitate = self.learner.use_il and p.design_id >= config.bootstrap_designs
-        n_pop = config.pop_updates or self.online.updates
-        if n_pop > 0 and len(self.everything) >= config.batch_size:
-            self.population, _ = self.learner.population_updates(
-                self.population, self.online.sail, self.demos, self.rng, n_pop,
-                self.everything, imitate=imitate,
-            )  # fmt: skip
-        self.online.agent = self.learner.copy_agent(self.population)
-        self.online.updates = 0
-        self.online.since_update = 0
         if imitate:
             if config.update_demos:
                 self._update_demos()
             self.online.sail, _ = self.learner.sail_pretrain(
                 self.online.sail, self.demos, self.rng, self.everything
             )
+        n_pop = config.pop_updates or self.online.updates
+        if n_pop > 0 and len(self.everything) >= config.batch_size:
+            self.population, _ = self.learner.population_updates(
+                self.population, self.online.sail, self.demos, self.rng, n_pop,
+                self.everything, imitate=imitate,
+            )  # fmt: skip
+        self.key, k_individual = jax.random.split(self.key)
+        self.online.agent = self.learner.copy_agent(self.population, k_individual)
+        self.online.updates = 0
+        self.online.since_update = 0
         self.recent.clear()
         self.design, p.phase, p.optimiser = self._next_design()
         self.env.set_design(self.design)
