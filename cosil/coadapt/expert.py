@@ -30,6 +30,7 @@ EXPERT_FIELDS = (
     "robot", "seed", "markers", "max_episode_steps", "expert_episodes", "demos", "random_steps",
     "update_every", "updates_per_step", "hidden", "lr", "gamma", "tau", "alpha", "auto_entropy",
     "q_weight_decay", "grad_clip", "batch_size", "normalisation", "rl_reward_scale",
+    "reward_norm_scale", "reward_norm_shift",
 )  # fmt: skip
 
 

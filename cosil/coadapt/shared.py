@@ -29,6 +29,7 @@ BOOTSTRAP_FIELDS = (
     "random_steps", "updates_per_step", "update_every", "pop_updates", "individual_p_fraction",
     "markers", "hidden", "lr", "gamma", "tau", "alpha", "auto_entropy", "q_weight_decay",
     "grad_clip", "batch_size", "buffer_capacity", "normalisation", "rl_reward_scale",
+    "reward_norm_scale", "reward_norm_shift", "score_top_fraction",
 )  # fmt: skip
 
 
