@@ -17,31 +17,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import time
 
 import gymnasium as gym
 import jax
-import jax.numpy as jnp
-import numpy as np
-
-
-def matmul_peak(n: int = 256, chain: int = 200, repeats: int = 7) -> float:
-    """Median GFLOP/s of a chain of n x n matmuls (same measure as update_throughput.py)."""
-    a = jnp.asarray(np.linalg.qr(np.random.default_rng(0).normal(size=(n, n)))[0], jnp.float32)
-
-    @jax.jit
-    def f(a, c):
-        return jax.lax.fori_loop(0, chain, lambda i, c: a @ c, c)
-
-    c = jnp.eye(n, dtype=jnp.float32)
-    f(a, c).block_until_ready()
-    rates = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        f(a, c).block_until_ready()
-        rates.append(chain * 2 * n**3 / (time.perf_counter() - t) / 1e9)
-    return statistics.median(rates)
+from peak import matmul_peak
 
 
 def main() -> None:

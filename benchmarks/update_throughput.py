@@ -17,8 +17,8 @@ import statistics
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
+from peak import matmul_peak
 
 from cosil.agents.cosil import cosil_update, cosil_update_many
 from cosil.agents.replay import ReplayBuffer
@@ -27,24 +27,6 @@ from cosil.imitation.demos import Demonstrations
 from cosil.imitation.sail import SailConfig, init_sail
 
 OBS, ACT, FEAT = 23, 6, 8
-
-
-def matmul_peak(n: int = 256, chain: int = 200, repeats: int = 7) -> float:
-    """Median GFLOP/s of a chain of n x n matmuls inside one compiled call."""
-    a = jnp.asarray(np.linalg.qr(np.random.default_rng(0).normal(size=(n, n)))[0], jnp.float32)
-
-    @jax.jit
-    def f(a, c):
-        return jax.lax.fori_loop(0, chain, lambda i, c: a @ c, c)
-
-    c = jnp.eye(n, dtype=jnp.float32)
-    f(a, c).block_until_ready()
-    rates = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        f(a, c).block_until_ready()
-        rates.append(chain * 2 * n**3 / (time.perf_counter() - t) / 1e9)
-    return statistics.median(rates)
 
 
 def make_buffer(rng: np.random.Generator, n: int) -> ReplayBuffer:
