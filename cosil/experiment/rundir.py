@@ -34,6 +34,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import cosil
 from cosil.experiment.atomic import (
     RunDirError,
     atomic_write_json,
@@ -82,7 +83,7 @@ def _git_info() -> dict[str, Any]:
 def collect_meta() -> dict[str, Any]:
     """Provenance of this process: versions, commit, host, time."""
     return {
-        "cosil_version": _version("cosil"),
+        "cosil_version": cosil.__version__,  # the code running (editable metadata can lag)
         "git": _git_info(),
         "python": platform.python_version(),
         "platform": platform.platform(),
