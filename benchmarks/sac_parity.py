@@ -75,6 +75,9 @@ def main() -> None:
     log, ep_ret, train_returns = [], 0.0, []
     t0 = time.perf_counter()
     eval_time, learn_start = 0.0, None
+    # Steady rate as peer_sbx.py measures it: from 1000 steps after learning starts (compile
+    # excluded) to the end, evaluations excluded.
+    steady_start, steady_eval = None, 0.0
     for t in range(1, args.steps + 1):
         if t <= args.warmup:
             a = rng.uniform(-1.0, 1.0, act_dim).astype(np.float32)
@@ -92,6 +95,8 @@ def main() -> None:
             obs = np.asarray(obs, np.float32)
         if t == args.warmup:
             learn_start = time.perf_counter()
+        if t == args.warmup + 1000:
+            steady_start, steady_eval = time.perf_counter(), eval_time
         if t > args.warmup and (t - args.warmup) % args.k == 0:
             batches = buf.sample_stacked(rng, args.k, config.batch_size)
             state, metrics = sac_update_many(state, batches, config)
@@ -114,6 +119,12 @@ def main() -> None:
             )
     wall = time.perf_counter() - t0
     learn_wall = time.perf_counter() - (learn_start or t0) - eval_time
+    end = time.perf_counter()
+    steady = (
+        (args.steps - args.warmup - 1000) / (end - steady_start - (eval_time - steady_eval))
+        if steady_start is not None
+        else None
+    )
     print(
         json.dumps(
             {
@@ -130,6 +141,7 @@ def main() -> None:
                 "eval_s": round(eval_time, 1),
                 "env_steps_per_s_learning": round((args.steps - args.warmup) / learn_wall, 1),
                 "env_steps_per_s_overall": round(args.steps / (wall - eval_time), 1),
+                "env_steps_per_s_steady": None if steady is None else round(steady, 1),
                 "load_avg_1m": os.getloadavg()[0],
             }
         )
