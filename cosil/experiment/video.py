@@ -93,17 +93,21 @@ def _write_mp4(path: Path, frames: Sequence[NDArray[np.uint8]], fps: float) -> N
 
     # yuv420p + libx264 plays in every browser; frame sizes must then be even, which
     # macro_block_size=2 allows without imageio resizing the frames.
-    with imageio.get_writer(
-        path,
-        format="FFMPEG",
-        fps=fps,
-        codec="libx264",
-        pixelformat="yuv420p",
-        macro_block_size=2,
-        ffmpeg_log_level="error",
-    ) as writer:
-        for frame in frames:
-            writer.append_data(frame)
+    with warnings.catch_warnings():
+        # ffmpeg is started by fork + exec; Python warns about forking a JAX process, but the
+        # child runs no Python before exec, so nothing can deadlock.
+        warnings.filterwarnings("ignore", "os.fork", RuntimeWarning)
+        with imageio.get_writer(
+            path,
+            format="FFMPEG",
+            fps=fps,
+            codec="libx264",
+            pixelformat="yuv420p",
+            macro_block_size=2,
+            ffmpeg_log_level="error",
+        ) as writer:
+            for frame in frames:
+                writer.append_data(frame)
 
 
 def _write_gif(path: Path, frames: Sequence[NDArray[np.uint8]], fps: float) -> None:
