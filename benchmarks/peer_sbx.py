@@ -33,9 +33,11 @@ def main() -> None:
     p.add_argument("--warmup", type=int, default=5000)
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args()
+    if args.steps < args.warmup + 2000:
+        p.error(f"--steps {args.steps} must be >= --warmup + 2000 ({args.warmup + 2000})")
 
     class Clock(BaseCallback):
-        """Timestamps the first learning step and the last step."""
+        """Timestamps step warmup + 1000 (compilation done) and the last step."""
 
         def __init__(self) -> None:
             super().__init__()
@@ -61,7 +63,7 @@ def main() -> None:
     t0 = time.perf_counter()
     model.learn(total_timesteps=args.steps, callback=clock)
     wall = time.perf_counter() - t0
-    # From 1000 steps after learning starts, so compilation is excluded.
+    # From 1000 steps after learning starts (compilation excluded), as sac_parity.py's steady rate.
     start, end = args.warmup + 1000, args.steps
     rate = (end - start) / (clock.marks[end] - clock.marks[start])
     print(
@@ -71,7 +73,7 @@ def main() -> None:
                 "env": "HalfCheetah-v5",
                 "steps": args.steps,
                 "warmup": args.warmup,
-                "env_steps_per_s_learning": round(rate, 1),
+                "env_steps_per_s_steady": round(rate, 1),
                 "wall_s": round(wall, 1),
                 "peak_gflops": round(peak, 1),
                 "jax": jax.__version__,

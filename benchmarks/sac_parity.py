@@ -20,6 +20,7 @@ import time
 import gymnasium as gym
 import jax
 import numpy as np
+from peak import matmul_peak
 
 from cosil.agents.normalizer import NormalizerConfig
 from cosil.agents.replay import ReplayBuffer, as_generator
@@ -70,6 +71,7 @@ def main() -> None:
         args.steps,
         {"obs": (obs_dim,), "action": (act_dim,), "reward": (), "next_obs": (obs_dim,), "done": ()},
     )
+    peak = matmul_peak()  # the machine's speed drifts: measure the yardstick in the same run
     obs, _ = env.reset(seed=args.seed)
     obs = np.asarray(obs, np.float32)
     log, ep_ret, train_returns = [], 0.0, []
@@ -142,6 +144,7 @@ def main() -> None:
                 "env_steps_per_s_learning": round((args.steps - args.warmup) / learn_wall, 1),
                 "env_steps_per_s_overall": round(args.steps / (wall - eval_time), 1),
                 "env_steps_per_s_steady": None if steady is None else round(steady, 1),
+                "peak_gflops": round(peak, 1),
                 "load_avg_1m": os.getloadavg()[0],
             }
         )

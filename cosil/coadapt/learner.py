@@ -138,7 +138,7 @@ class Learner:
         numbers of the agent it was copied from. (Updates donate their input, so the copy
         must not alias the original's buffers.)"""
         copy = jax.tree_util.tree_map(lambda x: jnp.array(x, copy=True), state)
-        return copy.replace(rng=jnp.asarray(key, dtype=state.rng.dtype))
+        return copy.replace(rng=key)
 
     # ------------------------------------------------------------------------ acting
     def act(self, state: SACState, obs: np.ndarray, key: np.ndarray, deterministic=False):
