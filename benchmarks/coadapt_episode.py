@@ -50,13 +50,13 @@ def setup(method: str, pso: bool) -> CoDesignRun:
     if run.learner.use_il:  # stand-in demonstrations: the cost does not depend on their content
         rng = np.random.default_rng(0)
         episodes = [rng.normal(size=(1001, run.feat_dim)).astype(np.float32) for _ in range(10)]
-        run.demos = Demonstrations(episodes, rng.normal(size=10).tolist())
+        run.D = Demonstrations(episodes, rng.normal(size=10).tolist())
     rng = np.random.default_rng(1)
     n = 2000  # enough transitions in C for every batch
-    fields = run.current.arrays
+    fields = run.C.arrays
     rows = {k: rng.normal(size=(n, *a.shape[1:])).astype(np.float32) for k, a in fields.items()}
-    run.current.add_batch(rows)
-    run.everything.add_batch(rows)
+    run.C.add_batch(rows)
+    run.P.add_batch(rows)
     return run
 
 
@@ -75,22 +75,22 @@ def episode_seconds(run: CoDesignRun, repeats: int) -> tuple[float, dict[str, fl
         ep = online.train_episode(
             run.env,
             learner,
-            run.online,
-            run.current,
-            run.everything,
-            run.demos,
+            run.individual,
+            run.C,
+            run.P,
+            run.D,
             run.rng,
             key,
             imitate=imitate,
         )
         if learner.use_il:
             timer.wrap("il_return", learner.episode_imitation_return)(
-                run.online.sail, run.demos, ep.features, run.rng
+                run.individual.sail, run.D, ep.features, run.rng
             )
         if i:  # the first episode compiles
             totals.append(time.perf_counter() - start)
             parts.append(dict(timer.seconds))
-        run.current.ptr = run.current.size = 2000  # keep C's size (and cost) fixed
+        run.C.ptr = run.C.size = 2000  # keep C's size (and cost) fixed
     median = int(np.argsort(totals)[len(totals) // 2])
     breakdown = {k: round(v, 3) for k, v in parts[median].items()}
     breakdown["other"] = round(totals[median] - sum(parts[median].values()), 3)
@@ -104,14 +104,14 @@ def sail_share(run: CoDesignRun, updates_s: float) -> float:
 
     learner, rng, n = run.learner, np.random.default_rng(0), run.config.max_episode_steps
     b = learner.sail.batch_size
-    idx = run.current.sample_indices(rng, (n, b))
-    agent = transitions(run.current.arrays["feat"][idx], run.current.arrays["next_feat"][idx])
-    expert = run.demos.sample(rng, b, n)
+    idx = run.C.sample_indices(rng, (n, b))
+    agent = transitions(run.C.arrays["feat"][idx], run.C.arrays["next_feat"][idx])
+    expert = run.D.sample(rng, b, n)
     expert = transitions(expert["feat"], expert["next_feat"])
     key = jax.random.PRNGKey(0)
-    jax.block_until_ready(sail_update_many(run.online.sail, agent, expert, key, learner.sail))
+    jax.block_until_ready(sail_update_many(run.individual.sail, agent, expert, key, learner.sail))
     start = time.perf_counter()
-    jax.block_until_ready(sail_update_many(run.online.sail, agent, expert, key, learner.sail))
+    jax.block_until_ready(sail_update_many(run.individual.sail, agent, expert, key, learner.sail))
     return min(time.perf_counter() - start, updates_s)
 
 
@@ -122,12 +122,18 @@ def flop_ratio(cosil_run: CoDesignRun, coadapt_run: CoDesignRun) -> float:
         return float(fn.lower(*args).compile().cost_analysis()["flops"])
 
     rng = np.random.default_rng(0)
-    b = coadapt_run.current.sample_stacked(rng, 1, 256)
-    sac = flops(sac_update_many, coadapt_run.online.agent, b, coadapt_run.learner.sac)
+    b = coadapt_run.C.sample_stacked(rng, 1, 256)
+    sac = flops(sac_update_many, coadapt_run.individual.agent, b, coadapt_run.learner.sac)
     c = cosil_run
-    experts = c.demos.sample(rng, c.learner.sail.batch_size, 1)
+    experts = c.D.sample(rng, c.learner.sail.batch_size, 1)
     full = flops(
-        cosil_update_many, c.online.agent, c.online.sail, b, experts, c.learner.sac, c.learner.sail
+        cosil_update_many,
+        c.individual.agent,
+        c.individual.sail,
+        b,
+        experts,
+        c.learner.sac,
+        c.learner.sail,
     )
     return full / sac
 
@@ -152,7 +158,7 @@ def main() -> None:
     if not args.no_pso:
         run = runs["cosil"]
         run.progress.episode = 32
-        run.start_obs[:32] = run.current.arrays["obs"][:32]
+        run.start_obs[:32] = run.C.arrays["obs"][:32]
         run.optimise_design()  # compile
         start = time.perf_counter()
         run.optimise_design()

@@ -20,9 +20,9 @@ import jax
 import numpy as np
 from peak import matmul_peak
 
-from cosil.agents.cosil import cosil_update, cosil_update_many
 from cosil.agents.replay import ReplayBuffer
 from cosil.agents.sac import SACConfig, init_sac, sac_update, sac_update_many
+from cosil.imitation.cosil_update import cosil_update, cosil_update_many
 from cosil.imitation.demos import Demonstrations
 from cosil.imitation.sail import SailConfig, init_sail
 

@@ -6,16 +6,16 @@ import jax
 import numpy as np
 import pytest
 
-import cosil
 from cosil.coadapt.config import METHODS
-from cosil.coadapt.expert import expert_cache_path
 from cosil.coadapt.loop import CoDesignRun, Hooks
 from cosil.coadapt.presets import make_config
+from cosil.runs.cache import cached_expert, expert_cache_path
 
 
 def smoke(robot: str, method: str, tmp_path, **overrides):
     config = make_config(robot, method, "smoke", cache_dir=str(tmp_path / "cache"), **overrides)
-    return CoDesignRun(config, Hooks(log=lambda _msg: None))
+    quiet = lambda _msg: None  # noqa: E731
+    return CoDesignRun(config, Hooks(log=quiet, expert=lambda: cached_expert(config, quiet)))
 
 
 def leaves_equal(a, b) -> bool:
@@ -47,7 +47,7 @@ def test_smoke_preset_runs_end_to_end(robot, method, tmp_path):
     assert len({tuple(d.design) for d in designs}) == len(designs)
     assert all(d.optimiser["evaluations"] > 0 for d in designs if d.phase == "optimised")
     uses_il = method != "coadapt"
-    assert (run.demos is not None) == uses_il
+    assert (run.D is not None) == uses_il
     # Bootstrap designs are plain SAC for every method: no imitation return there.
     boot = c.bootstrap_designs
     assert all((e.il_return is not None) == (uses_il and e.design_id >= boot) for e in episodes)
@@ -57,7 +57,7 @@ def test_coadapt_never_builds_imitation_parts(tmp_path):
     run = smoke("halfcheetah", "coadapt", tmp_path)
     run.run()
     assert not run.learner.use_il
-    assert run.online.sail is None and run.demos is None and run.expert is None
+    assert run.individual.sail is None and run.D is None and run.expert is None
     assert set(run.population.critic) == {"rl"}
     assert not expert_cache_path(run.config).exists()  # no expert was trained
 
@@ -67,19 +67,17 @@ def test_no_update_methods_keep_the_initial_demonstrations(tmp_path):
         run = smoke("halfcheetah", method, tmp_path)
         run.run()
         with np.load(expert_cache_path(run.config)) as cached:
-            np.testing.assert_array_equal(run.demos.returns, cached["returns"])
+            np.testing.assert_array_equal(run.D.returns, cached["returns"])
         assert run.demo_replacements == 0
 
 
 def test_cosil_replaces_worse_demonstrations_with_own_episodes(tmp_path):
     run = smoke("halfcheetah", "cosil", tmp_path)
-    run.demos, run.expert = cosil.coadapt.expert.expert_demonstrations(
-        run.config, run.learner, run.make_env, lambda _m: None
-    )
-    run.demos.returns[:] = -1e9  # every own episode is better than these demonstrations
+    run.D, run.expert = cached_expert(run.config, lambda _m: None)
+    run.D.returns[:] = -1e9  # every own episode is better than these demonstrations
     run.run()
     assert run.demo_replacements > 0
-    assert np.sum(run.demos.returns > -1e9) == run.demo_replacements
+    assert np.sum(run.D.returns > -1e9) == run.demo_replacements
 
 
 def test_design_change_reinitialises_the_individual_from_the_population(tmp_path):
@@ -89,7 +87,7 @@ def test_design_change_reinitialises_the_individual_from_the_population(tmp_path
 
     def boundary(run, design_end):
         if design_end and run.progress.opened:  # a new design was just opened
-            individual = run.online.agent
+            individual = run.individual.agent
             seen.append(
                 (
                     leaves_equal(individual.replace(rng=run.population.rng), run.population),
@@ -115,27 +113,25 @@ def test_each_own_episode_is_offered_to_the_demonstrations_once(tmp_path):
         "halfcheetah", "cosil", tmp_path,
         episodes_per_design=4, demo_update_every=2, demo_candidates=2, demo_update_fraction=0.5,
     )  # fmt: skip
-    run.demos, run.expert = cosil.coadapt.expert.expert_demonstrations(
-        run.config, run.learner, run.make_env, lambda _m: None
-    )
-    run.demos.returns[:] = -1e9
-    offered, update = [], run.demos.update
+    run.D, run.expert = cached_expert(run.config, lambda _m: None)
+    run.D.returns[:] = -1e9
+    offered, update = [], run.D.update
 
     def recording_update(episodes, returns, fraction):
         offered.extend(episodes)
         return update(episodes, returns, fraction)
 
-    run.demos.update = recording_update
+    run.D.update = recording_update
     run.run()
     assert len(offered) >= run.config.designs * run.config.episodes_per_design
     assert not any(a is b for i, a in enumerate(offered) for b in offered[i + 1 :])
-    stored = run.demos.episodes
+    stored = run.D.episodes
     assert not any(np.array_equal(a, b) for i, a in enumerate(stored) for b in stored[i + 1 :])
 
 
 def test_population_updates_use_a_pretrained_sail_critic(tmp_path):
     run = smoke("walker", "cosil", tmp_path)
-    initial = jax.tree_util.tree_map(np.array, run.online.sail)
+    initial = jax.tree_util.tree_map(np.array, run.individual.sail)
     calls, population_updates = [], run.learner.population_updates
 
     def recording(population, sail, *args, imitate):

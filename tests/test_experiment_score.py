@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosil.experiment.score import design_score
+from cosil.coadapt.score import design_score
 
 
 def test_ten_returns_mean_of_best_two() -> None:

@@ -14,10 +14,12 @@ import numpy as np
 import pytest
 
 import cosil
-from cosil.experiment import plots, report, video
-from cosil.experiment.metrics import DesignLog, EpisodeLog
-from cosil.experiment.rundir import RunDir
-from cosil.experiment.score import design_score
+from cosil.analysis import plots, report, video
+from cosil.cli import report as report_cli
+from cosil.cli import video as video_cli
+from cosil.coadapt.score import design_score
+from cosil.runs.metrics import DesignLog, EpisodeLog
+from cosil.runs.rundir import RunDir
 
 ROBOT = "halfcheetah"
 METHODS = ("cosil", "coadapt")
@@ -355,8 +357,8 @@ def test_a_live_run_skips_torn_rows_and_unfinished_designs(tmp_path: Path) -> No
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cosil")
     sub = parser.add_subparsers(dest="command", required=True)
-    report.add_report_parser(sub)
-    report.add_video_parser(sub)
+    report_cli.add_parser(sub)
+    video_cli.add_parser(sub)
     return parser
 
 
@@ -385,7 +387,7 @@ def test_cli_video_records_the_best_design_with_the_loader(
         calls.append(design_id)
         return sine_loader(run_dir, design_id)
 
-    monkeypatch.setattr(report, "_default_loader", lambda: loader)
+    monkeypatch.setattr(report, "default_policy_loader", lambda: loader)
     run = sweep / f"{ROBOT}-cosil-s0"
     best = int(np.argmax(_recomputed(run)))
     args = _parser().parse_args(
@@ -412,8 +414,8 @@ def test_cli_video_uses_cosil_coadapt_policy_io(
     sweep: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     policy_io = pytest.importorskip(
-        "cosil.coadapt.policy_io",
-        reason="cosil.coadapt.policy_io (the policy loader) not written yet",
+        "cosil.runs.policy_io",
+        reason="cosil.runs.policy_io (the policy loader) not written yet",
     )
     calls = []
 

@@ -7,10 +7,10 @@ import re
 
 import numpy as np
 
+from cosil.analysis.report import build_report
 from cosil.coadapt.presets import make_config
-from cosil.experiment.report import build_report
-from cosil.experiment.score import design_score
-from cosil.experiment.session import train
+from cosil.coadapt.score import design_score
+from cosil.runs.session import train
 
 
 def test_report_from_two_smoke_runs(tmp_path):

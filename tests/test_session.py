@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from cosil.coadapt.presets import make_config
-from cosil.experiment.atomic import TMP_SUFFIX
-from cosil.experiment.session import load_state, resume, train
+from cosil.runs.atomic import TMP_SUFFIX
+from cosil.runs.session import load_state, resume, train
 
 ROBOT, METHOD = "halfcheetah", "cosil"
 FLAGS = ["--preset", "smoke", "--checkpoint-minutes", "1e-6"]  # a checkpoint every episode

@@ -8,10 +8,9 @@ import json
 from test_session import assert_same_results
 
 from cosil.coadapt.config import CoDesignConfig
-from cosil.coadapt.expert import EXPERT_FIELDS, expert_cache_path
 from cosil.coadapt.presets import make_config
-from cosil.coadapt.shared import BOOTSTRAP_FIELDS, bootstrap_dir
-from cosil.experiment.session import train
+from cosil.runs.cache import BOOTSTRAP_FIELDS, EXPERT_FIELDS, bootstrap_dir, expert_cache_path
+from cosil.runs.session import train
 
 
 def designs(run_dir):

@@ -19,11 +19,13 @@ from pathlib import Path
 
 import pytest
 
+from cosil.cli import main as cli_main
+from cosil.cli import sweep as sweep_cli
 from cosil.coadapt.presets import make_config
-from cosil.experiment import sweep as sweep_mod
-from cosil.experiment.rundir import RunDir
-from cosil.experiment.sweep import SweepSpec, add_sweep_parser, parse_seeds, plan_runs, run_sweep
-from cosil.experiment.sweep_engines import Outcome
+from cosil.runs.rundir import RunDir
+from cosil.sweep import core as sweep_mod
+from cosil.sweep.core import SweepSpec, parse_seeds, plan_runs, run_sweep
+from cosil.sweep.engines import Outcome
 
 ROBOTS, METHODS, SEEDS = ("halfcheetah", "walker"), ("cosil", "coadapt"), (0, 1)
 NAMES = [f"{r}-{m}-seed{s}" for r in ROBOTS for m in METHODS for s in SEEDS]
@@ -33,7 +35,7 @@ FAST = ["--designs", "1"]
 
 def sweep_cmd(out: Path, *extra: str) -> list[str]:
     return [
-        sys.executable, "-m", "cosil.experiment.sweep",
+        sys.executable, "-m", "cosil.sweep.core",
         "--robots", *ROBOTS, "--methods", *METHODS, "--seeds", "0-1",
         "--preset", "smoke", *FAST, "--out", str(out), *extra,
     ]  # fmt: skip
@@ -199,7 +201,7 @@ def test_killed_sweep_rerun_finishes_without_redoing_finished_runs(local_sweep):
 
 
 def test_report_reads_a_sweep_directory(local_sweep, tmp_path):
-    from cosil.experiment.report import build_report
+    from cosil.analysis.report import build_report
 
     report = build_report([local_sweep["out"]], tmp_path / "report", strips=False, videos=False)
     runs = sorted(Path(p).name for p in report.data["runs"])
@@ -299,12 +301,12 @@ def test_seed_syntax():
 
 def test_parser_builds_the_grid_and_config_overrides(tmp_path):
     parser = argparse.ArgumentParser(prog="cosil")
-    add_sweep_parser(parser.add_subparsers(dest="command"))
+    sweep_cli.add_parser(parser.add_subparsers(dest="command"))
     args = parser.parse_args(
         ["sweep", "--robots", "walker", "--methods", "coil", "cosil", "--out", str(tmp_path),
          "--preset", "smoke", "--designs", "1", "--episodes-per-design", "2"]
     )  # fmt: skip
-    spec = sweep_mod.spec_from_args(args)
+    spec = sweep_cli.spec_from_args(args)
     assert (spec.robots, spec.methods, spec.seeds) == (["walker"], ["coil", "cosil"], [0, 1, 2, 3])
     assert spec.overrides == {"designs": 1, "episodes_per_design": 2}
     runs = plan_runs(spec)
@@ -321,7 +323,7 @@ def test_parser_builds_the_grid_and_config_overrides(tmp_path):
 def test_unknown_names_fail_at_once(tmp_path, capsys, flag, value, allowed):
     args = ["--robots", "walker", "--methods", "cosil", "--out", str(tmp_path / "s")]
     args[args.index(flag) + 1] = value
-    assert sweep_mod.main(args) == 2
+    assert cli_main(["sweep", *args]) == 2
     err = capsys.readouterr().err
     assert repr(value) in err and allowed in err and "Traceback" not in err
     assert not (tmp_path / "s").exists()  # no work, not even the directory

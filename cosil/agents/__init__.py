@@ -1,7 +1,7 @@
 """SAC with reward-specific critics, reward normalisers and replay buffers.
 
-The fused CoSIL update lives in :mod:`cosil.agents.cosil` (imported lazily: it depends on
-:mod:`cosil.imitation`, which itself uses the networks defined here).
+The fused CoSIL update (SAIL critic step + SAC step) is one layer up, in
+:mod:`cosil.imitation.cosil_update`: it uses the SAIL critic.
 """
 
 from cosil.agents.normalizer import NormalizerConfig, NormalizerState, init_normalizer, normalize
@@ -31,11 +31,3 @@ __all__ = [
     "sac_update_many",
     "sample_mixed",
 ]
-
-
-def __getattr__(name: str):
-    if name in ("cosil_update", "cosil_update_many"):
-        from cosil.agents import cosil
-
-        return getattr(cosil, name)
-    raise AttributeError(name)

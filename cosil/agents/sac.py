@@ -299,7 +299,7 @@ def _normalised_rewards(
     return norm, rewards
 
 
-def _sac_step(state: SACState, batch: Batch, config: SACConfig) -> tuple[SACState, dict]:
+def sac_step(state: SACState, batch: Batch, config: SACConfig) -> tuple[SACState, dict]:
     streams = active_streams(state, config)
     n_s = len(streams)
     act_dim = state.act_dim
@@ -386,10 +386,10 @@ def sac_update(state: SACState, batch: Batch, config: SACConfig) -> tuple[SACSta
     """One SAC update (Eqs. 12-13). ``batch``: obs (design appended), action, reward (raw env
     reward), next_obs, done (terminated, not truncated), and ``il_reward`` (raw) when
     omega > 0; optional ``prior_action``. The input state is donated."""
-    return _sac_step(state, batch, config)
+    return sac_step(state, batch, config)
 
 
-def _scan(step_fn, state, batches):
+def scan_updates(step_fn, state, batches):
     def body(carry, b):
         return step_fn(carry, b)
 
@@ -401,7 +401,7 @@ def _scan(step_fn, state, batches):
 def sac_update_many(state: SACState, batches: Batch, config: SACConfig) -> tuple[SACState, dict]:
     """K SAC updates in one compiled call; every array in ``batches`` has a leading K axis.
     Returns the metrics of the last update."""
-    return _scan(lambda s, b: _sac_step(s, b, config), state, batches)
+    return scan_updates(lambda s, b: sac_step(s, b, config), state, batches)
 
 
 # ---------------------------------------------------------------- acting / design objective

@@ -21,13 +21,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+import cosil
 from cosil.agents import (
     NormalizerConfig,
     ReplayBuffer,
     SACConfig,
     SACState,
     act,
-    cosil_update_many,
     init_sac,
     policy_mean_q,
     sac_update_many,
@@ -35,6 +35,7 @@ from cosil.agents import (
 )
 from cosil.coadapt.config import CoDesignConfig
 from cosil.imitation import Demonstrations, SailConfig, SailState, init_sail, sail_update_many
+from cosil.imitation.cosil_update import cosil_update_many
 from cosil.imitation.sail import sail_reward, transitions
 
 
@@ -237,3 +238,15 @@ class Learner:
         padded[: len(feats)] = feats
         total = _episode_il_return(sail.params, padded, len(feats) - 1, expert_x, self.sail)
         return float(total)
+
+
+def make_env(config: CoDesignConfig) -> cosil.envs.CoDesignEnv:
+    """The (unwrapped) environment of ``config``'s robot with its marker sets."""
+    return cosil.envs.make(config.robot, markers=tuple(config.markers)).unwrapped
+
+
+def learner_for(config: CoDesignConfig) -> Learner:
+    """The learner of ``config``, sized from its environment."""
+    env = make_env(config)
+    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+    return Learner(config, obs_dim, act_dim, env.default_design.size)

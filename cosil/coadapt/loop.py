@@ -17,7 +17,6 @@ builds no imitation part at all.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections import deque
 from collections.abc import Callable
@@ -30,13 +29,12 @@ from jax.tree_util import Partial
 
 import cosil
 from cosil.coadapt.config import CoDesignConfig
-from cosil.coadapt.expert import expert_demonstrations
-from cosil.coadapt.learner import Learner, PopulationQ
+from cosil.coadapt.expert import train_expert
+from cosil.coadapt.learner import Learner, PopulationQ, make_env
 from cosil.coadapt.online import OnlineAgent, train_episode, transition_buffer
-from cosil.coadapt.shared import make_env
+from cosil.coadapt.score import design_score
 from cosil.design import make_optimiser, uses_random_design
 from cosil.design.surrogate import design_objective
-from cosil.experiment.score import design_score
 from cosil.imitation import Demonstrations
 
 
@@ -77,6 +75,9 @@ class Hooks:
     log: Callable[[str], None] = print
     #: called at every episode boundary; returning True stops the run there (e.g. on SIGTERM).
     boundary: Callable[[CoDesignRun, bool], bool] | None = None
+    #: gives the expert demonstrations D^E and the expert's description (e.g. from a cache);
+    #: default: train the expert in this process.
+    expert: Callable[[], tuple[Demonstrations, dict]] | None = None
 
 
 @dataclass
@@ -112,18 +113,18 @@ class CoDesignRun:
         key, k_agent, k_sail, k_individual = jax.random.split(key, 4)
         self.key = key
         self.population = self.learner.init_agent(k_agent)
-        self.online = OnlineAgent(
+        self.individual = OnlineAgent(
             self.learner.copy_agent(self.population, k_individual),
             self.learner.init_sail(k_sail, self.feat_dim),
         )
         dims = (obs_dim, act_dim, self.feat_dim)
         per_design = config.episodes_per_design * config.max_episode_steps
-        self.current = transition_buffer(max(per_design, config.batch_size), *dims)
-        self.everything = transition_buffer(config.buffer_capacity, *dims)
+        self.C = transition_buffer(max(per_design, config.batch_size), *dims)  # this design's
+        self.P = transition_buffer(config.buffer_capacity, *dims)  # all designs' transitions
         self.p_rows = 0  # rows ever added to P (it is a ring buffer)
         total_episodes = (config.bootstrap_designs + config.designs) * config.episodes_per_design
         self.start_obs = np.zeros((total_episodes, obs_dim), np.float32)  # R0
-        self.demos: Demonstrations | None = None
+        self.D: Demonstrations | None = None  # the demonstrations (Sec. 3.6)
         self.demo_replacements = 0  # demonstrations replaced by own episodes so far
         self.expert: dict | None = None
         self.recent: deque = deque(maxlen=config.demo_candidates)
@@ -145,10 +146,11 @@ class CoDesignRun:
     def run(self) -> list[DesignRecord]:
         """Run (or continue) until every design is done or a boundary hook says stop."""
         config, log = self.config, self.hooks.log
-        if self.learner.use_il and self.demos is None:
-            self.demos, self.expert = expert_demonstrations(
-                config, self.learner, self.make_env, log
-            )
+        if self.learner.use_il and self.D is None:
+            if self.hooks.expert is not None:
+                self.D, self.expert = self.hooks.expert()
+            else:
+                self.D, self.expert = train_expert(config, self.learner, self.make_env(), log)
         p = self.progress
         while not p.done:
             if not p.opened:
@@ -175,10 +177,10 @@ class CoDesignRun:
         episode = train_episode(
             self.env,
             self.learner,
-            self.online,
-            self.current,
-            self.everything,
-            self.demos,
+            self.individual,
+            self.C,
+            self.P,
+            self.D,
             self.rng,
             episode_key,
             imitate=imitate,
@@ -187,7 +189,7 @@ class CoDesignRun:
         il_return = None
         if self.learner.use_il and not bootstrap:  # bootstrap designs are the same for all
             il_return = self.learner.episode_imitation_return(
-                self.online.sail, self.demos, episode.features, self.rng
+                self.individual.sail, self.D, episode.features, self.rng
             )
         record = EpisodeRecord(
             design_id=p.design_id,
@@ -219,7 +221,7 @@ class CoDesignRun:
         returns = [r for f, r in self.recent if len(f) >= 2]
         if not features:
             return 0
-        replaced = self.demos.update(features, returns, self.config.demo_update_fraction)
+        replaced = self.D.update(features, returns, self.config.demo_update_fraction)
         self.demo_replacements += replaced
         self.recent.clear()  # each episode is a candidate once (else D fills with copies)
         return replaced
@@ -237,18 +239,16 @@ class CoDesignRun:
             optimiser=p.optimiser,
             wall_time=time.time(),
         )
-        self.everything.add_batch(
-            {k: a[: len(self.current)] for k, a in self.current.arrays.items()}
-        )
-        self.p_rows += len(self.current)
-        self.current.ptr = self.current.size = 0
+        self.P.add_batch({k: a[: len(self.C)] for k, a in self.C.arrays.items()})
+        self.p_rows += len(self.C)
+        self.C.ptr = self.C.size = 0
         self.designs.append(record)
         log(
             f"design {p.design_id} ({p.phase}) {np.round(self.design, 3).tolist()}: "
             f"score {record.score:.1f} over {record.episodes} episodes"
         )
         if self.hooks.design:
-            self.hooks.design(record, self.online.agent.policy)
+            self.hooks.design(record, self.individual.agent.policy)
         p.design_id += 1
         p.design_episode = 0
         p.design_returns = []
@@ -271,19 +271,19 @@ class CoDesignRun:
         if imitate:
             if config.update_demos:
                 self._update_demos()
-            self.online.sail, _ = self.learner.sail_pretrain(
-                self.online.sail, self.demos, self.rng, self.everything
+            self.individual.sail, _ = self.learner.sail_pretrain(
+                self.individual.sail, self.D, self.rng, self.P
             )
-        n_pop = config.pop_updates or self.online.updates
-        if n_pop > 0 and len(self.everything) >= config.batch_size:
+        n_pop = config.pop_updates or self.individual.updates
+        if n_pop > 0 and len(self.P) >= config.batch_size:
             self.population, _ = self.learner.population_updates(
-                self.population, self.online.sail, self.demos, self.rng, n_pop,
-                self.everything, imitate=imitate,
+                self.population, self.individual.sail, self.D, self.rng, n_pop,
+                self.P, imitate=imitate,
             )  # fmt: skip
         self.key, k_individual = jax.random.split(self.key)
-        self.online.agent = self.learner.copy_agent(self.population, k_individual)
-        self.online.updates = 0
-        self.online.since_update = 0
+        self.individual.agent = self.learner.copy_agent(self.population, k_individual)
+        self.individual.updates = 0
+        self.individual.since_update = 0
         self.recent.clear()
         self.design, p.phase, p.optimiser = self._next_design()
         self.env.set_design(self.design)
@@ -340,109 +340,3 @@ class CoDesignRun:
         }
         # The optimisers work in float32: clip so a design on a bound stays inside it.
         return np.clip(np.asarray(result.best_design, np.float64), low, high), "optimised", summary
-
-    # ------------------------------------------------------------------ checkpoint state
-    def state_dict(self) -> dict[str, Any]:
-        """Everything needed to continue exactly from this episode boundary, except the rows
-        of P (the caller stores those incrementally; see ``p_rows``)."""
-        p = self.progress
-        demos = None
-        if self.demos is not None:
-            demos = {"episodes": list(self.demos.episodes), "returns": self.demos.returns}
-        return {
-            "population": _leaves(self.population),
-            "individual": _leaves(self.online.agent),
-            "sail": None if self.online.sail is None else _leaves(self.online.sail),
-            "online": [self.online.since_update, self.online.updates, self.online.steps],
-            "key": np.asarray(self.key),
-            "rng": self.rng.bit_generator.state,
-            "env_rng": self.env.np_random.bit_generator.state,
-            "design": np.asarray(self.design),
-            "current": {k: a[: len(self.current)] for k, a in self.current.arrays.items()},
-            "p_rows": self.p_rows,
-            "start_obs": self.start_obs[: p.episode],
-            "demos": demos,
-            "expert": self.expert,
-            "recent": [[f, r] for f, r in self.recent],
-            "demo_replacements": self.demo_replacements,
-            "progress": dataclasses.asdict(p),
-            "designs": [dataclasses.asdict(d) for d in self.designs],
-        }
-
-    def load_state_dict(
-        self, state: dict[str, Any], p_rows: dict[str, np.ndarray], bootstrap: bool = False
-    ) -> None:
-        """Continue from ``state_dict()``; ``p_rows`` holds P's last ``capacity`` rows.
-
-        ``bootstrap``: ``state`` is a shared bootstrap (a plain-SAC run stopped after its
-        bootstrap designs): it gives the agents' policy and RL critics; this run keeps its own
-        untouched imitation parts, exactly what it would have had after the same bootstrap."""
-        if bootstrap:
-            template = self.learner.init_expert(jax.random.PRNGKey(0))
-            self.population = _with_rl(self.population, _restore(template, state["population"]))
-            self.online.agent = _with_rl(self.online.agent, _restore(template, state["individual"]))
-        else:
-            self.population = _restore(self.population, state["population"])
-            self.online.agent = _restore(self.online.agent, state["individual"])
-            if state["sail"] is not None:
-                self.online.sail = _restore(self.online.sail, state["sail"])
-        self.online.since_update, self.online.updates, self.online.steps = state["online"]
-        self.key = jax.numpy.asarray(state["key"])
-        self.rng.bit_generator.state = state["rng"]
-        self.design = np.asarray(state["design"], np.float64)
-        self.env.set_design(self.design)
-        self.env.np_random.bit_generator.state = state["env_rng"]
-        n = len(next(iter(state["current"].values())))
-        for k, a in state["current"].items():
-            self.current.arrays[k][:n] = a
-        self.current.ptr = self.current.size = n
-        self.p_rows = int(state["p_rows"])
-        cap = self.everything.capacity
-        kept = len(next(iter(p_rows.values()))) if p_rows else 0
-        idx = np.arange(self.p_rows - kept, self.p_rows) % cap
-        for k, a in p_rows.items():
-            self.everything.arrays[k][idx] = a
-        self.everything.ptr, self.everything.size = self.p_rows % cap, min(self.p_rows, cap)
-        self.start_obs[: len(state["start_obs"])] = state["start_obs"]
-        if not bootstrap:
-            if state["demos"] is not None:
-                self.demos = Demonstrations(state["demos"]["episodes"], state["demos"]["returns"])
-            self.expert = state["expert"]
-            self.demo_replacements = int(state["demo_replacements"])
-        self.recent.clear()
-        self.recent.extend((f, r) for f, r in state["recent"])
-        self.progress = Progress(**state["progress"])
-        if bootstrap:  # the bootstrap run ended there; this run goes on to its own designs
-            self.progress.done = self.progress.design_id >= self.total_designs
-        self.designs = [DesignRecord(**d) for d in state["designs"]]
-
-
-def _with_rl(own: Any, rl: Any) -> Any:
-    """``own`` with the policy, RL critics and shared counters of the RL-only state ``rl``."""
-    return own.replace(
-        policy=rl.policy,
-        policy_opt=rl.policy_opt,
-        critic={**own.critic, "rl": rl.critic["rl"]},
-        target={**own.target, "rl": rl.target["rl"]},
-        critic_opt={**own.critic_opt, "rl": rl.critic_opt["rl"]},
-        log_alpha=rl.log_alpha,
-        alpha_opt=rl.alpha_opt,
-        norm={**own.norm, "rl": rl.norm["rl"]},
-        rng=rl.rng,
-        step=rl.step,
-    )
-
-
-def _leaves(tree: Any) -> list[np.ndarray]:
-    return [np.asarray(x) for x in jax.tree_util.tree_leaves(tree)]
-
-
-def _restore(template: Any, leaves: list[np.ndarray]) -> Any:
-    """``template``'s structure with the saved leaves (checked leaf by leaf)."""
-    old, treedef = jax.tree_util.tree_flatten(template)
-    if len(old) != len(leaves) or any(
-        np.shape(a) != np.shape(b) or np.asarray(a).dtype != np.asarray(b).dtype
-        for a, b in zip(old, leaves, strict=True)
-    ):
-        raise ValueError("the checkpoint's networks do not match this config's shapes")
-    return jax.tree_util.tree_unflatten(treedef, [jax.numpy.array(x, copy=True) for x in leaves])

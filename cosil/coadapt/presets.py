@@ -6,6 +6,7 @@ F), the method, the size preset (``paper``, ``quick`` or ``smoke``), then the us
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from cosil.coadapt.config import METHODS, CoDesignConfig
@@ -107,3 +108,17 @@ def make_config(
     values |= SIZE_ROBOT_PRESETS.get((preset, robot), {})
     values |= overrides
     return CoDesignConfig.from_dict(values)
+
+
+def bootstrap_config(config: CoDesignConfig) -> CoDesignConfig:
+    """The plain-SAC run of ``config``'s bootstrap designs alone (Sec. 4.1): the same for every
+    method, so runs with the same robot, seed and settings can share it."""
+    return dataclasses.replace(
+        config,
+        method="coadapt",
+        omega=0.0,
+        omega_opt=0.0,
+        update_demos=False,
+        designs=0,
+        share_bootstrap=False,
+    )

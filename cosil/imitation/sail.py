@@ -171,7 +171,7 @@ def wasserstein_critic_loss(
     return -w_dist + config.gp_lambda * gp, {"sail_w_distance": w_dist, "sail_gp": gp}
 
 
-def _sail_step(
+def sail_step(
     state: SailState, agent: jax.Array, expert: jax.Array, key: jax.Array, config: SailConfig
 ) -> tuple[SailState, dict]:
     n = min(agent.shape[0], expert.shape[0])
@@ -195,7 +195,7 @@ def sail_update(
     config: SailConfig,
 ) -> tuple[SailState, dict]:
     """One critic update on agent and expert transitions of shape (B, 2F)."""
-    return _sail_step(state, agent_trans, expert_trans, key, config)
+    return sail_step(state, agent_trans, expert_trans, key, config)
 
 
 @partial(jax.jit, static_argnames="config")
@@ -211,7 +211,7 @@ def sail_update_many(
     keys = jax.random.split(key, agent_trans.shape[0])
 
     def body(s, xs):
-        return _sail_step(s, xs[0], xs[1], xs[2], config)
+        return sail_step(s, xs[0], xs[1], xs[2], config)
 
     state, metrics = jax.lax.scan(body, state, (agent_trans, expert_trans, keys))
     return state, jax.tree_util.tree_map(lambda m: m[-1], metrics)
@@ -249,7 +249,7 @@ def prior_action(
     return jnp.tanh(inv_net.apply(prior.inv, jnp.concatenate([feat, nxt, design], axis=-1)))
 
 
-def _prior_step(
+def prior_step(
     prior: PriorState, feat, next_feat, design, action, exp_feat, exp_next, config: SailConfig
 ) -> tuple[PriorState, dict]:
     act_dim = action.shape[-1]

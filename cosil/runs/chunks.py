@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from cosil.experiment.atomic import RunDirError, describe_os_error
-from cosil.experiment.checkpoint import CheckpointError, load_tree, save_tree
+from cosil.runs.atomic import RunDirError, describe_os_error
+from cosil.runs.checkpoint import CheckpointError, load_tree, save_tree
 
 __all__ = ["ChunkedArrayStore"]
 

@@ -4,7 +4,7 @@ one command, on this machine or on a Ray cluster.
 Layout of a sweep directory::
 
     <DIR>/
-      <robot>-<method>-seed<N>/   one run directory per grid point (see cosil.experiment.rundir)
+      <robot>-<method>-seed<N>/   one run directory per grid point (see cosil.runs.rundir)
       sweep.json                  the manifest: grid, every attempt of every run and its outcome
       summary.csv, summary.json   the last summary table (state, best score, wall time per run)
       .cache/                     what runs share (expert demonstrations), computed once
@@ -13,14 +13,13 @@ Layout of a sweep directory::
 
 Rerunning the same command continues the sweep: completed runs are skipped, interrupted ones
 resume from their newest checkpoint, failed ones are retried until they have failed
-``1 + retries`` times. Before any run starts, :func:`cosil.coadapt.shared.prepare_shared` is
+``1 + retries`` times. Before any run starts, :func:`cosil.runs.session.prepare_shared` is
 called once per (robot, seed) group, as a job of its own, so the expert of a group is trained
 once and the runs find it in ``.cache``. ``cosil report DIR`` reads a sweep directory.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import datetime as _dt
@@ -37,8 +36,8 @@ from typing import Any
 
 from cosil.coadapt.config import METHODS, CoDesignConfig
 from cosil.coadapt.presets import ROBOT_PRESETS, SIZE_PRESETS, make_config
-from cosil.experiment.atomic import RunDirError, atomic_write_json, atomic_write_text
-from cosil.experiment.sweep_engines import (
+from cosil.runs.atomic import RunDirError, atomic_write_json, atomic_write_text
+from cosil.sweep.engines import (
     ENGINES,
     STOP_GRACE_S,
     Job,
@@ -50,8 +49,6 @@ from cosil.experiment.sweep_engines import (
 __all__ = [
     "SweepRun",
     "SweepSpec",
-    "add_sweep_parser",
-    "main",
     "parse_seeds",
     "plan_runs",
     "run_sweep",
@@ -409,7 +406,7 @@ def summary_rows(
 
 
 def _fmt_time(s: float | None) -> str:
-    from cosil.experiment.progress import format_duration
+    from cosil.runs.progress import format_duration
 
     return format_duration(s)
 
@@ -567,7 +564,7 @@ class _Sweep:
             engine.close()
 
     def _execute(self, engine: Any) -> SweepResult:
-        from cosil.experiment.signals import GracefulStop
+        from cosil.runs.signals import GracefulStop
 
         m = self.manifest
         orphans = m.close_orphans(self.out)
@@ -798,7 +795,7 @@ def run_sweep(
     terminal). ``dry_run``: only print the state and what would be done."""
     from rich.console import Console
 
-    from cosil.experiment.progress import is_interactive
+    from cosil.runs.progress import is_interactive
 
     if console is None:
         console = Console()
@@ -835,135 +832,3 @@ def _next_action(run: SweepRun, manifest: Manifest, retries: int) -> str:
     if state == "new":
         return "train"
     return f"retry (resume; failed {failures}x)" if failures else "resume"
-
-
-# ------------------------------------------------------------------------------- CLI
-def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Add ``cosil sweep`` to an ``add_subparsers()`` object."""
-    from cosil.cli import _config_flags
-
-    p = subparsers.add_parser(
-        "sweep",
-        help="run a grid of robots x methods x seeds, locally or on a Ray cluster",
-        description="Expand robots x methods x seeds into runs, each its own run directory "
-        "OUT/ROBOT-METHOD-seedN, and execute them. Rerunning the same command skips completed "
-        "runs, resumes interrupted ones and retries failed ones. Config-field flags apply to "
-        "every run.",
-    )
-    p.add_argument(
-        "--robots",
-        nargs="+",
-        required=True,
-        metavar="ROBOT",
-        help=f"robots: {', '.join(sorted(ROBOT_PRESETS))}",
-    )
-    p.add_argument(
-        "--methods",
-        nargs="+",
-        required=True,
-        metavar="METHOD",
-        help=f"methods: {', '.join(METHODS)}",
-    )
-    p.add_argument(
-        "--seeds",
-        nargs="+",
-        default=["0-3"],
-        metavar="SEEDS",
-        help="seeds and ranges, e.g. 0-3 or 0 1 2 (default 0-3)",
-    )
-    p.add_argument(
-        "--preset",
-        default="paper",
-        choices=list(SIZE_PRESETS),
-        help="run size: paper, quick or smoke",
-    )
-    p.add_argument("--out", required=True, help="sweep directory (created; reused to continue)")
-    p.add_argument(
-        "--engine",
-        default="local",
-        choices=list(ENGINES),
-        help="local: worker processes on this machine; ray: Ray tasks",
-    )
-    p.add_argument(
-        "--address",
-        default=None,
-        help="Ray cluster address (default: $RAY_ADDRESS, else a local Ray instance)",
-    )
-    p.add_argument(
-        "--parallel",
-        type=int,
-        default=None,
-        metavar="K",
-        help="local: worker processes (default: cores / cpus-per-run); "
-        "ray: most jobs in flight (default: as many as the cluster fits)",
-    )
-    p.add_argument(
-        "--cpus-per-run",
-        type=int,
-        default=None,
-        metavar="C",
-        help="cores (and threads) per run (local default: cores / parallel; ray: 1)",
-    )
-    p.add_argument(
-        "--gpus-per-run",
-        type=float,
-        default=0.0,
-        metavar="G",
-        help="GPUs per run (ray; may be a fraction; default 0: CPU only)",
-    )
-    p.add_argument(
-        "--retries",
-        type=int,
-        default=2,
-        help="a run that failed 1 + RETRIES times is not started again (default 2)",
-    )
-    p.add_argument(
-        "--dry-run",
-        action="store_true",
-        help="print each run's state and what would be done; start nothing",
-    )
-    _config_flags(p)
-    p.set_defaults(run=_sweep_command)
-    return p
-
-
-def spec_from_args(args: argparse.Namespace) -> SweepSpec:
-    from cosil.cli import _overrides
-
-    return SweepSpec(
-        robots=args.robots,
-        methods=args.methods,
-        seeds=args.seeds,
-        out=Path(args.out),
-        preset=args.preset,
-        overrides=_overrides(args),
-        engine=args.engine,
-        address=args.address,
-        parallel=args.parallel,
-        cpus_per_run=args.cpus_per_run,
-        gpus_per_run=args.gpus_per_run,
-        retries=args.retries,
-    )
-
-
-def _sweep_command(args: argparse.Namespace) -> int:
-    result = run_sweep(spec_from_args(args), dry_run=args.dry_run)
-    if args.dry_run or result.ok:
-        return 0
-    return 130 if result.stopped else 1
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m cosil.experiment.sweep --robots ...``: the same as ``cosil sweep ...``."""
-    parser = argparse.ArgumentParser(prog="cosil")
-    add_sweep_parser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["sweep", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return args.run(args)
-    except (ValueError, RunDirError) as err:  # clear message, no trace
-        print(f"cosil: error: {err}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

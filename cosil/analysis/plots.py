@@ -22,10 +22,10 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from cosil.envs.render import common_camera_scale, render_design
-from cosil.experiment.atomic import atomic_write
+from cosil.runs.atomic import atomic_write
 
 if TYPE_CHECKING:
-    from cosil.experiment.report import RunData
+    from cosil.analysis.report import RunData
 
 __all__ = [
     "LABELS",

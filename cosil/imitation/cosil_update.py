@@ -14,14 +14,14 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from cosil.agents.sac import Batch, SACConfig, SACState, _sac_step, _scan
+from cosil.agents.sac import Batch, SACConfig, SACState, sac_step, scan_updates
 from cosil.imitation.sail import (
     SailConfig,
     SailState,
-    _prior_step,
-    _sail_step,
     prior_action,
+    prior_step,
     sail_reward,
+    sail_step,
     transitions,
 )
 
@@ -44,7 +44,7 @@ def _cosil_step(
     n = sail_config.batch_size
     agent_x = transitions(batch["feat"][:n], batch["next_feat"][:n])
     expert_x = transitions(expert["feat"], expert["next_feat"])
-    sail_state, m_sail = _sail_step(sail_state, agent_x, expert_x, k_sail, sail_config)
+    sail_state, m_sail = sail_step(sail_state, agent_x, expert_x, k_sail, sail_config)
     il_reward = sail_reward(
         sail_state.params, batch["feat"], batch["next_feat"], expert_x, sail_config
     )
@@ -52,7 +52,7 @@ def _cosil_step(
     if sail_config.use_prior:
         d = sail_config.design_dim
         design = batch["obs"][..., batch["obs"].shape[-1] - d :]
-        prior, m_prior = _prior_step(
+        prior, m_prior = prior_step(
             sail_state.prior,
             batch["feat"],
             batch["next_feat"],
@@ -67,7 +67,7 @@ def _cosil_step(
             prior, batch["feat"], design, sail_config, batch["action"].shape[-1]
         )
         m_sail.update(m_prior)
-    sac_state, m_sac = _sac_step(sac_state, batch, sac_config)
+    sac_state, m_sac = sac_step(sac_state, batch, sac_config)
     m_sac.update(m_sail)
     m_sac["il_reward_raw"] = jnp.mean(il_reward)
     return (sac_state, sail_state), m_sac
@@ -98,7 +98,7 @@ def cosil_update_many(
     sail_config: SailConfig,
 ) -> tuple[SACState, SailState, dict]:
     """K CoSIL updates in one compiled call; inputs carry a leading K axis."""
-    (s, t), m = _scan(
+    (s, t), m = scan_updates(
         lambda c, xs: _cosil_step(c, xs[0], xs[1], sac_config, sail_config),
         (sac_state, sail_state),
         (batches, experts),

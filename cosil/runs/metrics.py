@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from cosil.experiment.atomic import RunDirError, describe_os_error
+from cosil.runs.atomic import RunDirError, describe_os_error
 
 __all__ = ["EPISODE_FIELDS", "DesignLog", "EpisodeLog", "TBWriter"]
 

@@ -12,9 +12,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from cosil.experiment import atomic, checkpoint
-from cosil.experiment.atomic import RunDirError, atomic_write_json, atomic_write_text
-from cosil.experiment.checkpoint import (
+from cosil.runs import atomic, checkpoint
+from cosil.runs.atomic import RunDirError, atomic_write_json, atomic_write_text
+from cosil.runs.checkpoint import (
     CheckpointError,
     CheckpointManager,
     generator_from_state,

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from cosil.experiment.signals import GracefulStop
+from cosil.runs.signals import GracefulStop
 
 
 def _wait_for(flag, timeout: float = 2.0) -> None:

@@ -6,9 +6,9 @@ import jax
 import numpy as np
 import pytest
 
-from cosil.agents.cosil import cosil_update, cosil_update_many
 from cosil.agents.normalizer import NormalizerConfig
 from cosil.agents.sac import SACConfig, init_sac
+from cosil.imitation.cosil_update import cosil_update, cosil_update_many
 from cosil.imitation.sail import SailConfig, init_sail, rho, sail_reward, transitions
 
 OBS, ACT, F, B, BE = 5, 2, 3, 16, 8

@@ -41,7 +41,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from cosil.experiment.atomic import TMP_SUFFIX, RunDirError, atomic_write, describe_os_error
+from cosil.runs.atomic import TMP_SUFFIX, RunDirError, atomic_write, describe_os_error
 
 __all__ = [
     "CheckpointError",

@@ -13,12 +13,12 @@ from pathlib import Path
 import pytest
 
 import cosil
-from cosil.experiment import atomic, metrics
-from cosil.experiment.atomic import RunDirError
-from cosil.experiment.metrics import EPISODE_FIELDS, DesignLog, EpisodeLog, TBWriter
-from cosil.experiment.progress import RunProgress, format_duration, is_interactive
-from cosil.experiment.rundir import RunDir
-from cosil.experiment.runlog import close_run_logger, setup_run_logger
+from cosil.runs import atomic, metrics
+from cosil.runs.atomic import RunDirError
+from cosil.runs.metrics import EPISODE_FIELDS, DesignLog, EpisodeLog, TBWriter
+from cosil.runs.progress import RunProgress, format_duration, is_interactive
+from cosil.runs.rundir import RunDir
+from cosil.runs.runlog import close_run_logger, setup_run_logger
 
 
 def _row(i: int, **kw) -> dict:

@@ -1,7 +1,7 @@
 """How a sweep's jobs run: one fresh Python process per job, on this machine or as Ray tasks.
 
 A *job* is either one co-design run (train it, or resume it from its checkpoints) or the shared
-preparation of a group of runs (:func:`cosil.coadapt.shared.prepare_shared`). Both engines
+preparation of a group of runs (:func:`cosil.runs.session.prepare_shared`). Both engines
 execute a job the same way, :func:`spawn`: a child process that
 
 - is pinned (``sched_setaffinity``) to the job's share of this node's cores before it imports
@@ -34,7 +34,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from cosil.experiment.atomic import TMP_SUFFIX
+from cosil.runs.atomic import TMP_SUFFIX
 
 __all__ = [
     "ENGINES",
@@ -68,7 +68,7 @@ except Exception:
 parent = os.environ.pop("COSIL_SWEEP_PARENT", "")
 if parent and str(os.getppid()) != parent:
     sys.exit(75)  # the launcher died before prctl took effect
-from cosil.experiment.sweep_engines import worker_main
+from cosil.sweep.engines import worker_main
 sys.exit(worker_main(sys.argv[1:]))
 """
 
@@ -397,8 +397,8 @@ def _clear_unstarted(path: Path) -> None:
 def _forget_uncheckpointed_rows(path: Path) -> None:
     """Without a valid checkpoint the run restarts from episode 0: drop the rows the killed
     attempt logged, or ``resume`` would append a second copy of them."""
-    from cosil.experiment.checkpoint import CheckpointManager
-    from cosil.experiment.metrics import DesignLog, EpisodeLog
+    from cosil.runs.checkpoint import CheckpointManager
+    from cosil.runs.metrics import DesignLog, EpisodeLog
 
     manager = CheckpointManager(path)
     if manager.list_checkpoints() and manager.load_latest() is not None:
@@ -430,7 +430,7 @@ def run_dir_state(path: Path) -> str:
 
 def _run(payload: dict[str, Any]) -> str:
     from cosil.coadapt.config import CoDesignConfig
-    from cosil.experiment.session import resume, train
+    from cosil.runs.session import resume, train
 
     path = Path(payload["run_dir"])
     state = run_dir_state(path)
@@ -450,7 +450,7 @@ def _run(payload: dict[str, Any]) -> str:
 
 def _prepare(payload: dict[str, Any]) -> list[str]:
     from cosil.coadapt.config import CoDesignConfig
-    from cosil.coadapt.shared import prepare_shared
+    from cosil.runs.session import prepare_shared
 
     paths: list[str] = []
     for values in payload["configs"]:
@@ -464,7 +464,7 @@ def _prepare(payload: dict[str, Any]) -> list[str]:
 
 def worker_main(argv: list[str]) -> int:
     """Entry of a job's child process: ``argv[0]`` is the job as JSON."""
-    from cosil.experiment.atomic import atomic_write_json
+    from cosil.runs.atomic import atomic_write_json
 
     job = Job.from_dict(json.loads(argv[0]))
     start = time.time()

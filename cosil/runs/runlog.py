@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import TextIO
 
-from cosil.experiment.atomic import RunDirError, describe_os_error
+from cosil.runs.atomic import RunDirError, describe_os_error
 
 __all__ = ["FILE_ONLY", "close_run_logger", "setup_run_logger"]
 

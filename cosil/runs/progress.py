@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from cosil.experiment.runlog import FILE_ONLY
+from cosil.runs.runlog import FILE_ONLY
 
 __all__ = ["RunProgress", "format_duration", "is_interactive"]
 

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosil.experiment import atomic
-from cosil.experiment.atomic import RunDirError
-from cosil.experiment.checkpoint import CheckpointError, CheckpointManager
-from cosil.experiment.chunks import ChunkedArrayStore
+from cosil.runs import atomic
+from cosil.runs.atomic import RunDirError
+from cosil.runs.checkpoint import CheckpointError, CheckpointManager
+from cosil.runs.chunks import ChunkedArrayStore
 
 
 def _buffer(capacity: int, seed: int = 0) -> dict[str, np.ndarray]:

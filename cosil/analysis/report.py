@@ -17,7 +17,7 @@ them by robot and method and writes into ``out``:
 ``<task>`` is the robot, or ``robot-E<episodes_per_design>-T<max_episode_steps>`` when runs of
 one robot differ in those (the paper's Humanoid-300 and Humanoid-1000 are separate tasks).
 
-Scores are recomputed from ``metrics.csv`` with :func:`cosil.experiment.score.design_score`
+Scores are recomputed from ``metrics.csv`` with :func:`cosil.coadapt.score.design_score`
 (the run's ``score_top_fraction``) for every design that has a ``designs.jsonl`` record, i.e.
 every finished design; a design still being trained is left out. A figure that cannot be made
 (no GL for rendering, no policy loader, no checkpoint) is replaced by a note saying why, and the
@@ -26,7 +26,6 @@ rest of the report is still written. Only the files named above are (over)writte
 
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import datetime as _dt
@@ -34,8 +33,6 @@ import html
 import json
 import math
 import re
-import sys
-import time
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
@@ -44,17 +41,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cosil.experiment import plots
-from cosil.experiment.atomic import RunDirError, atomic_write_text
-from cosil.experiment.score import design_score
+from cosil.analysis import plots
+from cosil.coadapt.score import design_score
+from cosil.runs.atomic import atomic_write_text
 
 __all__ = [
     "DesignRecord",
     "Report",
     "RunData",
     "Task",
-    "add_report_parser",
-    "add_video_parser",
     "build_report",
     "discover_runs",
     "group_runs",
@@ -392,8 +387,8 @@ def _robot_space(robot: str) -> tuple[list[str] | None, tuple | None, list[float
         return None, None, None, f"design names and bounds unknown ({type(exc).__name__}: {exc})"
 
 
-def _default_loader() -> PolicyLoader:
-    from cosil.coadapt.policy_io import load_policy  # lazy: written alongside this module
+def default_policy_loader() -> PolicyLoader:
+    from cosil.runs.policy_io import load_policy  # lazy: written alongside this module
 
     return lambda run_dir, design_id: load_policy(run_dir, design_id)
 
@@ -461,7 +456,7 @@ def build_report(
     """Read ``dirs`` (run or sweep directories) and write the report into ``out``.
 
     ``policy_loader(run_dir, design_id) -> policy`` defaults to
-    ``cosil.coadapt.policy_io.load_policy``. Raises ``ValueError`` for bad input before
+    ``cosil.runs.policy_io.load_policy``. Raises ``ValueError`` for bad input before
     writing anything.
     """
     from cosil.envs.base import RenderingUnavailable
@@ -585,11 +580,11 @@ def build_report(
             note = gl_error or loader_error
             if note is None:
                 try:
-                    loader = policy_loader or _default_loader()
+                    loader = policy_loader or default_policy_loader()
                 except ImportError as exc:
                     loader_error = note = (
                         "video skipped: the policy loader "
-                        f"cosil.coadapt.policy_io is not available ({exc})"
+                        f"cosil.runs.policy_io is not available ({exc})"
                     )
             if note is None:
                 try:
@@ -633,7 +628,7 @@ def plots_video(
     size: tuple[int, int],
 ) -> Path:
     """Record ``policy`` on ``best``'s design into ``<task>-<method>-best.mp4`` (or .gif)."""
-    from cosil.experiment.video import record_video
+    from cosil.analysis.video import record_video
 
     # Remove a stale clip of the other format so the page never shows an old video.
     target = out / f"{task.slug}-{method}-best.mp4"
@@ -786,124 +781,3 @@ def _html(data: Mapping[str, Any], tasks: Sequence[Task], runs: Sequence[RunData
     parts.append("<p><a href='report.json'>report.json</a>: every plotted number.</p>")
     parts.append("</body></html>\n")
     return "\n".join(parts)
-
-
-# ------------------------------------------------------------------------------ CLI
-def _size(text: str) -> tuple[int, int]:
-    m = re.fullmatch(r"(\d+)x(\d+)", text)
-    if not m or int(m[1]) < 16 or int(m[2]) < 16:
-        raise argparse.ArgumentTypeError(f"size = {text!r}; allowed: WIDTHxHEIGHT, each >= 16")
-    return int(m[1]), int(m[2])
-
-
-def _report_command(args: argparse.Namespace) -> int:
-    start = time.perf_counter()
-    try:
-        report = build_report(
-            args.dirs,
-            args.out,
-            include_bootstrap=not args.no_bootstrap,
-            strips=not args.no_render,
-            videos=not (args.no_render or args.no_video),
-            max_strip_designs=args.strip_designs,
-            tile=args.tile,
-            video_steps=args.video_steps,
-            video_size=args.video_size,
-        )
-    except RunDirError as exc:
-        print(f"cosil: error: {exc}", file=sys.stderr)
-        return 1
-    for note in report.notes:
-        print(f"note: {note}", file=sys.stderr)
-    print(
-        f"{len(report.data['runs'])} runs, {len(report.files)} files in "
-        f"{time.perf_counter() - start:.1f} s; open {report.index}"
-    )
-    return 0
-
-
-def add_report_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Add ``cosil report DIR [DIR ...] --out OUT`` to a ``add_subparsers()`` object."""
-    p = subparsers.add_parser(
-        "report",
-        help="figures, videos and an index.html from run directories",
-        description="Read run directories (or sweep directories holding them), group them by "
-        "robot and method, and write the paper's figures, design strips, best-design videos "
-        "and an offline index.html into OUT.",
-    )
-    p.add_argument("dirs", nargs="+", metavar="DIR", help="run directory or sweep directory")
-    p.add_argument("--out", required=True, help="output directory (created; own files replaced)")
-    p.add_argument(
-        "--no-bootstrap",
-        action="store_true",
-        help="leave the bootstrap (random) designs out of the score figures",
-    )
-    p.add_argument("--no-render", action="store_true", help="no design strips and no videos")
-    p.add_argument("--no-video", action="store_true", help="no best-design videos")
-    p.add_argument(
-        "--strip-designs",
-        type=int,
-        default=10,
-        help="designs per strip, evenly picked (default 10, as the paper)",
-    )
-    p.add_argument("--tile", type=_size, default=(320, 240), help="strip tile size WxH")
-    p.add_argument(
-        "--video-steps",
-        type=int,
-        default=None,
-        help="env steps per video (default: 10 s of simulated time)",
-    )
-    p.add_argument("--video-size", type=_size, default=(320, 240), help="video size WxH")
-    p.set_defaults(run=_report_command)
-    return p
-
-
-def _video_command(args: argparse.Namespace) -> int:
-    from cosil.experiment.video import record_video
-
-    dirs = discover_runs([args.dir])
-    if len(dirs) != 1 or Path(dirs[0]).resolve() != Path(args.dir).resolve():
-        raise ValueError(
-            f"{args.dir} is not one run directory (found {len(dirs)} inside); "
-            "cosil video takes one run directory"
-        )
-    run = load_run(dirs[0])
-    d = resolve_design(run, args.design)
-    try:
-        loader = _default_loader()
-    except ImportError as exc:
-        raise ValueError(
-            f"cosil video needs the policy loader cosil.coadapt.policy_io, which "
-            f"is not available ({exc})"
-        ) from exc
-    policy = loader(run.path, d.design_id)
-    written = record_video(
-        run.robot,
-        d.design,
-        policy,
-        args.out,
-        steps=args.steps,
-        width=args.size[0],
-        height=args.size[1],
-        seed=args.seed,
-    )
-    print(f"wrote {written} ({run.robot}, design {d.design_id}, score {d.score:.1f})")
-    return 0
-
-
-def add_video_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Add ``cosil video DIR --design best|last|ID --out FILE.mp4``."""
-    p = subparsers.add_parser(
-        "video",
-        help="record a design's trained policy from a run directory (MP4, GIF fallback)",
-    )
-    p.add_argument("dir", metavar="DIR", help="run directory")
-    p.add_argument("--design", default="best", help="best, last or a design id (default best)")
-    p.add_argument("--out", required=True, help="video file (.mp4; .gif written if MP4 fails)")
-    p.add_argument(
-        "--steps", type=int, default=None, help="env steps (default: 10 s of simulated time)"
-    )
-    p.add_argument("--size", type=_size, default=(320, 240), help="frame size WxH")
-    p.add_argument("--seed", type=int, default=0, help="seed of the env reset")
-    p.set_defaults(run=_video_command)
-    return p

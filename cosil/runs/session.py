@@ -18,14 +18,17 @@ import numpy as np
 
 from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.loop import CoDesignRun, DesignRecord, EpisodeRecord, Hooks
-from cosil.coadapt.policy_io import save_policy
-from cosil.experiment.checkpoint import CheckpointManager
-from cosil.experiment.chunks import ChunkedArrayStore
-from cosil.experiment.metrics import DesignLog, EpisodeLog, TBWriter
-from cosil.experiment.progress import RunProgress
-from cosil.experiment.rundir import RunDir
-from cosil.experiment.runlog import FILE_ONLY, close_run_logger, setup_run_logger
-from cosil.experiment.signals import GracefulStop
+from cosil.coadapt.presets import bootstrap_config
+from cosil.runs.cache import bootstrap_dir, cached_expert, expert_cache_path, locked
+from cosil.runs.checkpoint import CheckpointManager
+from cosil.runs.chunks import ChunkedArrayStore
+from cosil.runs.metrics import DesignLog, EpisodeLog, TBWriter
+from cosil.runs.policy_io import save_policy
+from cosil.runs.progress import RunProgress
+from cosil.runs.rundir import RunDir
+from cosil.runs.runlog import FILE_ONLY, close_run_logger, setup_run_logger
+from cosil.runs.signals import GracefulStop
+from cosil.runs.state import restore_run, run_state
 
 
 class Session:
@@ -51,6 +54,7 @@ class Session:
                 design=self._on_design,
                 log=self.logger.info,
                 boundary=self._on_boundary,
+                expert=lambda: cached_expert(config, self.logger.info),
             ),
         )
 
@@ -97,8 +101,8 @@ class Session:
     # ----------------------------------------------------------------------- checkpoints
     def save_checkpoint(self) -> None:
         run = self.run
-        manifest = self.p_store.sync(run.everything.arrays, run.p_rows)
-        state = run.state_dict()
+        manifest = self.p_store.sync(run.P.arrays, run.p_rows)
+        state = run_state(run)
         meta = {
             "episode": run.progress.episode,
             "design_id": run.progress.design_id,
@@ -112,7 +116,7 @@ class Session:
 
     def restore(self) -> bool:
         """Load the newest valid checkpoint; False when there is none (a fresh start)."""
-        from cosil.experiment.checkpoint import read_meta
+        from cosil.runs.checkpoint import read_meta
 
         latest = self.checkpoints.load_latest()
         if latest is None:
@@ -121,28 +125,28 @@ class Session:
         meta = read_meta(self.checkpoints.path_for(step))
         self.p_store = ChunkedArrayStore(self.run_dir.buffers_dir / "P", meta["p_manifest"])
         n = meta["p_manifest"]["n_rows"]
-        keep = min(n, self.run.everything.capacity)
-        self.run.load_state_dict(state, self.p_store.load(n, start=n - keep))
+        keep = min(n, self.run.P.capacity)
+        restore_run(self.run, state, self.p_store.load(n, start=n - keep))
         self.episodes.truncate_to(meta["metrics_rows"])
         self.design_log.truncate_to(meta["design_rows"])
         self.logger.info(f"resumed from the checkpoint at episode {step}")
         return True
 
     def adopt_bootstrap(self, path: Path) -> None:
-        """Start from the shared bootstrap run at ``path`` (see cosil.coadapt.shared)."""
+        """Start from the shared bootstrap run at ``path`` (see cosil.runs.cache)."""
         import csv
         import json
         import shutil
 
-        from cosil.experiment.checkpoint import read_meta
+        from cosil.runs.checkpoint import read_meta
 
         manager = CheckpointManager(path)
         step, state = manager.load_latest()
         meta = read_meta(manager.path_for(step))
         store = ChunkedArrayStore(path / "buffers" / "P", meta["p_manifest"])
         n = meta["p_manifest"]["n_rows"]
-        keep = min(n, self.run.everything.capacity)
-        self.run.load_state_dict(state, store.load(n, start=n - keep), bootstrap=True)
+        keep = min(n, self.run.P.capacity)
+        restore_run(self.run, state, store.load(n, start=n - keep), bootstrap=True)
         with open(path / "metrics.csv", newline="") as f:
             for row in list(csv.DictReader(f))[: meta["metrics_rows"]]:
                 self.episodes.append(row)
@@ -193,8 +197,6 @@ class Session:
 
 def _start(run_dir: RunDir, config: CoDesignConfig, interactive: bool | None) -> Session:
     """Continue from the newest checkpoint, else from the shared bootstrap, else afresh."""
-    from cosil.coadapt.shared import prepare_bootstrap
-
     resumable = bool(CheckpointManager(run_dir.path).list_valid())
     # Before this run's logger exists: the bootstrap is a run (and a logger) of its own.
     bootstrap = None if resumable else prepare_bootstrap(config)
@@ -235,3 +237,32 @@ def load_state(out: str | Path) -> dict[str, np.ndarray]:
     if latest is None:
         raise ValueError(f"{out} has no valid checkpoint")
     return latest[1]
+
+
+def prepare_bootstrap(config: CoDesignConfig) -> Path | None:
+    """The finished shared bootstrap run of ``config`` (computed or continued if needed)."""
+    if config.bootstrap_designs == 0 or not config.share_bootstrap:
+        return None
+    path = bootstrap_dir(config)
+    with locked(path):
+        if not path.exists():
+            train(bootstrap_config(config), path, interactive=False)
+        elif RunDir.open(path).status != "completed":
+            resume(path, interactive=False)
+    return path
+
+
+def prepare_shared(config: CoDesignConfig, log: Callable[[str], None] = print) -> list[str]:
+    """Compute (or find in the cache) the expert demonstrations and the bootstrap designs of
+    ``config``, which other runs with the same robot, seed and settings reuse. Returns the
+    cache paths."""
+    paths = []
+    if config.uses_imitation:
+        path = expert_cache_path(config)
+        with locked(path):
+            cached_expert(config, log)
+        paths.append(str(path))
+    boot = prepare_bootstrap(config)
+    if boot is not None:
+        paths.append(str(boot))
+    return paths

@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 import cosil
-from cosil.experiment.atomic import (
+from cosil.runs.atomic import (
     RunDirError,
     atomic_write_json,
     atomic_write_text,

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from cosil.agents import SACConfig, act
-from cosil.experiment.checkpoint import load_tree, save_tree
+from cosil.runs.checkpoint import load_tree, save_tree
 
 
 def policy_path(run_dir: str | Path, design_id: int) -> Path:

@@ -1,0 +1,35 @@
+"""The ``cosil`` command line: one module per command, each with ``add_parser`` and ``run``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from cosil.cli import demo, render, report, sweep, train, video
+
+
+def build_parser() -> argparse.ArgumentParser:
+    import cosil
+
+    robots = sorted(cosil.envs.ROBOTS)
+    parser = argparse.ArgumentParser(prog="cosil", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    demo.add_parser(sub, robots)
+    render.add_parser(sub, robots)
+    train.add_parsers(sub, robots)
+    report.add_parser(sub)
+    video.add_parser(sub)
+    sweep.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from cosil.envs.base import RenderingUnavailable
+    from cosil.runs.atomic import RunDirError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except (ValueError, RenderingUnavailable, RunDirError) as err:  # clear message, no trace
+        print(f"cosil: error: {err}", file=sys.stderr)
+        return 2

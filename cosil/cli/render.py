@@ -1,0 +1,25 @@
+"""``cosil render ROBOT --design ... --out FILE.png``: one design, rendered."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+
+def run(args: argparse.Namespace) -> int:
+    from cosil.envs.render import render_design, save_png
+
+    frame = render_design(args.robot, args.design, width=args.width, height=args.height)
+    save_png(args.out, frame)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def add_parser(subparsers: Any, robots: list[str]) -> None:
+    render = subparsers.add_parser("render", help="render one design of a robot to a PNG")
+    render.add_argument("robot", choices=robots)
+    render.add_argument("--design", type=float, nargs="+", default=None)
+    render.add_argument("--out", required=True, help="PNG file to write")
+    render.add_argument("--width", type=int, default=480)
+    render.add_argument("--height", type=int, default=480)
+    render.set_defaults(run=run)

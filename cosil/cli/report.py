@@ -1,0 +1,74 @@
+"""``cosil report DIR [DIR ...] --out OUT``: figures, videos and an index.html."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from typing import Any
+
+from cosil.analysis.report import build_report
+from cosil.cli.sizes import frame_size
+from cosil.runs.atomic import RunDirError
+
+
+def run(args: argparse.Namespace) -> int:
+    start = time.perf_counter()
+    try:
+        report = build_report(
+            args.dirs,
+            args.out,
+            include_bootstrap=not args.no_bootstrap,
+            strips=not args.no_render,
+            videos=not (args.no_render or args.no_video),
+            max_strip_designs=args.strip_designs,
+            tile=args.tile,
+            video_steps=args.video_steps,
+            video_size=args.video_size,
+        )
+    except RunDirError as exc:
+        print(f"cosil: error: {exc}", file=sys.stderr)
+        return 1
+    for note in report.notes:
+        print(f"note: {note}", file=sys.stderr)
+    print(
+        f"{len(report.data['runs'])} runs, {len(report.files)} files in "
+        f"{time.perf_counter() - start:.1f} s; open {report.index}"
+    )
+    return 0
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``cosil report DIR [DIR ...] --out OUT`` to a ``add_subparsers()`` object."""
+    p = subparsers.add_parser(
+        "report",
+        help="figures, videos and an index.html from run directories",
+        description="Read run directories (or sweep directories holding them), group them by "
+        "robot and method, and write the paper's figures, design strips, best-design videos "
+        "and an offline index.html into OUT.",
+    )
+    p.add_argument("dirs", nargs="+", metavar="DIR", help="run directory or sweep directory")
+    p.add_argument("--out", required=True, help="output directory (created; own files replaced)")
+    p.add_argument(
+        "--no-bootstrap",
+        action="store_true",
+        help="leave the bootstrap (random) designs out of the score figures",
+    )
+    p.add_argument("--no-render", action="store_true", help="no design strips and no videos")
+    p.add_argument("--no-video", action="store_true", help="no best-design videos")
+    p.add_argument(
+        "--strip-designs",
+        type=int,
+        default=10,
+        help="designs per strip, evenly picked (default 10, as the paper)",
+    )
+    p.add_argument("--tile", type=frame_size, default=(320, 240), help="strip tile size WxH")
+    p.add_argument(
+        "--video-steps",
+        type=int,
+        default=None,
+        help="env steps per video (default: 10 s of simulated time)",
+    )
+    p.add_argument("--video-size", type=frame_size, default=(320, 240), help="video size WxH")
+    p.set_defaults(run=run)
+    return p

@@ -1,0 +1,124 @@
+"""``cosil sweep``: a grid of robots x methods x seeds, locally or on a Ray cluster."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from cosil.cli.flags import config_flags, config_overrides
+from cosil.coadapt.config import METHODS
+from cosil.coadapt.presets import ROBOT_PRESETS, SIZE_PRESETS
+from cosil.sweep.core import SweepSpec, run_sweep
+from cosil.sweep.engines import ENGINES
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``cosil sweep`` to an ``add_subparsers()`` object."""
+    p = subparsers.add_parser(
+        "sweep",
+        help="run a grid of robots x methods x seeds, locally or on a Ray cluster",
+        description="Expand robots x methods x seeds into runs, each its own run directory "
+        "OUT/ROBOT-METHOD-seedN, and execute them. Rerunning the same command skips completed "
+        "runs, resumes interrupted ones and retries failed ones. Config-field flags apply to "
+        "every run.",
+    )
+    p.add_argument(
+        "--robots",
+        nargs="+",
+        required=True,
+        metavar="ROBOT",
+        help=f"robots: {', '.join(sorted(ROBOT_PRESETS))}",
+    )
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        required=True,
+        metavar="METHOD",
+        help=f"methods: {', '.join(METHODS)}",
+    )
+    p.add_argument(
+        "--seeds",
+        nargs="+",
+        default=["0-3"],
+        metavar="SEEDS",
+        help="seeds and ranges, e.g. 0-3 or 0 1 2 (default 0-3)",
+    )
+    p.add_argument(
+        "--preset",
+        default="paper",
+        choices=list(SIZE_PRESETS),
+        help="run size: paper, quick or smoke",
+    )
+    p.add_argument("--out", required=True, help="sweep directory (created; reused to continue)")
+    p.add_argument(
+        "--engine",
+        default="local",
+        choices=list(ENGINES),
+        help="local: worker processes on this machine; ray: Ray tasks",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        help="Ray cluster address (default: $RAY_ADDRESS, else a local Ray instance)",
+    )
+    p.add_argument(
+        "--parallel",
+        type=int,
+        default=None,
+        metavar="K",
+        help="local: worker processes (default: cores / cpus-per-run); "
+        "ray: most jobs in flight (default: as many as the cluster fits)",
+    )
+    p.add_argument(
+        "--cpus-per-run",
+        type=int,
+        default=None,
+        metavar="C",
+        help="cores (and threads) per run (local default: cores / parallel; ray: 1)",
+    )
+    p.add_argument(
+        "--gpus-per-run",
+        type=float,
+        default=0.0,
+        metavar="G",
+        help="GPUs per run (ray; may be a fraction; default 0: CPU only)",
+    )
+    p.add_argument(
+        "--retries",
+        type=int,
+        default=2,
+        help="a run that failed 1 + RETRIES times is not started again (default 2)",
+    )
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="print each run's state and what would be done; start nothing",
+    )
+    config_flags(p)
+    p.set_defaults(run=run)
+    return p
+
+
+def spec_from_args(args: argparse.Namespace) -> SweepSpec:
+    return SweepSpec(
+        robots=args.robots,
+        methods=args.methods,
+        seeds=args.seeds,
+        out=Path(args.out),
+        preset=args.preset,
+        overrides=config_overrides(args),
+        engine=args.engine,
+        address=args.address,
+        parallel=args.parallel,
+        cpus_per_run=args.cpus_per_run,
+        gpus_per_run=args.gpus_per_run,
+        retries=args.retries,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    result = run_sweep(spec_from_args(args), dry_run=args.dry_run)
+    if args.dry_run or result.ok:
+        return 0
+    return 130 if result.stopped else 1

@@ -1,0 +1,63 @@
+"""``cosil train ROBOT`` and ``cosil resume DIR``: run (or continue) Algorithm 1."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from typing import Any
+
+from cosil.cli.flags import config_flags, config_overrides
+from cosil.coadapt.config import METHODS
+from cosil.coadapt.presets import SIZE_PRESETS
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from cosil.coadapt.presets import make_config
+    from cosil.runs.session import train
+
+    config = make_config(args.robot, args.method, args.preset, args.seed, **config_overrides(args))
+    out = args.out or os.path.join("runs", f"{args.robot}-{args.method}-seed{args.seed}")
+    session = train(config, out)
+    print(
+        f"results in {session.run_dir.path}/ (cosil report {session.run_dir.path} --out "
+        f"{session.run_dir.path}/report)"
+    )
+    return 0
+
+
+def run_resume(args: argparse.Namespace) -> int:
+    from cosil.runs.session import resume
+
+    session = resume(args.dir)
+    if session is None:
+        print(f"{args.dir}: the run is already complete")
+    return 0
+
+
+def add_parsers(subparsers: Any, robots: list[str]) -> None:
+    train = subparsers.add_parser(
+        "train",
+        help="run a co-design experiment (Algorithm 1)",
+        description="Co-design ROBOT with METHOD. Every config field can be set by a flag; "
+        "unset fields take the preset's value (paper: the paper's settings for the robot).",
+    )
+    train.add_argument("robot", choices=robots)
+    train.add_argument("--method", default="cosil", choices=METHODS)
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument(
+        "--preset",
+        default="paper",
+        choices=list(SIZE_PRESETS),
+        help="run size: paper, quick (about 15 min here) or smoke (tests)",
+    )
+    train.add_argument(
+        "--out",
+        default=None,
+        help="run directory (default runs/ROBOT-METHOD-seedN); must not exist",
+    )
+    config_flags(train)
+    train.set_defaults(run=run_train)
+
+    resume = subparsers.add_parser("resume", help="continue a run from its newest valid checkpoint")
+    resume.add_argument("dir", help="the run directory")
+    resume.set_defaults(run=run_resume)

@@ -1,0 +1,61 @@
+"""``cosil video DIR --design best|last|ID --out FILE.mp4``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from cosil.analysis.report import default_policy_loader, discover_runs, load_run, resolve_design
+from cosil.cli.sizes import frame_size
+
+
+def run(args: argparse.Namespace) -> int:
+    from cosil.analysis.video import record_video
+
+    dirs = discover_runs([args.dir])
+    if len(dirs) != 1 or Path(dirs[0]).resolve() != Path(args.dir).resolve():
+        raise ValueError(
+            f"{args.dir} is not one run directory (found {len(dirs)} inside); "
+            "cosil video takes one run directory"
+        )
+    run = load_run(dirs[0])
+    d = resolve_design(run, args.design)
+    try:
+        loader = default_policy_loader()
+    except ImportError as exc:
+        raise ValueError(
+            f"cosil video needs the policy loader cosil.runs.policy_io, which "
+            f"is not available ({exc})"
+        ) from exc
+    policy = loader(run.path, d.design_id)
+    written = record_video(
+        run.robot,
+        d.design,
+        policy,
+        args.out,
+        steps=args.steps,
+        width=args.size[0],
+        height=args.size[1],
+        seed=args.seed,
+    )
+    print(f"wrote {written} ({run.robot}, design {d.design_id}, score {d.score:.1f})")
+    return 0
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``cosil video DIR --design best|last|ID --out FILE.mp4``."""
+    p = subparsers.add_parser(
+        "video",
+        help="record a design's trained policy from a run directory (MP4, GIF fallback)",
+    )
+    p.add_argument("dir", metavar="DIR", help="run directory")
+    p.add_argument("--design", default="best", help="best, last or a design id (default best)")
+    p.add_argument("--out", required=True, help="video file (.mp4; .gif written if MP4 fails)")
+    p.add_argument(
+        "--steps", type=int, default=None, help="env steps (default: 10 s of simulated time)"
+    )
+    p.add_argument("--size", type=frame_size, default=(320, 240), help="frame size WxH")
+    p.add_argument("--seed", type=int, default=0, help="seed of the env reset")
+    p.set_defaults(run=run)
+    return p
