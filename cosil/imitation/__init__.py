@@ -1,5 +1,7 @@
-"""SAIL Wasserstein critic, imitation rewards and the demonstration set."""
+"""SAIL Wasserstein critic, imitation rewards, the demonstration set, and the fused CoSIL
+update (SAIL critic step + two-stream SAC step in one compiled call)."""
 
+from cosil.imitation.cosil_update import cosil_update, cosil_update_many
 from cosil.imitation.demos import Demonstrations
 from cosil.imitation.sail import (
     SailConfig,
@@ -15,6 +17,8 @@ __all__ = [
     "Demonstrations",
     "SailConfig",
     "SailState",
+    "cosil_update",
+    "cosil_update_many",
     "init_sail",
     "sail_reward",
     "sail_update",
