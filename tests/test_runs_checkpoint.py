@@ -10,6 +10,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 import pytest
 
 from cosil.runs import atomic, checkpoint
@@ -24,7 +25,7 @@ from cosil.runs.checkpoint import (
     verify,
 )
 
-AdamLike = namedtuple("AdamLike", ["count", "mu", "nu"])
+AdamLike = optax.ScaleByAdamState  # a namedtuple the decoder allows
 
 
 def _state() -> dict:
@@ -313,9 +314,8 @@ def test_optax_state_round_trip_continues_training(tmp_path: Path) -> None:
         np.testing.assert_array_equal(a, b)
 
 
-def test_unimportable_namedtuple_falls_back_with_warning(tmp_path: Path) -> None:
-    Local = namedtuple("Local", ["a", "b"])  # <locals> in its qualname: not importable
+def test_a_namedtuple_outside_the_allow_list_is_refused(tmp_path: Path) -> None:
+    Local = namedtuple("Local", ["a", "b"])
     save_tree(tmp_path / "n.cosil", {"s": Local(1, np.arange(2))})
-    with pytest.warns(UserWarning, match="Local"):
-        back = load_tree(tmp_path / "n.cosil")
-    assert back["s"]._fields == ("a", "b") and back["s"].a == 1
+    with pytest.raises(CheckpointError, match=r"n\.cosil.*Local.*not one cosil restores"):
+        load_tree(tmp_path / "n.cosil")

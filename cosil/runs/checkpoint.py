@@ -13,7 +13,7 @@ header damage, not only payload damage. ``arrays`` entries are ``{"dtype": numpy
 "shape": [...], "offset": int, "nbytes": int}``; offsets are from the start of the file.
 
 Tree nodes (JSON objects with a type tag ``"t"``): ``dict`` (keys kept in order, str or int),
-``list``, ``tuple``, ``namedtuple`` (optax states; class re-imported by name), ``none``,
+``list``, ``tuple``, ``namedtuple`` (optax optimiser states only: see below), ``none``,
 ``bool``, ``int`` (arbitrary size: numpy Generator states hold 128-bit ints), ``float`` (stored
 as ``float.hex`` so it is bit exact, inf/nan included), ``str``, ``bytes``, ``nd`` (numpy
 array), ``np`` (numpy scalar), ``jax`` (JAX array, restored as a JAX array) and ``jaxkey``
@@ -21,20 +21,24 @@ array), ``np`` (numpy scalar), ``jax`` (JAX array, restored as a JAX array) and 
 are plain uint32 arrays. Objects without a faithful representation (object arrays, structured
 dtypes, functions, arbitrary classes) raise ``TypeError`` naming their path in the tree.
 
+Data is data: reading a file never imports a module or calls anything the file names. A
+``namedtuple`` node is rebuilt only when its class is in a fixed allow-list (optax's public
+optimiser states); array dtypes must be plain numeric ones; anything else in a file, even one
+whose digest is intact, raises ``CheckpointError`` naming the file.
+
 ``CheckpointManager`` keeps ``checkpoints/ckpt-<step>.cosil`` files in a run directory.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
-import importlib
 import json
 import os
 import re
 import struct
 import warnings
-from collections import namedtuple
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -149,61 +153,98 @@ class _Encoder:
         return {"t": "jax", "i": self._array(np.asarray(x), where)}
 
 
-def _import_namedtuple(spec: str, fields: list[str]) -> type:
-    module, _, qualname = spec.partition(":")
-    try:
-        obj: Any = importlib.import_module(module)
-        for part in qualname.split("."):
-            obj = getattr(obj, part)
-        if (
-            isinstance(obj, type)
-            and issubclass(obj, tuple)
-            and list(getattr(obj, "_fields", ())) == fields
-        ):
-            return obj
-        reason = "it is no longer a namedtuple with the same fields"
-    except (ImportError, AttributeError) as exc:
-        reason = str(exc)
-    warnings.warn(
-        f"checkpoint namedtuple {spec} could not be restored ({reason}); "
-        "using a plain namedtuple with the same fields",
-        stacklevel=4,
-    )
-    return namedtuple(qualname.rsplit(".", 1)[-1], fields)
+@functools.cache
+def _allowed_namedtuples() -> dict[str, type]:
+    """The namedtuple classes a checkpoint may hold: optax's public optimiser states.
+
+    Decoding never imports or looks up a name written in the file: a ``namedtuple`` node is
+    rebuilt only if its class is in this fixed table (built from modules cosil imports anyway).
+    """
+    import optax
+
+    table = {}
+    for obj in vars(optax).values():
+        if isinstance(obj, type) and issubclass(obj, tuple) and hasattr(obj, "_fields"):
+            table[f"{obj.__module__}:{obj.__qualname__}"] = obj
+    return table
 
 
-def _decode(node: dict[str, Any], arrays: list[np.ndarray]) -> Any:
+def _namedtuple_class(spec: Any, fields: Any) -> type:
+    cls = _allowed_namedtuples().get(spec) if isinstance(spec, str) else None
+    if cls is None or list(cls._fields) != fields:
+        raise _Malformed(
+            f"namedtuple class {spec!r} is not one cosil restores "
+            "(allowed: optax's optimiser states with their own fields)"
+        )
+    return cls
+
+
+class _Malformed(Exception):
+    """A tree node that is not what ``_Encoder`` writes (raised as CheckpointError)."""
+
+
+_SCALARS = {"bool": bool, "int": int, "str": str}
+
+
+def _array_at(node: dict[str, Any], arrays: list[np.ndarray]) -> np.ndarray:
+    i = node.get("i")
+    if not isinstance(i, int) or isinstance(i, bool) or not 0 <= i < len(arrays):
+        raise _Malformed(f"array index {i!r} out of range (the file has {len(arrays)} arrays)")
+    return arrays[i]
+
+
+def _decode(node: Any, arrays: list[np.ndarray]) -> Any:
+    if not isinstance(node, dict) or not isinstance(node.get("t"), str):
+        raise _Malformed(f"tree node {str(node)[:60]!r} is not a tagged object")
     t = node["t"]
     if t == "none":
         return None
-    if t in ("bool", "int", "str"):
-        return node["v"]
+    if t in _SCALARS:
+        v = node.get("v")
+        if type(v) is not _SCALARS[t]:
+            raise _Malformed(f"a {t} node holds {type(v).__name__}")
+        return v
     if t == "float":
-        return float.fromhex(node["v"])
+        return float.fromhex(str(node.get("v")))
     if t == "bytes":
-        return arrays[node["i"]].tobytes()
+        return _array_at(node, arrays).tobytes()
     if t == "nd":
-        return arrays[node["i"]]
+        return _array_at(node, arrays)
     if t == "np":
-        return arrays[node["i"]][()]
-    if t == "dict":
-        return {k: _decode(v, arrays) for k, v in zip(node["k"], node["v"], strict=True)}
-    if t == "list":
-        return [_decode(v, arrays) for v in node["v"]]
-    if t == "tuple":
-        return tuple(_decode(v, arrays) for v in node["v"])
-    if t == "namedtuple":
-        cls = _import_namedtuple(node["cls"], node["f"])
-        return cls(*(_decode(v, arrays) for v in node["v"]))
+        return _array_at(node, arrays)[()]
+    if t in ("dict", "list", "tuple", "namedtuple"):
+        return _decode_container(node, arrays)
     if t == "jax":
         import jax
 
-        return jax.device_put(arrays[node["i"]])
+        return jax.device_put(_array_at(node, arrays))
     if t == "jaxkey":
         import jax
 
-        return jax.random.wrap_key_data(arrays[node["i"]], impl=node["impl"])
-    raise CheckpointError(f"unknown node type {t!r} in checkpoint tree")
+        return jax.random.wrap_key_data(_array_at(node, arrays), impl=str(node.get("impl")))
+    raise _Malformed(f"unknown node type {t!r}")
+
+
+def _decode_container(node: dict[str, Any], arrays: list[np.ndarray]) -> Any:
+    t, values = node["t"], node.get("v")
+    if not isinstance(values, list):
+        raise _Malformed(f"a {t} node has no list of values")
+    items = [_decode(v, arrays) for v in values]
+    if t == "list":
+        return items
+    if t == "tuple":
+        return tuple(items)
+    if t == "dict":
+        keys = node.get("k")
+        if not isinstance(keys, list) or len(keys) != len(items):
+            raise _Malformed("a dict node's keys do not match its values")
+        if any(isinstance(k, bool) or not isinstance(k, str | int) for k in keys):
+            raise _Malformed("a dict key is neither str nor int")
+        return dict(zip(keys, items, strict=True))
+    cls = _namedtuple_class(node.get("cls"), node.get("f"))
+    if len(items) != len(cls._fields):
+        raise _Malformed(f"{node.get('cls')!r} has {len(items)} values")
+    return cls(*items)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -301,8 +342,8 @@ def _read_header(f: BinaryIO, path: Path) -> tuple[dict[str, Any], int]:
     raw = f.read(hlen)
     try:
         header = json.loads(raw)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise CheckpointError(f"{path} has a damaged header: {exc}") from exc
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise CheckpointError(f"{path} has a damaged header: {exc}") from None
     if not isinstance(header, dict) or header.get("format") != FORMAT_VERSION:
         raise CheckpointError(
             f"{path}: unsupported checkpoint format "
@@ -381,13 +422,30 @@ def load_tree(
             f"{path} is intact but is not the file the manifest references "
             f"(digest {computed.hex()[:12]}, expected {expected_digest[:12]})"
         )
+    try:
+        arrays = _arrays(header.get("arrays"), buf, size)
+        tree = _decode(header.get("tree"), arrays)
+    except Exception as exc:  # noqa: BLE001 - any malformed content is the file's fault
+        raise CheckpointError(f"{path} holds a malformed tree: {exc}") from None
+    return (tree, header.get("meta")) if with_meta else tree
+
+
+def _arrays(entries: Any, buf: np.ndarray, size: int) -> list[np.ndarray]:
+    """Views into ``buf`` for the header's array entries, each checked against the file."""
+    if not isinstance(entries, list):
+        raise _Malformed("the header has no list of arrays")
     arrays = []
-    for e in header["arrays"]:
-        dtype = np.dtype(e["dtype"])
-        off, n = e["offset"], e["nbytes"]
-        arrays.append(buf[off : off + n].view(dtype).reshape(e["shape"]))
-    tree = _decode(header["tree"], arrays)
-    return (tree, header["meta"]) if with_meta else tree
+    for e in entries:
+        dtype = np.dtype(str(e["dtype"]))
+        if dtype.hasobject or dtype.fields is not None or dtype.itemsize == 0:
+            raise _Malformed(f"array dtype {dtype} is not allowed (plain numeric dtypes only)")
+        off, n, shape = e["offset"], e["nbytes"], tuple(e["shape"])
+        if not all(type(v) is int and v >= 0 for v in (off, n, *shape)):
+            raise _Malformed(f"array entry {str(e)[:80]} has a non-integer or negative field")
+        if off + n > size - _DIGEST_LEN or n != int(np.prod(shape)) * dtype.itemsize:
+            raise _Malformed(f"array entry {str(e)[:80]} does not fit the file")
+        arrays.append(buf[off : off + n].view(dtype).reshape(shape))
+    return arrays
 
 
 _KNOWN_BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "SFC64", "Philox")
