@@ -54,7 +54,7 @@ def test_create_writes_layout_and_config(tmp_path: Path) -> None:
     assert run.status == "running"
     for d in ("tb", "checkpoints", "buffers"):
         assert (run.path / d).is_dir()
-    assert not list(run.path.glob(".*"))  # no probe or temp file left
+    assert [p.name for p in run.path.glob(".*")] == [".lock"]  # no probe or temp file left
 
 
 def test_create_refuses_non_empty_dir(tmp_path: Path) -> None:

@@ -26,6 +26,7 @@ __all__ = [
     "atomic_write_text",
     "describe_os_error",
     "fsync_dir",
+    "open_nofollow",
     "TMP_SUFFIX",
 ]
 
@@ -65,6 +66,23 @@ def describe_os_error(exc: OSError) -> str:
 
 def _error(action: str, path: Path, exc: OSError) -> RunDirError:
     return RunDirError(f"cannot {action} {path}: {describe_os_error(exc)}", path, exc.errno)
+
+
+def open_nofollow(path: str | os.PathLike[str], flags: int, mode: int = 0o644) -> int:
+    """``os.open`` that refuses a symbolic link at ``path`` (a planted ``log.txt -> ~/.bashrc``
+    must not be written through); returns the file descriptor."""
+    path = Path(path)
+    try:
+        return os.open(path, flags | os.O_NOFOLLOW | os.O_CLOEXEC, mode)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP or path.is_symlink():
+            raise RunDirError(
+                f"{path} is a symbolic link; cosil never writes through links "
+                "(remove it, or copy the run without links)",
+                path,
+                exc.errno,
+            ) from exc
+        raise _error("open", path, exc) from exc
 
 
 def fsync_dir(directory: str | os.PathLike[str]) -> None:

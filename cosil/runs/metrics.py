@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from cosil.runs.atomic import RunDirError, describe_os_error
+from cosil.runs.atomic import RunDirError, describe_os_error, open_nofollow
 
 __all__ = ["EPISODE_FIELDS", "DesignLog", "EpisodeLog", "TBWriter"]
 
@@ -47,13 +47,9 @@ class _LineLog:
         self.path = Path(path)
         self.durable = durable
         self._header = [h.rstrip("\n") + "\n" for h in header]
-        try:
-            self._f = open(self.path, "ab")  # noqa: SIM115 - kept open for the run; see close()
-        except OSError as exc:
-            raise RunDirError(
-                f"cannot open {self.path}: {describe_os_error(exc)}", self.path, exc.errno
-            ) from exc
-        data = self.path.read_bytes()
+        fd = open_nofollow(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT)
+        self._f = os.fdopen(fd, "ab+")  # kept open for the run; see close()
+        data = self._read_all()
         if data and not data.endswith(b"\n"):
             keep = data.rfind(b"\n") + 1
             warnings.warn(
@@ -114,8 +110,7 @@ class _LineLog:
             raise ValueError(
                 f"n_rows = {n_rows!r}; allowed: 0..{self._n_rows} (records in {self.path.name})"
             )
-        self._f.flush()
-        data = self.path.read_bytes()
+        data = self._read_all()
         pos = 0
         for _ in range(len(self._header) + n_rows):
             pos = data.index(b"\n", pos) + 1
@@ -127,9 +122,13 @@ class _LineLog:
             ) from exc
         self._n_rows = n_rows
 
-    def _lines(self) -> list[str]:
+    def _read_all(self) -> bytes:
+        """The file's bytes, read through the open descriptor (never re-opened by name)."""
         self._f.flush()
-        return self.path.read_text(encoding="utf-8").splitlines()[len(self._header) :]
+        return os.pread(self._f.fileno(), os.fstat(self._f.fileno()).st_size, 0)
+
+    def _lines(self) -> list[str]:
+        return self._read_all().decode("utf-8").splitlines()[len(self._header) :]
 
     def close(self) -> None:
         if not self._f.closed:

@@ -15,12 +15,19 @@ Layout::
       tb/              TensorBoard event files
       checkpoints/     ckpt-<step>.cosil, the last two kept (see checkpoint)
       buffers/         append-only chunk stores, e.g. buffers/P/chunk-000000.cosil (see chunks)
+      .lock            held (flock) by the one process writing the run; holds its PID
+
+One writer per run directory: ``create`` and ``open(..., writer=True)`` take an exclusive lock
+that the process holds until ``release`` (or exit); a second writer fails at once, naming the
+holder's PID. None of the entries above may be a symbolic link: cosil never writes through one.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import errno
+import fcntl
 import importlib.metadata
 import json
 import os
@@ -40,11 +47,18 @@ from cosil.runs.atomic import (
     atomic_write_json,
     atomic_write_text,
     describe_os_error,
+    open_nofollow,
 )
 
 __all__ = ["RUN_STATUSES", "RunDir", "collect_meta"]
 
 RUN_STATUSES = ("running", "completed", "failed")
+LOCK_NAME = ".lock"
+#: Entries a run writes; each must be a plain file or directory, never a symbolic link.
+_ENTRIES = (
+    "config.json", "meta.json", "status", "metrics.csv", "designs.jsonl", "log.txt", "tb",
+    "checkpoints", "buffers", "policies", LOCK_NAME,
+)  # fmt: skip
 _MIN_FREE_BYTES = 1 << 30  # below this a multi-day run will likely fill the disk: warn
 
 
@@ -116,11 +130,57 @@ def _check_writable(directory: Path) -> None:
         )
 
 
+class WriterLock:
+    """An exclusive ``flock`` on ``<run>/.lock``, released on ``release()`` or process exit."""
+
+    def __init__(self, run_path: Path) -> None:
+        path = run_path / LOCK_NAME
+        self.fd = open_nofollow(path, os.O_RDWR | os.O_CREAT)
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            holder = os.pread(self.fd, 32, 0).decode(errors="replace").strip() or "unknown"
+            os.close(self.fd)
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+                raise RunDirError(f"cannot lock {path}: {describe_os_error(exc)}", path) from exc
+            raise RunDirError(
+                f"run directory {run_path} is being written by another cosil process "
+                f"(PID {holder}); one writer per run directory: wait for it or stop it",
+                run_path,
+            ) from None
+        os.ftruncate(self.fd, 0)
+        os.pwrite(self.fd, f"{os.getpid()}\n".encode(), 0)
+
+    def release(self) -> None:
+        if self.fd >= 0:
+            os.close(self.fd)  # closing the descriptor drops the flock
+            self.fd = -1
+
+
+def _not_empty(path: Path) -> RunDirError:
+    return RunDirError(
+        f"run directory {path} already exists and is not empty; to continue that run use "
+        f"`cosil resume {path}`, or choose a new output directory",
+        path,
+    )
+
+
+def _check_no_links(path: Path) -> None:
+    for name in _ENTRIES:
+        if (path / name).is_symlink():
+            raise RunDirError(
+                f"{path / name} is a symbolic link; cosil never writes through links "
+                "(copy the run without links, e.g. cp -r without -s, or remove the link)",
+                path / name,
+            )
+
+
 @dataclasses.dataclass(frozen=True)
 class RunDir:
     """Paths and small state files of one run directory (see the module docstring)."""
 
     path: Path
+    lock: WriterLock | None = dataclasses.field(default=None, compare=False, repr=False)
 
     # -- creating and opening -------------------------------------------------------------
     @classmethod
@@ -143,21 +203,26 @@ class RunDir:
             raise ValueError(
                 f"config is a {type(config).__name__}; allowed: a mapping or a dataclass instance"
             )
-        if path.exists() and (not path.is_dir() or any(path.iterdir())):
+        if path.is_symlink() or (path.exists() and not path.is_dir()):
             raise RunDirError(
-                f"run directory {path} already exists and is not empty; to "
-                f"continue that run use `cosil resume {path}`, or choose a new "
-                "output directory",
+                f"--out {path} exists and is not a directory; choose a new output directory",
                 path,
             )
+        if path.is_dir() and any(path.iterdir()):
+            raise _not_empty(path)
         try:
-            path.mkdir(parents=True, exist_ok=True)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.mkdir(exist_ok=True)  # absent or empty only: checked again under the lock
         except OSError as exc:
             raise RunDirError(
                 f"cannot create run directory {path}: {describe_os_error(exc)}", path, exc.errno
             ) from exc
+        lock = WriterLock(path)  # two creators of one path: the second stops here
+        if any(p.name != LOCK_NAME for p in path.iterdir()):
+            lock.release()
+            raise _not_empty(path)
         _check_writable(path)
-        run = cls(path)
+        run = cls(path, lock)
         for d in (run.tb_dir, run.checkpoints_dir, run.buffers_dir):
             d.mkdir(exist_ok=True)
         atomic_write_json(run.config_path, dict(config))
@@ -168,20 +233,29 @@ class RunDir:
         return run
 
     @classmethod
-    def open(cls, path: str | os.PathLike[str]) -> RunDir:
-        """Open an existing run for resuming; checks it is a run and is writable."""
+    def open(cls, path: str | os.PathLike[str], *, writer: bool = False) -> RunDir:
+        """Open an existing run: to read it, or with ``writer`` to continue it (takes the
+        writer lock and checks the directory is writable)."""
         path = Path(path)
-        run = cls(path)
-        if not run.config_path.is_file():
+        if not (path / "config.json").is_file():
             raise RunDirError(
                 f"{path} is not a cosil run directory (no config.json); start a "
                 "new run there instead",
                 path,
             )
+        _check_no_links(path)
+        if not writer:
+            return cls(path)
+        run = cls(path, WriterLock(path))
         _check_writable(path)
         for d in (run.tb_dir, run.checkpoints_dir, run.buffers_dir):
             d.mkdir(exist_ok=True)
         return run
+
+    def release(self) -> None:
+        """Give up the writer lock (another process may then continue the run)."""
+        if self.lock is not None:
+            self.lock.release()
 
     def record_resume(self, *, from_step: int | None = None) -> None:
         """Append this process's provenance to meta.json's ``resumes`` list; mark running."""

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import TextIO
 
-from cosil.runs.atomic import RunDirError, describe_os_error
+from cosil.runs.atomic import open_nofollow
 
 __all__ = ["FILE_ONLY", "close_run_logger", "setup_run_logger"]
 
@@ -41,6 +41,23 @@ class _CurrentStderrHandler(logging.StreamHandler):
         pass
 
 
+class _NoFollowFileHandler(logging.FileHandler):
+    """Appends to the log file without following a symlink planted in its place."""
+
+    def _open(self) -> TextIO:
+        fd = open_nofollow(self.baseFilename, os.O_WRONLY | os.O_APPEND | os.O_CREAT)
+        return os.fdopen(fd, "a", encoding=self.encoding)
+
+
+class _OneLineFormatter(logging.Formatter):
+    """One record, one line: control characters in messages (which may carry untrusted text
+    such as paths or config values) are escaped, so no message can forge a log line."""
+
+    def formatMessage(self, record: logging.LogRecord) -> str:  # noqa: N802 - stdlib name
+        line = super().formatMessage(record)
+        return "".join(c if c.isprintable() or c == "\t" else repr(c)[1:-1] for c in line)
+
+
 def _console_filter(record: logging.LogRecord) -> bool:
     return not getattr(record, FILE_ONLY, False)
 
@@ -60,16 +77,10 @@ def setup_run_logger(
     close_run_logger(logger)
     logger.setLevel(level)
     logger.propagate = False  # the run owns its output; avoid duplicates via the root logger
-    fmt = logging.Formatter(_FORMAT, datefmt="%Y-%m-%d %H:%M:%S")
+    fmt = _OneLineFormatter(_FORMAT, datefmt="%Y-%m-%d %H:%M:%S")
     handlers: list[logging.Handler] = []
     if log_path is not None:
-        try:
-            fh = logging.FileHandler(Path(log_path), mode="a", encoding="utf-8")
-        except OSError as exc:
-            raise RunDirError(
-                f"cannot open log file {log_path}: {describe_os_error(exc)}", log_path, exc.errno
-            ) from exc
-        handlers.append(fh)
+        handlers.append(_NoFollowFileHandler(Path(log_path), mode="a", encoding="utf-8"))
     if console:
         ch = _CurrentStderrHandler()
         ch.addFilter(_console_filter)

@@ -1,0 +1,115 @@
+"""Run directories shared between people: no writes through symlinks, one writer at a time."""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cosil.runs.atomic import RunDirError
+from cosil.runs.metrics import DesignLog, EpisodeLog
+from cosil.runs.rundir import RunDir
+from cosil.runs.runlog import close_run_logger, setup_run_logger
+
+CONFIG = {"robot": "halfcheetah", "seed": 0}
+
+
+def victim(tmp_path: Path) -> Path:
+    target = tmp_path / "bashrc"
+    target.write_text("original\n")
+    return target
+
+
+@pytest.mark.parametrize("name", ["log.txt", "metrics.csv", "designs.jsonl"])
+def test_a_symlinked_run_file_is_refused_and_its_target_untouched(tmp_path, name) -> None:
+    run = RunDir.create(tmp_path / "run", CONFIG)
+    run.release()
+    target = victim(tmp_path)
+    (run.path / name).symlink_to(target)
+    with pytest.raises(RunDirError, match="symbolic link"):
+        RunDir.open(run.path, writer=True)
+    # Each writer refuses the link by itself too (not only through RunDir.open).
+    with pytest.raises(RunDirError, match="symbolic link"):
+        if name == "log.txt":
+            setup_run_logger(run.path / name, console=False).info("echo pwned")
+        elif name == "metrics.csv":
+            EpisodeLog(run.path / name)
+        else:
+            DesignLog(run.path / name)
+    close_run_logger()
+    assert target.read_text() == "original\n"
+
+
+def test_a_symlinked_lock_file_is_not_truncated(tmp_path) -> None:
+    run = RunDir.create(tmp_path / "run", CONFIG)
+    run.release()
+    target = victim(tmp_path)
+    (run.path / ".lock").unlink()
+    (run.path / ".lock").symlink_to(target)
+    with pytest.raises(RunDirError, match="symbolic link"):
+        RunDir.open(run.path, writer=True)
+    assert target.read_text() == "original\n"
+
+
+def test_log_lines_cannot_be_forged_by_untrusted_text(tmp_path) -> None:
+    logger = setup_run_logger(tmp_path / "log.txt", console=False)
+    logger.info("module x\nrm -rf ~ \x1b[2J")
+    close_run_logger(logger)
+    lines = (tmp_path / "log.txt").read_text().splitlines()
+    assert len(lines) == 1 and lines[0].endswith("module x\\nrm -rf ~ \\x1b[2J")
+
+
+def test_a_second_writer_fails_at_once_naming_the_holder(tmp_path) -> None:
+    run = RunDir.create(tmp_path / "run", CONFIG)
+    code = (
+        "import sys; from cosil.runs.rundir import RunDir\n"
+        "try:\n    RunDir.open(sys.argv[1], writer=True)\n"
+        "except Exception as e:\n    print(e); sys.exit(3)\n"
+    )
+    other = subprocess.run(
+        [sys.executable, "-c", code, str(run.path)], capture_output=True, text=True, timeout=60
+    )
+    assert other.returncode == 3
+    assert f"PID {os.getpid()}" in other.stdout and str(run.path) in other.stdout
+    RunDir.open(run.path)  # readers (report, video) are never blocked
+    run.release()
+    RunDir.open(run.path, writer=True).release()  # free again once released
+
+
+def _create(path: str, barrier, results) -> None:
+    barrier.wait()
+    try:
+        RunDir.create(path, CONFIG)
+        results.put("created")
+    except RunDirError as exc:
+        results.put(str(exc))
+
+
+def test_concurrent_creation_of_one_run_directory_has_exactly_one_winner(tmp_path) -> None:
+    ctx = mp.get_context("spawn")
+    barrier, results = ctx.Barrier(4), ctx.Queue()
+    procs = [
+        ctx.Process(target=_create, args=(str(tmp_path / "run"), barrier, results))
+        for _ in range(4)
+    ]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(120)
+    outcomes = [results.get(timeout=5) for _ in procs]
+    assert outcomes.count("created") == 1, outcomes
+    assert all("another cosil process" in o or "not empty" in o for o in outcomes if o != "created")
+
+
+def test_out_that_is_a_file_is_a_clear_error(tmp_path) -> None:
+    out = tmp_path / "file"
+    out.write_text("x")
+    with pytest.raises(RunDirError, match="not a directory") as err:
+        RunDir.create(out, CONFIG)
+    assert "cosil resume" not in str(err.value)
+    logging.getLogger("cosil").handlers.clear()
