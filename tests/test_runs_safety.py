@@ -113,3 +113,42 @@ def test_out_that_is_a_file_is_a_clear_error(tmp_path) -> None:
         RunDir.create(out, CONFIG)
     assert "cosil resume" not in str(err.value)
     logging.getLogger("cosil").handlers.clear()
+
+
+def test_checkpoint_choice_falls_back_when_a_needed_chunk_is_missing(tmp_path) -> None:
+    import numpy as np
+
+    from cosil.runs.checkpoint import CheckpointError, CheckpointManager
+    from cosil.runs.chunks import ChunkedArrayStore
+
+    store = ChunkedArrayStore(tmp_path / "P")
+    manager = CheckpointManager(tmp_path)
+    for step in (1, 2):
+        manifest = store.append({"x": np.full((3, 2), step, np.float32)})
+        manager.save(step, {"step": step}, meta={"p_manifest": manifest})
+    (tmp_path / "P" / "chunk-000001.cosil").unlink()  # only the newest checkpoint needs it
+
+    def chunks_present(step, tree, meta) -> None:
+        ChunkedArrayStore(tmp_path / "P", meta["p_manifest"]).verify()
+
+    step, tree = manager.load_latest(accept=chunks_present)
+    assert (step, tree) == (1, {"step": 1})
+    ((path, why),) = manager.rejected
+    assert path.name == "ckpt-000002.cosil" and "chunk-000001.cosil" in why and "missing" in why
+    # verify(start) checks only the chunks holding rows >= start (what resume will load).
+    ChunkedArrayStore(tmp_path / "P", store.manifest()).verify(start=6)  # past every chunk
+    with pytest.raises(CheckpointError, match="chunk-000001"):
+        ChunkedArrayStore(tmp_path / "P", store.manifest()).verify(start=2)
+
+
+def test_a_manifest_cannot_point_outside_its_directory(tmp_path) -> None:
+    from cosil.runs.chunks import ChunkedArrayStore
+
+    manifest = {
+        "format": 1,
+        "n_rows": 1,
+        "columns": None,
+        "chunks": [{"file": "../../etc/passwd", "rows": 1, "sha256": "0" * 64}],
+    }
+    with pytest.raises(ValueError, match="not a chunk name"):
+        ChunkedArrayStore(tmp_path / "P", manifest)

@@ -39,7 +39,7 @@ import os
 import re
 import struct
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -538,15 +538,23 @@ class CheckpointManager:
                 p.unlink()
         return path
 
-    def load_latest(self) -> tuple[int, Any] | None:
-        """``(step, tree)`` of the newest checkpoint that verifies, or None if there is none.
-
-        A corrupt newer checkpoint is skipped with a ``RuntimeWarning``.
+    def load_latest(
+        self, accept: Callable[[int, Any, dict[str, Any]], None] | None = None
+    ) -> tuple[int, Any] | None:
+        """``(step, tree)`` of the newest checkpoint that verifies and that ``accept(step, tree,
+        meta)`` does not reject (by raising ``CheckpointError``, e.g. because a buffer chunk it
+        needs is missing), or None. Each one skipped is warned about and recorded, with why,
+        in ``self.rejected``.
         """
+        self.rejected: list[tuple[Path, str]] = []
         for step, p in self.list_checkpoints():
             try:
-                return step, load_tree(p)
+                tree, meta = load_tree(p, with_meta=True)
+                if accept is not None:
+                    accept(step, tree, meta)
+                return step, tree
             except (CheckpointError, FileNotFoundError) as exc:
+                self.rejected.append((p, str(exc)))
                 warnings.warn(
                     f"skipping checkpoint {p.name}: {exc}; falling back to an older one",
                     RuntimeWarning,

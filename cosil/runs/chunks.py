@@ -25,6 +25,7 @@ Typical use::
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -32,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from cosil.runs.atomic import RunDirError, describe_os_error
-from cosil.runs.checkpoint import CheckpointError, load_tree, save_tree
+from cosil.runs.checkpoint import CheckpointError, load_tree, save_tree, verify
 
 __all__ = ["ChunkedArrayStore"]
 
@@ -70,6 +71,10 @@ class ChunkedArrayStore:
         if manifest.get("format") != _FORMAT:
             raise ValueError(f"manifest['format'] = {manifest.get('format')!r}; allowed: {_FORMAT}")
         chunks = [dict(c) for c in manifest["chunks"]]
+        names = re.compile(rf"^{re.escape(self.prefix)}-\d{{6}}\.cosil$")
+        for c in chunks:  # a manifest names files in this directory only
+            if not isinstance(c.get("file"), str) or not names.match(c["file"]):
+                raise ValueError(f"manifest chunk file {c.get('file')!r} is not a chunk name")
         n = int(manifest["n_rows"])
         if sum(int(c["rows"]) for c in chunks) != n:
             raise ValueError(f"manifest['n_rows'] = {n} does not match its chunks' row total")
@@ -239,10 +244,23 @@ class ChunkedArrayStore:
             return {k: result[k][:total] for k in self._columns}
         return result
 
-    def verify(self) -> None:
-        """Check every referenced chunk (raises ``CheckpointError`` on the first bad one)."""
+    def verify(self, start: int = 0) -> None:
+        """Check the digest of every referenced chunk holding rows at or after ``start``
+        (raises ``CheckpointError`` naming the first missing or damaged one)."""
+        first = 0
         for c in self._chunks:
-            self._load_chunk(c)
+            first, last = first + c["rows"], first
+            if first <= start:
+                continue
+            path = self.directory / c["file"]
+            try:
+                digest = verify(path)
+            except FileNotFoundError:
+                raise CheckpointError(
+                    f"buffer chunk {path} (rows from {last}) is missing"
+                ) from None
+            if digest != c["sha256"]:
+                raise CheckpointError(f"buffer chunk {path} is not the file the checkpoint wrote")
 
     def unreferenced_files(self) -> list[Path]:
         """Chunk files in the directory that the manifest does not reference."""
