@@ -54,6 +54,9 @@ class HopperEnv(CoDesignEnv):
     def _robot_obs(self) -> NDArray[np.float64]:
         return np.concatenate([self.data.qpos[1:], np.clip(self.data.qvel, -10, 10)])
 
+    def _obs_structure(self) -> dict[str, int]:
+        return {"qpos": self.model.nq - 1, "qvel": self.model.nv}  # all but the x position
+
     def _reset_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         n = self._reset_noise_scale
         qpos = self.init_qpos + self.np_random.uniform(-n, n, size=self.model.nq)

@@ -2,16 +2,18 @@
 
 A robot is one small module that subclasses :class:`CoDesignEnv` and supplies
 
-* ``robot``, ``design_names``, ``default_design`` and ``frame_skip``;
+* ``robot``, ``design_names``, ``stock_design``, ``frame_skip_default`` and ``root_z_qpos``;
 * ``_load_spec()``: the stock model as a :class:`mujoco.MjSpec`, with its marker sites added;
 * ``_geometry(design)``: every spec attribute the design touches, as a formula of the design;
 * ``_markers()`` and ``_limb_lengths(design)``: the marker sites of phi(s) (Sec. 3.2);
-* ``_robot_obs()``, ``_reset_state()``, ``_x_position()`` and ``_reward(...)``.
+* ``_robot_obs()`` and ``_obs_structure()`` (its parts' sizes, as Gymnasium v5 names them);
+* ``_reset_state()``, ``_x_position()`` and ``_reward(...)``.
 
-The base turns these into a Gymnasium environment: it validates designs, edits and compiles the
-spec (never through XML), keeps the stock clearance above the floor, scales healthy heights,
-appends the design to the observation, reports reward terms and marker features in ``info``,
-flags unstable simulations and renders offscreen with a camera that frames any design.
+The base turns these into a ``gymnasium.Env`` (with the MuJoCo helpers of
+:mod:`cosil.envs.simulation`): it validates designs, edits and compiles the spec (never through
+XML), keeps the stock clearance above the floor, scales healthy heights, appends the design to
+the observation, reports reward terms and marker features in ``info``, flags unstable
+simulations and renders offscreen with a camera that frames any design.
 
 Exactness: each edited attribute is written as ``stock + (f(design) - f(default))``, so at the
 default design every number is the stock number bit for bit and trajectories equal Gymnasium's.
@@ -25,8 +27,11 @@ from typing import Any, ClassVar
 import mujoco
 import numpy as np
 from gymnasium import spaces
-from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 from numpy.typing import NDArray
+
+from cosil.envs.simulation import MujocoSimEnv, RenderingUnavailable
+
+__all__ = ["CoDesignEnv", "Marker", "RenderingUnavailable", "SpecKey"]
 
 #: ``(element kind, element name, attribute)``, e.g. ``("geom", "bthigh", "size")``.
 SpecKey = tuple[str, str, str]
@@ -37,10 +42,6 @@ _UNSTABLE_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
 )
-
-
-class RenderingUnavailable(RuntimeError):
-    """No OpenGL backend could be loaded for offscreen rendering."""
 
 
 @dataclass(frozen=True)
@@ -60,7 +61,7 @@ class Marker:
     limb: str
 
 
-class CoDesignEnv(MujocoEnv):
+class CoDesignEnv(MujocoSimEnv):
     """A MuJoCo robot whose body is given by a design vector xi.
 
     Common keyword parameters (robots add their reward weights):
@@ -75,9 +76,11 @@ class CoDesignEnv(MujocoEnv):
     ``render_mode``       ``None``        ``"rgb_array"`` renders offscreen (EGL/OSMesa)
     ``width, height``     480, 480        rendered frame size
     ====================  ==============  ==================================================
-    """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"]}
+    The observation is the robot's state followed by the design; ``observation_structure``
+    gives the size of each part in order (``"design"`` last), and ``info["features"]`` holds the
+    marker features phi(s), which are not part of the observation.
+    """
 
     robot: ClassVar[str]
     design_names: ClassVar[tuple[str, ...]]
@@ -117,19 +120,14 @@ class CoDesignEnv(MujocoEnv):
                 f"{self.robot}: design_bounds={design_bounds!r} must satisfy 0 < low < 1 <= high "
                 "(multiples of the stock design)"
             )
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(
-                f"{self.robot}: render_mode={render_mode!r}; allowed: "
-                f"{[None, *self.metadata['render_modes']]}"
-            )
+        super().__init__(
+            frame_skip=self.frame_skip_default, render_mode=render_mode, width=width, height=height
+        )
         stock = np.asarray(self.stock_design, dtype=np.float64)
         self.default_design = stock.copy()
         self.design_space = self._design_box(stock, lo, hi)
         self.marker_set = tuple(markers)
-        self.frame_skip = self.frame_skip_default
         self._reset_noise_scale = reset_noise_scale
-        self.render_mode = render_mode
-        self.width, self.height = width, height
 
         self._spec = self._load_spec()
         self._default_geometry = self._geometry(stock)
@@ -147,8 +145,15 @@ class CoDesignEnv(MujocoEnv):
             self.set_design(design)
         self._needs_reset = False
 
-        self._set_action_space()
+        self.action_space = self._action_box()
+        #: Sizes of the observation's parts, in order (as Gymnasium v5's, without skipped qpos).
+        self.observation_structure = {**self._obs_structure(), "design": stock.size}
         n_obs = self._robot_obs().size + stock.size
+        if sum(self.observation_structure.values()) != n_obs:
+            raise ValueError(
+                f"{self.robot}: observation_structure {self.observation_structure} does not add "
+                f"up to the observation size {n_obs}"
+            )
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float64)
         self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt))}
 
@@ -173,6 +178,10 @@ class CoDesignEnv(MujocoEnv):
 
     def _robot_obs(self) -> NDArray[np.float64]:
         """The stock Gymnasium observation (without the design)."""
+        raise NotImplementedError
+
+    def _obs_structure(self) -> dict[str, int]:
+        """The sizes of ``_robot_obs()``'s parts, in order (e.g. ``{"qpos": 8, "qvel": 9}``)."""
         raise NotImplementedError
 
     def _reset_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -236,21 +245,17 @@ class CoDesignEnv(MujocoEnv):
             setattr(element, attr, self._stock_values[key] + (value - self._default_geometry[key]))
             if attr == "fromto":  # after a compile, fromto capsules need size set alongside
                 element.size = self._stock_sizes[key]
-        self.model = self._spec.compile()
-        self.model.vis.global_.offwidth = max(self.model.vis.global_.offwidth, self.width)
-        self.model.vis.global_.offheight = max(self.model.vis.global_.offheight, self.height)
-        self.data = mujoco.MjData(self.model)
+        model = self._spec.compile()
+        data = mujoco.MjData(model)
         if self.total_mass is not None:  # what the stock settotalmass did, on the model
-            mujoco.mj_setTotalmass(self.model, self.total_mass)
-            mujoco.mj_setConst(self.model, self.data)
+            mujoco.mj_setTotalmass(model, self.total_mass)
+            mujoco.mj_setConst(model, data)
+        self._use_model(model, data)
         self._scratch = mujoco.MjData(self.model)
-        self.init_qpos = self.data.qpos.ravel().copy()
-        self.init_qvel = self.data.qvel.ravel().copy()
         self._site_ids = [
             (self.model.site(m.site).id, self.model.site(m.base).id) for m in self._markers_used
         ]
         self._limbs = self._limb_lengths(design)
-        self._close_renderer()
 
     def _posed(self, qpos: NDArray[np.float64]) -> mujoco.MjData:
         """The scratch data at ``qpos`` with positions computed (the sim data is untouched)."""
@@ -293,17 +298,15 @@ class CoDesignEnv(MujocoEnv):
     ) -> tuple[NDArray[np.float64], dict[str, Any]]:
         if options and "design" in options:
             self.set_design(options["design"])
-        obs, info = super().reset(seed=seed, options=options)
+        super().reset(seed=seed)  # seeds np_random, which _reset_state draws the noise from
+        mujoco.mj_resetData(self.model, self.data)
+        self.set_state(*self._reset_state())
         self._needs_reset = False
+        obs = self._get_obs()
+        info = {"features": self.marker_features(), "design": self.design.copy()}
+        if self.render_mode == "human":
+            self.render()
         return obs, info
-
-    def reset_model(self) -> NDArray[np.float64]:
-        qpos, qvel = self._reset_state()
-        self.set_state(qpos, qvel)
-        return self._get_obs()
-
-    def _get_reset_info(self) -> dict[str, Any]:
-        return {"features": self.marker_features(), "design": self.design.copy()}
 
     def _get_obs(self) -> NDArray[np.float64]:
         # The design is appended to the state, as the authors' code did (pi(a | s, xi)).
@@ -317,7 +320,7 @@ class CoDesignEnv(MujocoEnv):
         action = np.asarray(action, dtype=np.float64)
         x_before = self._x_position()
         warned = sum(self.data.warning[w].number for w in _UNSTABLE_WARNINGS)
-        self.do_simulation(action, self.frame_skip)
+        self._simulate(action)
         unstable = bool(
             sum(self.data.warning[w].number for w in _UNSTABLE_WARNINGS) > warned
             or not np.all(np.isfinite(self.data.qpos))
@@ -379,21 +382,9 @@ class CoDesignEnv(MujocoEnv):
         return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
 
     # ---------------------------------------------------------------------------- rendering
-    def render(self) -> NDArray[np.uint8] | None:
-        if self.render_mode is None:
-            return None
-        if self.render_mode == "human":
-            return self._human_render()
-        if self._renderer is None:
-            try:
-                self._renderer = mujoco.Renderer(self.model, self.height, self.width)
-            except Exception as exc:  # missing GL libraries: say which packages to install
-                raise RenderingUnavailable(
-                    f"offscreen rendering failed ({exc}): set MUJOCO_GL=egl (Debian: libegl1 "
-                    "libgl1-mesa-dri) or MUJOCO_GL=osmesa (Debian: libosmesa6)"
-                ) from exc
-        self._renderer.update_scene(self.data, camera=self._camera())
-        return self._renderer.render()
+    #: Fixed camera distance multiplier (None: grow with the design's standing height). Set
+    #: it to one value for several designs to picture them at the same scale.
+    camera_scale: float | None = None
 
     def _camera(self) -> mujoco.MjvCamera:
         """A camera tracking the torso, backed off in proportion to the robot's size."""
@@ -405,24 +396,3 @@ class CoDesignEnv(MujocoEnv):
         cam.elevation = self.camera_elevation
         cam.azimuth = 90.0
         return cam
-
-    def _human_render(self) -> None:
-        from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
-
-        if self._renderer is None:
-            self._renderer = MujocoRenderer(self.model, self.data, None, self.width, self.height)
-        self._renderer.render("human")
-        return None
-
-    _renderer: Any = None
-    #: Fixed camera distance multiplier (None: grow with the design's standing height). Set
-    #: it to one value for several designs to picture them at the same scale.
-    camera_scale: float | None = None
-
-    def _close_renderer(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-        self._renderer = None
-
-    def close(self) -> None:
-        self._close_renderer()

@@ -206,6 +206,9 @@ class Go1Env(CoDesignEnv):
     def _robot_obs(self) -> NDArray[np.float64]:
         return np.concatenate([self.data.qpos[2:], self.data.qvel])
 
+    def _obs_structure(self) -> dict[str, int]:
+        return {"qpos": self.model.nq - 2, "qvel": self.model.nv}
+
     def _reset_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         noise = self._reset_noise_scale
         qpos = self.init_qpos.copy()

@@ -142,6 +142,17 @@ class HumanoidEnv(CoDesignEnv):
             ]
         )
 
+    def _obs_structure(self) -> dict[str, int]:
+        m, bodies = self.model, self.model.nbody - 1  # the world body's entries are left out
+        return {
+            "qpos": m.nq - 2,
+            "qvel": m.nv,
+            "cinert": 10 * bodies,
+            "cvel": 6 * bodies,
+            "qfrc_actuator": m.nv - 6,
+            "cfrc_ext": 6 * bodies,
+        }
+
     def _x_position(self) -> float:
         mass = np.expand_dims(self.model.body_mass, axis=1)  # as Humanoid-v5's mass_center
         return float((np.sum(mass * self.data.xipos, axis=0) / np.sum(mass))[0])
