@@ -29,7 +29,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from cosil.envs.simulation import MujocoSimEnv, RenderingUnavailable
+from cosil.envs.simulation import MujocoSimEnv, RenderingUnavailable, lowest_point
 
 __all__ = ["CoDesignEnv", "Marker", "RenderingUnavailable", "SpecKey"]
 
@@ -78,8 +78,21 @@ class CoDesignEnv(MujocoSimEnv):
     ====================  ==============  ==================================================
 
     The observation is the robot's state followed by the design; ``observation_structure``
-    gives the size of each part in order (``"design"`` last), and ``info["features"]`` holds the
-    marker features phi(s), which are not part of the observation.
+    gives the size of each part in order (``"design"`` last; unlike Gymnasium v5's, no
+    ``"skipped_qpos"``, so the sizes add up to the observation size). ``info`` of ``step()``:
+
+    ==================  ==========================================================================
+    key                 value
+    ==================  ==========================================================================
+    ``reward_*``        the reward's terms (see each robot)
+    ``x_velocity``      the forward velocity the reward uses (m/s)
+    ``x_position``      the forward position after the step (m)
+    ``features``        phi(s), the marker features (``feature_dim`` numbers; not in the obs)
+    ``design``          the current design xi
+    ``unstable``        True when the simulation diverged: the step then ends the episode, reward 0
+    ==================  ==========================================================================
+
+    ``reset()``'s ``info`` holds ``features`` and ``design``.
     """
 
     robot: ClassVar[str]
@@ -265,29 +278,7 @@ class CoDesignEnv(MujocoSimEnv):
 
     def _lowest_point(self) -> float:
         """Height of the lowest point of the robot's geoms in the start pose."""
-        d = self._posed(self.init_qpos)
-        geoms = np.flatnonzero(self.model.geom_bodyid > 0)
-        z_axis = d.geom_xmat[geoms].reshape(-1, 3, 3)[:, 2]  # z-components of the local axes
-        size = self.model.geom_size[geoms]
-        kind = self.model.geom_type[geoms]
-        sin = np.sqrt(np.maximum(0.0, 1.0 - z_axis[:, 2] ** 2))
-        geom = mujoco.mjtGeom
-        reach = np.select(
-            [
-                kind == geom.mjGEOM_SPHERE,
-                kind == geom.mjGEOM_CAPSULE,
-                kind == geom.mjGEOM_CYLINDER,
-                kind == geom.mjGEOM_BOX,
-            ],
-            [
-                size[:, 0],
-                np.abs(z_axis[:, 2]) * size[:, 1] + size[:, 0],
-                np.abs(z_axis[:, 2]) * size[:, 1] + size[:, 0] * sin,
-                np.sum(np.abs(z_axis) * size, axis=1),
-            ],
-            default=np.sqrt(np.sum((z_axis * size) ** 2, axis=1)),  # ellipsoid-like bound
-        )
-        return float(np.min(d.geom_xpos[geoms, 2] - reach))
+        return lowest_point(self.model, self._posed(self.init_qpos))
 
     def _standing_height(self) -> float:
         return float(self._posed(self.init_qpos).xpos[1, 2])

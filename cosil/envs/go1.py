@@ -95,8 +95,39 @@ class Go1Env(CoDesignEnv):
     ``design_bounds``             None               refused: the box is Appendix F's
     ============================  =================  ===========================================
 
-    Observation: trunk height, trunk quaternion, 12 joint angles, trunk linear and angular
-    velocity, 12 joint velocities (``qpos[2:]``, ``qvel``, as Gymnasium's Ant), then the design.
+    Observation (40 numbers; ``observation_structure`` ``{"qpos": 17, "qvel": 18, "design":
+    5}``): ``qpos[2:]`` and ``qvel`` as Gymnasium's Ant, then the design. Legs in the order FR,
+    FL, RR, RL; per leg the abduction (``hip``), hip (``thigh``) and knee (``calf``) joints:
+
+    =======  ===========================================================  ======
+    index    observation                                                  unit
+    =======  ===========================================================  ======
+    0        trunk height h                                               m
+    1-4      trunk orientation quaternion w, x, y, z                      unitless
+    5-16     joint angles, per leg abduction, hip, knee                   rad
+    17-19    trunk linear velocity, world frame                           m/s
+    20-22    trunk angular velocity, trunk frame                          rad/s
+    23-34    joint angular velocities (order of 5-16)                     rad/s
+    35-38    design xi: calf lengths FR, FL, RR, RL                       m
+    39       design xi: abduction range r                                 rad
+    =======  ===========================================================  ======
+
+    Reward (Eq. 19, see the module) = the sum of its terms in ``info``:
+
+    ====================  ===============================================================
+    ``info`` key          value
+    ====================  ===============================================================
+    ``reward_forward``    ``height_factor * (forward_reward_weight * dx+ / dt +
+                          forward_bias)``
+    ``reward_upright``    ``-upright_weight * (pitch**2 + abs(roll)) - pitch_penalty *
+                          [abs(pitch) > pitch_limit]``
+    ``reward_ctrl``       ``-ctrl_cost_weight * norm(action)``
+    ====================  ===============================================================
+
+    ``info`` also holds ``height`` (h), ``h_init``, ``roll``, ``pitch`` (rad),
+    ``height_factor`` and ``x_velocity`` (dx / dt of the trunk, m/s). The episode terminates
+    when abs(roll) > ``roll_limit`` or h <= h_init - ``fall_depth``.
+
     Markers: ``foot`` (foot-sphere centres, paper default) and ``knee``, relative to the leg's
     hip (abduction joint origin), divided by the leg length 0.213 + calf, in the trunk's heading
     frame: 6 numbers per marker, 24 for the feet.

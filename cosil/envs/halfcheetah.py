@@ -36,8 +36,35 @@ class HalfCheetahEnv(CoDesignEnv):
     ``reset_noise_scale``      0.1      stock HalfCheetah-v5 reset noise
     =========================  =======  ====================================================
 
-    Markers: ``foot`` (the toe end of each foot capsule), ``knee`` (each shin joint); the base of
-    each leg is its thigh joint and the normalising length the leg's total segment length.
+    Observation (23 numbers; ``observation_structure`` ``{"qpos": 8, "qvel": 9, "design": 6}``),
+    the stock HalfCheetah-v5 observation followed by the design:
+
+    =======  ===========================================================  ======
+    index    observation                                                  unit
+    =======  ===========================================================  ======
+    0        ``rootz``: torso height above its stock 0.7 m                m
+    1        ``rooty``: torso pitch                                       rad
+    2-7      joint angles bthigh, bshin, bfoot, fthigh, fshin, ffoot      rad
+    8-9      torso velocity along x (``rootx``) and z (``rootz``)         m/s
+    10       torso pitch rate                                             rad/s
+    11-16    joint angular velocities, in the order of 2-7                rad/s
+    17-22    design xi: half-lengths of bthigh ... ffoot                  m
+    =======  ===========================================================  ======
+
+    Reward (Eq. 15) and its terms in ``info``, with x_velocity = d(rootx)/dt:
+
+    ====================  ========================================================
+    ``info`` key          value
+    ====================  ========================================================
+    ``reward_forward``    ``forward_reward_weight * x_velocity``
+    ``reward_ctrl``       ``-ctrl_cost_weight * sum(action**2)``
+    reward                ``max(reward_forward + reward_ctrl, 0)`` (without the max
+                          when ``clip_at_zero`` is False: the stock reward)
+    ====================  ========================================================
+
+    Episodes never terminate. Markers: ``foot`` (the toe end of each foot capsule), ``knee``
+    (each shin joint); the base of each leg is its thigh joint and the normalising length the
+    leg's total segment length.
     """
 
     robot = "halfcheetah"

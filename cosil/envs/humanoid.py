@@ -49,9 +49,47 @@ class HumanoidEnv(CoDesignEnv):
     ``reset_noise_scale``       1e-2          stock Humanoid-v5 reset noise
     ==========================  ============  ==============================================
 
-    The healthy range is multiplied by the design's standing height over the stock one.
-    Markers: ``foot``, ``hand`` (paper default for Humanoid: both), ``knee``; bases are the
-    hips and shoulders; features are in the torso's heading frame.
+    Observation (352 numbers), the stock Humanoid-v5 observation followed by the design;
+    ``observation_structure`` gives the sizes of the rows below. Per-body rows cover the 13
+    bodies torso ... left_lower_arm (not the world), each with MuJoCo's centre-of-mass-based
+    quantities:
+
+    =========  =====================================================  =====================
+    index      observation (``observation_structure`` key)            unit
+    =========  =====================================================  =====================
+    0          torso height z (``qpos``)                              m
+    1-4        torso orientation quaternion w, x, y, z                unitless
+    5-21       17 hinge angles: abdomen z, y, x; right hip x, z, y,   rad
+               knee; left hip x, z, y, knee; right shoulder1,
+               shoulder2, elbow; left shoulder1, shoulder2, elbow
+    22-24      torso linear velocity, world frame (``qvel``)          m/s
+    25-27      torso angular velocity, torso frame                    rad/s
+    28-44      hinge angular velocities (order of 5-21)               rad/s
+    45-174     ``cinert``: per body, 6 inertia entries, 3 mass x      kg m^2, kg m, kg
+               centre offset, mass
+    175-252    ``cvel``: per body, angular then linear velocity       rad/s, m/s
+    253-269    ``qfrc_actuator``: actuator force at each hinge        N m
+    270-347    ``cfrc_ext``: per body, external torque then force     N m, N
+    348-351    design xi (``design``): thigh, shin, upper-arm and      m
+               lower-arm lengths
+    =========  =====================================================  =====================
+
+    Reward (Eq. 17) = the sum of its terms in ``info``, with x_velocity the forward velocity of
+    the centre of mass and s the height scale (``height_scale``):
+
+    ====================  ===============================================================
+    ``info`` key          value
+    ====================  ===============================================================
+    ``reward_forward``    ``forward_reward_weight * x_velocity``
+    ``reward_ctrl``       ``-ctrl_cost_weight * sum(action**2)``
+    ``reward_contact``    ``-min(contact_cost_weight * sum(cfrc_ext**2), contact_cost_max)``
+    ``reward_survive``    ``healthy_reward`` while healthy, else 0
+    ====================  ===============================================================
+
+    Healthy: the torso height z inside ``healthy_z_range`` s, s the design's standing height
+    over the stock one; unhealthy terminates. Markers: ``foot``, ``hand`` (paper default for
+    Humanoid: both), ``knee``; bases are the hips and shoulders; features are in the torso's
+    heading frame.
     """
 
     robot = "humanoid"

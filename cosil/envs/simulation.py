@@ -140,3 +140,30 @@ class MujocoSimEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
 
     def close(self) -> None:
         self._close_renderer()
+
+
+def lowest_point(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    """Height of the lowest point of the robot's geoms (those not on the world body), read off
+    ``data``'s geom poses, which ``mj_kinematics`` must have computed."""
+    geoms = np.flatnonzero(model.geom_bodyid > 0)
+    z_axis = data.geom_xmat[geoms].reshape(-1, 3, 3)[:, 2]  # z-components of the local axes
+    size = model.geom_size[geoms]
+    kind = model.geom_type[geoms]
+    sin = np.sqrt(np.maximum(0.0, 1.0 - z_axis[:, 2] ** 2))
+    geom = mujoco.mjtGeom
+    reach = np.select(
+        [
+            kind == geom.mjGEOM_SPHERE,
+            kind == geom.mjGEOM_CAPSULE,
+            kind == geom.mjGEOM_CYLINDER,
+            kind == geom.mjGEOM_BOX,
+        ],
+        [
+            size[:, 0],
+            np.abs(z_axis[:, 2]) * size[:, 1] + size[:, 0],
+            np.abs(z_axis[:, 2]) * size[:, 1] + size[:, 0] * sin,
+            np.sum(np.abs(z_axis) * size, axis=1),
+        ],
+        default=np.sqrt(np.sum((z_axis * size) ** 2, axis=1)),  # ellipsoid-like bound
+    )
+    return float(np.min(data.geom_xpos[geoms, 2] - reach))

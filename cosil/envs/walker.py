@@ -36,8 +36,36 @@ class WalkerEnv(CoDesignEnv):
     ``reset_noise_scale``      5e-3            stock Walker2d-v5 reset noise
     =========================  ==============  ===============================================
 
-    Heights are given at the stock scale and multiplied by the design's standing height over
-    the stock standing height. Markers: ``foot`` (foot centres), ``knee``; base: the hips.
+    Observation (21 numbers; ``observation_structure`` ``{"qpos": 8, "qvel": 9, "design": 4}``),
+    the stock Walker2d-v5 observation followed by the design:
+
+    =======  ===========================================================  ======
+    index    observation                                                  unit
+    =======  ===========================================================  ======
+    0        ``rootz``: torso height z                                    m
+    1        ``rooty``: torso angle alpha                                 rad
+    2-7      joint angles thigh, leg, foot, then the left leg's           rad
+    8-9      torso velocity along x and z, clipped to [-10, 10]           m/s
+    10       torso angular velocity, clipped to [-10, 10]                 rad/s
+    11-16    joint angular velocities (order of 2-7), clipped             rad/s
+    17-20    design xi: torso, thigh, leg and foot lengths                m
+    =======  ===========================================================  ======
+
+    Reward (Eq. 16) = the sum of its terms in ``info``, with x_velocity = d(rootx)/dt, s the
+    height scale (``height_scale``) and alive = [z > ``alive_height`` s]:
+
+    ====================  ========================================================
+    ``info`` key          value
+    ====================  ========================================================
+    ``reward_forward``    ``alive * forward_reward_weight * x_velocity``
+    ``reward_survive``    ``alive * healthy_reward``
+    ``reward_angle``      ``-angle_cost_weight * abs(alpha)``
+    ====================  ========================================================
+
+    Unhealthy (terminates): z outside ``healthy_z_range`` s, or alpha outside
+    ``healthy_angle_range``. Heights are given at the stock scale and multiplied by s, the
+    design's standing height over the stock standing height. Markers: ``foot`` (foot centres),
+    ``knee``; base: the hips.
     """
 
     robot = "walker"
