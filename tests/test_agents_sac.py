@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import flax
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -209,10 +210,11 @@ def test_act_and_policy_mean_q():
     state = init_sac(jax.random.PRNGKey(0), OBS, ACT, cfg, use_il=True)
     obs = jnp.ones(OBS)
     a_det = act(state, obs, jax.random.PRNGKey(1), cfg, deterministic=True)
-    a1 = act(state.policy, obs, jax.random.PRNGKey(1), cfg)
-    a2 = act(state.policy, obs, jax.random.PRNGKey(2), cfg)
+    a1 = act(state.policy, obs, jax.random.PRNGKey(1), cfg, act_dim=ACT)
+    a2 = act(state.policy, obs, jax.random.PRNGKey(2), cfg, act_dim=ACT)
     assert a_det.shape == (ACT,) and np.all(np.abs(a1) <= 1)
     assert not np.allclose(a1, a2)
+    np.testing.assert_array_equal(a1, act(state, obs, jax.random.PRNGKey(1), cfg))
     mean, _ = GaussianPolicy(cfg.hidden_sizes, ACT).apply(state.policy, obs[None])
     np.testing.assert_allclose(a_det, np.tanh(mean[0]), rtol=1e-6)
     obs_b = jax.random.normal(jax.random.PRNGKey(3), (4, OBS))
@@ -223,6 +225,21 @@ def test_act_and_policy_mean_q():
     np.testing.assert_allclose(q_il, net.apply(state.critic["il"], obs_b, a).min(0), rtol=1e-5)
     _, none = policy_mean_q(init_sac(jax.random.PRNGKey(0), OBS, ACT, cfg), obs_b, cfg)
     assert none is None
+
+
+def test_act_takes_the_action_size_from_the_state_or_the_caller():
+    cfg = SACConfig(**SMALL)
+    state = init_sac(jax.random.PRNGKey(0), OBS, ACT, cfg)
+    key, obs = jax.random.PRNGKey(1), jnp.ones((5, OBS))
+    assert act(state, obs, key, cfg).shape == (5, ACT)
+    assert act(state.policy, obs, key, cfg, act_dim=np.int64(ACT)).shape == (5, ACT)
+    for bad in (None, 0, True, 2.0):  # a bare tree needs an explicit, positive integer size
+        with pytest.raises(ValueError, match="act_dim"):
+            act(state.policy, obs, key, cfg, act_dim=bad)
+    with pytest.raises(ValueError, match="state's is"):
+        act(state, obs, key, cfg, act_dim=ACT + 1)
+    with pytest.raises(flax.errors.ScopeParamShapeError):  # a size that misfits the weights
+        act(state.policy, obs, key, cfg, act_dim=ACT + 1)
 
 
 def test_learns_one_step_bandit():

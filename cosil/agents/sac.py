@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from functools import partial
+from numbers import Integral
 from typing import Any
 
 import jax
@@ -407,22 +408,19 @@ def sac_update_many(state: SACState, batches: Batch, config: SACConfig) -> tuple
 # ---------------------------------------------------------------- acting / design objective
 
 
-@partial(jax.jit, static_argnames=("config", "deterministic"))
+@partial(jax.jit, static_argnames=("config", "act_dim", "deterministic"))
 def _act(
-    policy: Params, obs: jax.Array, key: jax.Array, config: SACConfig, deterministic: bool
+    policy: Params,
+    obs: jax.Array,
+    key: jax.Array,
+    config: SACConfig,
+    act_dim: int,
+    deterministic: bool,
 ) -> jax.Array:
-    act_dim = policy_act_dim(policy)
-    mean, log_std = _policy_net(config, act_dim).apply(policy, obs)
+    mean, log_std = _policy_dist(config, act_dim, policy, obs)
     if deterministic:
         return jnp.tanh(mean)
     return squashed_sample(mean, log_std, key)[0]
-
-
-def policy_act_dim(policy: Params) -> int:
-    """Action dimension read off the policy's output layer (it emits mean and log_std)."""
-    dense = policy["params"]["MLP_0"]
-    last = max(dense, key=lambda k: int(k.rsplit("_", 1)[1]))
-    return dense[last]["bias"].shape[0] // 2
 
 
 def act(
@@ -431,10 +429,27 @@ def act(
     key: jax.Array,
     config: SACConfig,
     deterministic: bool = False,
+    *,
+    act_dim: int | None = None,
 ) -> jax.Array:
-    """Action in [-1, 1] for obs of shape (obs_dim,) or (B, obs_dim); jitted per shape."""
-    policy = state_or_policy.policy if isinstance(state_or_policy, SACState) else state_or_policy
-    return _act(policy, obs, key, config, deterministic)
+    """Action in [-1, 1] for obs of shape (obs_dim,) or (B, obs_dim); jitted per shape.
+
+    A :class:`SACState` knows its action size; a bare policy parameter tree needs ``act_dim``,
+    the environment's action size (``env.action_space.shape[0]``).
+    """
+    if isinstance(state_or_policy, SACState):
+        policy = state_or_policy.policy
+        if act_dim not in (None, state_or_policy.act_dim):
+            raise ValueError(f"act_dim={act_dim}, but the state's is {state_or_policy.act_dim}")
+        act_dim = state_or_policy.act_dim
+    else:
+        policy = state_or_policy
+    if not isinstance(act_dim, Integral) or isinstance(act_dim, bool) or act_dim <= 0:
+        raise ValueError(
+            f"act_dim={act_dim!r}: acting with a bare policy tree needs act_dim=, the "
+            "environment's action size (an integer > 0)"
+        )
+    return _act(policy, obs, key, config, int(act_dim), deterministic)
 
 
 def policy_mean_q(
