@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -12,6 +13,8 @@ from cosil.envs import ROBOTS
 
 STOCK = {"halfcheetah": "HalfCheetah-v5", "walker": "Walker2d-v5", "humanoid": "Humanoid-v5"}
 ROBOT_NAMES = list(STOCK)
+#: The stock v5 healthy torso-height ranges (at the stock design).
+HEALTHY_Z = {"walker": (0.8, 2.0), "humanoid": (1.0, 2.0)}
 
 
 def make(robot: str, **kwargs):
@@ -23,6 +26,42 @@ def corners(env) -> list[np.ndarray]:
     alternating = np.where(np.arange(lo.size) % 2 == 0, lo, hi)
     rng = np.random.default_rng(0)
     return [lo, hi, alternating, np.where(alternating == lo, hi, lo), rng.uniform(lo, hi)]
+
+
+def split(obs: np.ndarray, structure: dict[str, int]) -> dict[str, np.ndarray]:
+    """The observation cut into the parts ``observation_structure`` names."""
+    ends = np.cumsum(list(structure.values()))
+    return dict(zip(structure, np.split(obs, ends[:-1]), strict=True))
+
+
+def floor_clearance(model: mujoco.MjModel, qpos: np.ndarray) -> float:
+    """Signed distance between the floor and the nearest robot geom at ``qpos``, by MuJoCo's
+    own collision functions (independent of the env's geometric bound)."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_forward(model, data)
+    (floor,) = np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE)
+    robot = np.flatnonzero(model.geom_bodyid > 0)
+    return min(mujoco.mj_geomDistance(model, data, int(floor), int(g), 10.0, None) for g in robot)
+
+
+def expected_from_stock(robot: str, reward: float, info: dict, obs: np.ndarray):
+    """The reward and terms our env must give, computed from the stock v5 env's numbers."""
+    if robot == "halfcheetah":  # Eq. (15): the stock reward clipped at zero
+        keys = ("x_position", "x_velocity", "reward_forward", "reward_ctrl")
+        return max(reward, 0.0), {k: info[k] for k in keys}
+    if robot == "walker":  # Eq. (16): alive-gated velocity and survival, angle cost
+        alive = float(obs[0] > 0.5)
+        terms = {
+            "x_position": info["x_position"],
+            "x_velocity": info["x_velocity"],
+            "reward_forward": alive * info["reward_forward"],
+            "reward_survive": alive * 1.0,
+            "reward_angle": -0.1 * abs(obs[1]),
+        }
+        return terms["reward_forward"] + terms["reward_survive"] + terms["reward_angle"], terms
+    keys = ("x_velocity", "reward_forward", "reward_ctrl", "reward_contact", "reward_survive")
+    return reward, {k: info[k] for k in keys}  # Eq. (17) is the stock reward
 
 
 @pytest.mark.parametrize("robot", ROBOT_NAMES)
@@ -43,16 +82,53 @@ def test_registered_ids():
 
 @pytest.mark.parametrize("robot", ROBOT_NAMES)
 def test_default_design_reproduces_stock_gymnasium_bit_for_bit(robot):
+    """State, observation, termination, reward and reward terms at every step of 1000."""
     env, stock = make(robot), gym.make(STOCK[robot]).unwrapped
     obs, _ = env.reset(seed=7)
     stock_obs, _ = stock.reset(seed=7)
-    np.testing.assert_array_equal(obs[: stock_obs.size], stock_obs)
+    np.testing.assert_array_equal(obs, np.concatenate([stock_obs, env.default_design]))
     actions = np.random.default_rng(1).uniform(-1, 1, (1000, *env.action_space.shape))
+    terminations = 0
     for t, action in enumerate(actions):
-        env.step(action)
-        stock.step(action)
+        obs, reward, terminated, _, info = env.step(action)
+        terminations += terminated
+        stock_obs, stock_reward, stock_terminated, _, stock_info = stock.step(action)
         assert np.array_equal(env.data.qpos, stock.data.qpos), f"qpos differs at step {t}"
         assert np.array_equal(env.data.qvel, stock.data.qvel), f"qvel differs at step {t}"
+        parts = split(obs, env.observation_structure)
+        assert np.array_equal(obs[: stock_obs.size], stock_obs), f"obs differs at step {t}"
+        np.testing.assert_array_equal(parts["design"], env.default_design)
+        assert terminated == stock_terminated, f"termination differs at step {t}"
+        expected, terms = expected_from_stock(robot, stock_reward, stock_info, stock_obs)
+        assert reward == pytest.approx(expected, rel=1e-12, abs=1e-12), f"step {t}"
+        assert {k: info[k] for k in terms} == terms, f"reward terms differ at step {t}"
+    # Random actions topple Walker and Humanoid, so termination was compared both ways.
+    assert (terminations > 0) == (robot != "halfcheetah")
+
+
+@pytest.mark.parametrize("robot", [*ROBOT_NAMES, "go1"])
+def test_observation_structure_adds_up_and_names_the_parts(robot):
+    env = make(robot)
+    structure = env.observation_structure
+    assert list(structure)[-1] == "design" and structure["design"] == env.default_design.size
+    assert sum(structure.values()) == env.observation_space.shape[0]
+    design, other = corners(env)[4], corners(env)[2]
+    obs, _ = env.reset(seed=0, options={"design": design})
+    for _ in range(2):  # after a reset with a design, then after set_design between episodes
+        obs, *_ = env.step(env.action_space.sample())
+        parts, d = split(obs, structure), env.data
+        np.testing.assert_array_equal(parts["design"], env.design)
+        np.testing.assert_array_equal(parts["qpos"], d.qpos[-structure["qpos"] :])
+        qvel = np.clip(d.qvel, -10, 10) if robot == "walker" else d.qvel
+        np.testing.assert_array_equal(parts["qvel"], qvel)
+        for name in ("cinert", "cvel", "cfrc_ext"):  # Humanoid: per body but the world
+            if name in parts:
+                np.testing.assert_array_equal(parts[name], getattr(d, name)[1:].ravel())
+        if "qfrc_actuator" in parts:
+            np.testing.assert_array_equal(parts["qfrc_actuator"], d.qfrc_actuator[6:])
+        env.set_design(other)
+        obs, _ = env.reset(seed=1)
+        np.testing.assert_array_equal(split(obs, structure)["design"], other)
 
 
 @pytest.mark.parametrize("robot", ROBOT_NAMES)
@@ -72,13 +148,14 @@ def test_observation_is_state_with_design_appended(robot):
 @pytest.mark.parametrize("robot", ROBOT_NAMES)
 def test_designs_across_the_box_start_on_the_floor_and_stay_finite(robot):
     env = make(robot)
+    stock_clearance = floor_clearance(env.model, env.init_qpos)
+    assert stock_clearance > 0
     rng = np.random.default_rng(2)
     for design in corners(env):
         env.set_design(design)
         env.reset(seed=0)
         # The lowest geom keeps the stock clearance: neither inside the floor nor dropped.
-        assert env._lowest_point() == pytest.approx(env._stock_clearance, abs=1e-9)
-        assert env._stock_clearance >= 0
+        assert floor_clearance(env.model, env.init_qpos) == pytest.approx(stock_clearance, abs=1e-9)
         for _ in range(1000):
             obs, reward, _, _, info = env.step(rng.uniform(-1, 1, env.action_space.shape))
             assert not info["unstable"], f"{design} went unstable"
@@ -225,15 +302,24 @@ def test_humanoid_reward_is_eq17():
 
 
 @pytest.mark.parametrize("robot", ["walker", "humanoid"])
-def test_unhealthy_robot_terminates_with_scaled_heights(robot):
+@pytest.mark.parametrize("bound", ["low", "high"])
+def test_unhealthy_robot_terminates_with_scaled_heights(robot, bound):
+    """Torso heights halfway between a stock limit and the scaled limit: healthy or not
+    depending on whether the limits are scaled, and the opposite way for small and tall."""
     env = make(robot)
-    env.reset(seed=0, options={"design": env.design_space.low})
-    assert env.height_scale < 0.7
-    qpos = env.data.qpos.copy()
-    qpos[env.root_z_qpos] = 0.5 * env._stock_height * env.height_scale  # torso halfway down
-    env.set_state(qpos, env.data.qvel)
-    _, _, terminated, _, _ = env.step(np.zeros(env.action_space.shape))
-    assert terminated
+    env.reset(seed=0, options={"design": getattr(env.design_space, bound)})
+    s = env.height_scale
+    assert s < 0.7 if bound == "low" else s > 1.4
+    # Without contacts a step moves the torso by under 1 mm, even with the legs in the floor.
+    env.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    low, high = HEALTHY_Z[robot]
+    # Between low and s low the robot is healthy iff s < 1; between high and s high iff s > 1.
+    for z, healthy in ((0.5 * (low + s * low), s < 1), (0.5 * (high + s * high), s > 1)):
+        qpos = env.init_qpos.copy()
+        qpos[env.root_z_qpos] = z
+        env.set_state(qpos, np.zeros(env.model.nv))
+        _, _, terminated, _, _ = env.step(np.zeros(env.action_space.shape))
+        assert terminated != healthy, f"torso at {z:.3f} m, height scale {s:.3f}"
 
 
 @pytest.mark.parametrize("robot", ROBOT_NAMES)
@@ -266,6 +352,7 @@ def test_example_robot_plugs_in():
     check_env(env.unwrapped, skip_render_check=True)
     obs, info = env.reset(seed=0, options={"design": [0.6, 0.3]})
     assert obs[-2:].tolist() == [0.6, 0.3]
+    assert env.unwrapped.observation_structure == {"qpos": 5, "qvel": 6, "design": 2}
     _, _, _, _, info = env.step(env.action_space.sample())
     assert info["features"].shape == (4,)
     assert hopper_robot.HopperEnv.robot in cosil.envs.ROBOTS

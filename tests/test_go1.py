@@ -13,7 +13,6 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from cosil.envs import register_robot
-from cosil.envs.base import CoDesignEnv
 from cosil.envs.go1 import Go1Env
 from cosil.envs.go1_model import build_go1_spec
 
@@ -28,6 +27,17 @@ CORNERS = list(itertools.product(*[(0.04, 0.4)] * 4, (0.01, 0.8)))
 def quat_normalised(q):
     q = np.asarray(q, dtype=np.float64)
     return q / np.linalg.norm(q)
+
+
+def floor_clearance(model: mujoco.MjModel, qpos: np.ndarray) -> float:
+    """Distance between the floor and the nearest robot geom at ``qpos``, by MuJoCo's own
+    collision functions (independent of the env's bound, which placed the robot)."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_forward(model, data)
+    (floor,) = np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE)
+    robot = np.flatnonzero(model.geom_bodyid > 0)
+    return min(mujoco.mj_geomDistance(model, data, int(floor), int(g), 1.0, None) for g in robot)
 
 
 @pytest.fixture(scope="module")
@@ -202,8 +212,7 @@ def test_corner_designs_stand_then_survive_zero_and_random_torques(abduction):
         m, d = e.model, e.data
         calves = np.array(corner[:4])
         # the start is on the feet: the lowest geom is a foot sphere 1 mm above the floor
-        lowest = CoDesignEnv._lowest_point(e)
-        np.testing.assert_allclose(lowest, 1e-3, atol=1e-12)
+        np.testing.assert_allclose(floor_clearance(e.model, e.init_qpos), 1e-3, atol=1e-12)
         feet = d.site_xpos[[m.site(f"{leg}_foot").id for leg in LEGS], 2] - 0.023
         assert abs(feet.min() - 1e-3) < 1e-9  # noise-placed reset, feet only
         # the longest leg touches, trunk height = hip height above it
