@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import gymnasium as gym
 import mujoco
+import mujoco.viewer
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -343,6 +346,37 @@ def test_rgb_render_frames_designs(robot):
     assert big.std() > 5  # not a blank frame
     assert np.abs(big.astype(int) - small.astype(int)).mean() > 1  # the body looks different
     env.close()
+
+
+def test_human_render_drives_mujocos_passive_viewer(monkeypatch):
+    launched = []
+
+    class FakeViewer:  # mujoco.viewer.Handle's interface, without a window
+        def __init__(self, model, data, **_):
+            self.model, self.data, self.syncs, self.closed = model, data, 0, False
+            self.cam = mujoco.MjvCamera()
+            launched.append(self)
+
+        def lock(self):
+            return contextlib.nullcontext()
+
+        def sync(self):
+            self.syncs += 1
+
+        def close(self):
+            self.closed = True
+
+    monkeypatch.setattr(mujoco.viewer, "launch_passive", FakeViewer)
+    env = make("walker", render_mode="human")
+    env.reset(seed=0)
+    env.step(np.zeros(6))
+    (viewer,) = launched
+    assert viewer.syncs == 2 and viewer.model is env.model and viewer.data is env.data
+    assert viewer.cam.type == mujoco.mjtCamera.mjCAMERA_TRACKING and viewer.cam.trackbodyid == 1
+    env.reset(seed=0, options={"design": env.design_space.high})  # a new model: a new viewer
+    assert viewer.closed and len(launched) == 2 and launched[1].model is env.model
+    env.close()
+    assert launched[1].closed
 
 
 def test_example_robot_plugs_in():
