@@ -121,18 +121,8 @@ class CoDesignEnv(MujocoSimEnv):
         width: int = 480,
         height: int = 480,
     ) -> None:
-        unknown = [m for m in markers if m not in self.marker_kinds]
-        if not markers or unknown:
-            raise ValueError(
-                f"{self.robot}: markers={markers!r} is not allowed; choose a non-empty subset "
-                f"of {self.marker_kinds}"
-            )
+        self._check_options(markers, design_bounds)
         lo, hi = design_bounds
-        if not (0 < lo < 1 <= hi):
-            raise ValueError(
-                f"{self.robot}: design_bounds={design_bounds!r} must satisfy 0 < low < 1 <= high "
-                "(multiples of the stock design)"
-            )
         super().__init__(
             frame_skip=self.frame_skip_default, render_mode=render_mode, width=width, height=height
         )
@@ -169,6 +159,20 @@ class CoDesignEnv(MujocoSimEnv):
             )
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float64)
         self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt))}
+
+    def _check_options(self, markers: tuple[str, ...], bounds: tuple[float, float]) -> None:
+        unknown = [m for m in markers if m not in self.marker_kinds]
+        if not markers or unknown:
+            raise ValueError(
+                f"{self.robot}: markers={markers!r} is not allowed; choose a non-empty subset "
+                f"of {self.marker_kinds}"
+            )
+        lo, hi = bounds
+        if not (0 < lo < 1 <= hi):
+            raise ValueError(
+                f"{self.robot}: design_bounds={bounds!r} must satisfy 0 < low < 1 <= high "
+                "(multiples of the stock design)"
+            )
 
     # ----------------------------------------------------------------- robot-specific hooks
     def _design_box(self, stock: NDArray[np.float64], low: float, high: float) -> spaces.Box:
