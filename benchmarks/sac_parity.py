@@ -34,7 +34,8 @@ def evaluate(env: gym.Env, policy, config: SACConfig, episodes: int, seed: int) 
         obs, _ = env.reset(seed=seed + i)
         done, ret = False, 0.0
         while not done:
-            a = np.asarray(act(policy, np.asarray(obs, np.float32), key, config, True))
+            obs32 = np.asarray(obs, np.float32)
+            a = np.asarray(act(policy, obs32, key, config, True, act_dim=env.action_space.shape[0]))
             obs, r, term, trunc, _ = env.step(a)
             ret += float(r)
             done = term or trunc
@@ -84,7 +85,7 @@ def main() -> None:
         if t <= args.warmup:
             a = rng.uniform(-1.0, 1.0, act_dim).astype(np.float32)
         else:
-            a = np.asarray(act(state.policy, obs, act_keys[t - 1], config))
+            a = np.asarray(act(state, obs, act_keys[t - 1], config))
         nobs, r, term, trunc, _ = env.step(a)
         nobs = np.asarray(nobs, np.float32)
         buf.add(obs=obs, action=a, reward=r, next_obs=nobs, done=float(term))

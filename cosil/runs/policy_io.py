@@ -18,13 +18,24 @@ def policy_path(run_dir: str | Path, design_id: int) -> Path:
 
 
 def save_policy(
-    run_dir: str | Path, design_id: int, policy: dict, hidden: tuple[int, ...], design: np.ndarray
+    run_dir: str | Path,
+    design_id: int,
+    policy: dict,
+    hidden: tuple[int, ...],
+    design: np.ndarray,
+    *,
+    act_dim: int,
 ) -> Path:
     """Write the policy trained on design ``design_id`` (atomically)."""
     path = policy_path(run_dir, design_id)
     path.parent.mkdir(parents=True, exist_ok=True)
     params = jax.tree_util.tree_map(np.asarray, policy)
-    tree = {"policy": params, "hidden": list(hidden), "design": np.asarray(design)}
+    tree = {
+        "policy": params,
+        "hidden": list(hidden),
+        "act_dim": int(act_dim),
+        "design": np.asarray(design),
+    }
     save_tree(path, tree)
     return path
 
@@ -35,12 +46,16 @@ def load_policy(run_dir: str | Path, design_id: int) -> Callable[[np.ndarray], n
     if not path.exists():
         raise ValueError(f"no policy for design {design_id}: {path} does not exist")
     tree = load_tree(path)
+    if not isinstance(tree, dict) or not {"policy", "hidden", "act_dim"} <= set(tree):
+        raise ValueError(f"{path} is not a cosil policy file (needs policy, hidden, act_dim)")
     params = jax.tree_util.tree_map(jnp.asarray, tree["policy"])
     config = SACConfig(hidden_sizes=tuple(int(h) for h in tree["hidden"]))
+    act_dim = int(tree["act_dim"])
     key = jnp.zeros(2, jnp.uint32)
 
     def policy(obs: np.ndarray) -> np.ndarray:
-        action = act(params, jnp.asarray(obs, jnp.float32), key, config, deterministic=True)
+        obs = jnp.asarray(obs, jnp.float32)
+        action = act(params, obs, key, config, deterministic=True, act_dim=act_dim)
         return np.asarray(action, np.float64)
 
     return policy
