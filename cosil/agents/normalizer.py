@@ -13,7 +13,7 @@ ten times larger relative to the fixed entropy bonus.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import jax.numpy as jnp
@@ -27,10 +27,17 @@ _MODES = ("running", "batch", "none")
 class NormalizerConfig:
     """How a reward stream is normalised. See module docstring."""
 
-    mode: NormMode = "running"
-    scale: float = 1.0
-    shift: float = 0.0
-    eps: float = 1e-8
+    mode: NormMode = field(
+        default="running",
+        metadata={"help": "z-score statistics: running (every reward so far), batch, none"},
+    )
+    scale: float = field(
+        default=1.0, metadata={"help": "the reward is scale * (z + shift) (authors: 10)"}
+    )
+    shift: float = field(
+        default=0.0, metadata={"help": "shift inside the normalised reward (authors: 1)"}
+    )
+    eps: float = field(default=1e-8, metadata={"help": "added to the variance before the sqrt"})
 
     def __post_init__(self) -> None:
         if self.mode not in _MODES:

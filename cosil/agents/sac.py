@@ -36,43 +36,68 @@ Params = Any
 class SACConfig:
     """SAC hyper-parameters; defaults are the paper's Table 2 (and Table 1 batch size).
 
-    Attributes:
-        hidden_sizes: hidden layers of policy and every critic (paper: 256; the authors' code
-            used three layers, ``(256, 256, 256)``).
-        lr: Adam learning rate of policy, critics and alpha.
-        gamma: discount.
-        tau: Polyak rate of the target critics (target <- tau * online + (1 - tau) * target).
-        alpha: fixed entropy weight (paper 0.2; authors' experiment configs 0.05).
-        auto_entropy: learn alpha towards ``target_entropy`` (paper: off).
-        target_entropy: entropy target when auto_entropy; None means -act_dim.
-        q_weight_decay: L2 weight decay of the critics, added to the gradient (torch Adam style).
-        grad_clip_norm: global-norm gradient clip per network; None = off (authors: 10).
-        batch_size: SAC batch size (Table 1: 256); used by samplers, not by the update itself.
-        omega: weight of the il critics in the policy loss, Eq. (13).
-        rl_reward_scale: env reward multiplied by this before normalisation (authors: 0.05).
-        rl_norm: normaliser of the env reward stream.
-        il_norm: normaliser of the imitation reward stream.
-        prior_weight: weight of the optional policy-prior term (SAIL inverse-dynamics prior);
-            used only when the batch carries ``prior_action``.
+    Each field's meaning is its ``help`` metadata (the co-design command line shows it). The
+    ``expert``/``bootstrap`` metadata say which fields the co-design's plain-SAC expert and
+    bootstrap designs do not depend on (they never use the il stream); ``derived`` fields are
+    set by the co-design config rather than by a flag of their own.
     """
 
-    hidden_sizes: tuple[int, ...] = (256, 256)
-    lr: float = 3e-4
-    gamma: float = 0.99
-    tau: float = 0.005
-    alpha: float = 0.2
-    auto_entropy: bool = False
-    target_entropy: float | None = None
-    q_weight_decay: float = 1e-5
-    grad_clip_norm: float | None = None
-    batch_size: int = 256
-    omega: float = 0.0
-    rl_reward_scale: float = 1.0
-    rl_norm: NormalizerConfig = field(default_factory=NormalizerConfig)
-    il_norm: NormalizerConfig = field(default_factory=NormalizerConfig)
-    prior_weight: float = 1.0
-    log_std_min: float = -20.0
-    log_std_max: float = 2.0
+    hidden_sizes: tuple[int, ...] = field(
+        default=(256, 256),
+        metadata={"help": "hidden layers of policy and critics (authors: 256 256 256)"},
+    )
+    lr: float = field(default=3e-4, metadata={"help": "Adam learning rate of policy and critics"})
+    gamma: float = field(default=0.99, metadata={"help": "discount"})
+    tau: float = field(default=0.005, metadata={"help": "Polyak rate of the target critics"})
+    alpha: float = field(
+        default=0.2,
+        metadata={"help": "entropy weight, fixed unless auto_entropy (authors: 0.05)"},
+    )
+    auto_entropy: bool = field(
+        default=False, metadata={"help": "learn alpha towards target_entropy (paper: off)"}
+    )
+    target_entropy: float | None = field(
+        default=None,
+        metadata={"help": "entropy target of auto_entropy (none: -action dimension)"},
+    )
+    q_weight_decay: float = field(
+        default=1e-5, metadata={"help": "critic L2 weight decay, added to the gradient"}
+    )
+    grad_clip_norm: float | None = field(
+        default=None,
+        metadata={"help": "global gradient-norm clip per network (none: off; authors: 10)"},
+    )
+    batch_size: int = field(default=256, metadata={"help": "SAC batch size (Table 1)"})
+    omega: float = field(
+        default=0.0,
+        metadata={
+            "help": "omega: weight of Q_IL in the policy loss, Eq. 13 (Appendix C)",
+            "expert": False,
+            "bootstrap": False,
+        },
+    )
+    rl_reward_scale: float = field(
+        default=1.0,
+        metadata={"help": "env reward multiplier before normalising (authors: 0.05)"},
+    )
+    rl_norm: NormalizerConfig = field(
+        default_factory=NormalizerConfig,
+        metadata={"help": "normaliser of the env reward stream", "derived": True},
+    )
+    il_norm: NormalizerConfig = field(
+        default_factory=NormalizerConfig,
+        metadata={"help": "normaliser of the imitation reward stream", "derived": True},
+    )
+    prior_weight: float = field(
+        default=1.0,
+        metadata={
+            "help": "weight of the policy-prior term (used only with the SAIL prior)",
+            "expert": False,
+            "bootstrap": False,
+        },
+    )
+    log_std_min: float = field(default=-20.0, metadata={"help": "lower clip of the policy log-std"})
+    log_std_max: float = field(default=2.0, metadata={"help": "upper clip of the policy log-std"})
 
     def __post_init__(self) -> None:
         checks = [

@@ -1,44 +1,63 @@
-"""Config-field flags: one ``--flag`` per field of :class:`CoDesignConfig`, documented from it."""
+"""Config-field flags: one ``--flag`` per leaf of :class:`CoDesignConfig`, named by its flat name
+and documented from its declaration (``--pso-particles 200``, ``--no-update-demos``)."""
 
 from __future__ import annotations
 
 import argparse
+import typing
+from collections.abc import Callable
+from typing import Any
+
+#: Set by the train and sweep commands' own arguments.
+OWN_ARGUMENTS = ("robot", "method", "seed", "preset")
 
 
 def config_flags(parser: argparse.ArgumentParser) -> None:
-    """One flag per config field (``--episodes-per-design 50``), documented from the field."""
-    import dataclasses
-    import typing
-
+    """One flag per config leaf; an unset flag leaves the preset's value."""
     from cosil.coadapt.config import CoDesignConfig
+    from cosil.coadapt.fields import leaves
 
-    hints = typing.get_type_hints(CoDesignConfig)
     group = parser.add_argument_group("config fields (defaults: the chosen preset)")
-    for f in dataclasses.fields(CoDesignConfig):
-        if f.name in ("robot", "method", "seed", "preset"):
-            continue
-        flag = "--" + f.name.replace("_", "-")
-        kind, help_text = hints[f.name], f.metadata["help"]
-        if kind is bool:
-            group.add_argument(flag, action=argparse.BooleanOptionalAction, help=help_text)
-        elif typing.get_origin(kind) is tuple:
-            item = typing.get_args(kind)[0]
-            group.add_argument(
-                flag, type=item, nargs="+", metavar=item.__name__.upper(), help=help_text
-            )
-        else:
-            group.add_argument(flag, type=kind, metavar=kind.__name__.upper(), help=help_text)
+    for leaf in leaves(CoDesignConfig):
+        if leaf.name not in OWN_ARGUMENTS:
+            flag = "--" + leaf.name.replace("_", "-")
+            group.add_argument(flag, dest=leaf.name, default=argparse.SUPPRESS, **_kind(leaf))
 
 
-def config_overrides(args: argparse.Namespace) -> dict:
-    import dataclasses
+def _kind(leaf: Any) -> dict[str, Any]:
+    """The ``add_argument`` options that parse ``leaf``'s type."""
+    from cosil.coadapt.fields import is_optional, optional_base
 
+    kind = optional_base(leaf.kind)
+    if kind is bool:
+        return {"action": argparse.BooleanOptionalAction, "help": leaf.help}
+    if leaf.choices is not None:
+        return {"choices": leaf.choices, "help": leaf.help}
+    nargs: int | str | None = None
+    if typing.get_origin(kind) is tuple:
+        args = typing.get_args(kind)
+        kind, nargs = args[0], "+" if args[-1] is Ellipsis else len(args)
+    metavar = kind.__name__.upper()
+    parse: Callable[[str], Any] = kind
+    if is_optional(leaf.kind):
+        parse, metavar = _or_none(kind), f"{metavar}|none"
+    return {"type": parse, "nargs": nargs, "metavar": metavar, "help": leaf.help}
+
+
+def _or_none(kind: Callable[[str], Any]) -> Callable[[str], Any]:
+    """A parser of ``kind`` that reads ``none`` as None."""
+
+    def parse(text: str) -> Any:
+        return None if text.lower() == "none" else kind(text)
+
+    parse.__name__ = getattr(kind, "__name__", "value")  # argparse names it in errors
+    return parse
+
+
+def config_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The flat config values the user set by flags."""
     from cosil.coadapt.config import CoDesignConfig
+    from cosil.coadapt.fields import leaves
 
-    names = {f.name for f in dataclasses.fields(CoDesignConfig)} - {
-        "robot",
-        "method",
-        "seed",
-        "preset",
-    }
-    return {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}
+    names = [leaf.name for leaf in leaves(CoDesignConfig) if leaf.name not in OWN_ARGUMENTS]
+    return {name: getattr(args, name) for name in names if hasattr(args, name)}

@@ -26,26 +26,26 @@ def train_expert(
     log: Callable[[str], None] = print,
 ) -> tuple[Demonstrations, dict]:
     """D^E and a description of the expert (its design and returns)."""
+    steps, episodes = config.schedule.max_episode_steps, config.imitation.expert_episodes
     rng = np.random.default_rng([config.seed, 0xE4])  # the expert's own stream
     design = rng.uniform(env.design_space.low, env.design_space.high)
     env.reset(seed=config.seed + 10_007, options={"design": design})
     key = jax.random.PRNGKey(config.seed + 10_007)
     key, init_key = jax.random.split(key)
     online = OnlineAgent(agent=learner.init_expert(init_key), sail=None)
-    capacity = min(config.expert_episodes * config.max_episode_steps, config.buffer_capacity)
+    capacity = min(episodes * steps, config.schedule.buffer_capacity)
     dims = env.observation_space.shape[0], env.action_space.shape[0], env.feature_dim
-    buffer = transition_buffer(max(capacity, config.batch_size), *dims)
+    buffer = transition_buffer(max(capacity, config.sac.batch_size), *dims)
     returns = []
-    for episode in range(config.expert_episodes):
+    for episode in range(episodes):
         key, episode_key = jax.random.split(key)
         ep = train_episode(
             env, learner, online, buffer, buffer, None, rng, episode_key, imitate=False
         )
         returns.append(ep.env_return)
-        log(f"expert episode {episode + 1}/{config.expert_episodes}: return {ep.env_return:.1f}")
+        log(f"expert episode {episode + 1}/{episodes}: return {ep.env_return:.1f}")
     recorded = [
-        policy_episode(env, learner, online.agent, config.max_episode_steps)
-        for _ in range(config.demos)
+        policy_episode(env, learner, online.agent, steps) for _ in range(config.imitation.demos)
     ]
     demos = Demonstrations([e.features for e in recorded], [e.env_return for e in recorded])
     info = {

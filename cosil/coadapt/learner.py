@@ -1,7 +1,8 @@
 """The learning side of Algorithm 1: the agents' configs and the compiled update paths.
 
-A :class:`Learner` holds no training state; it turns a :class:`CoDesignConfig` into SAC and SAIL
-configs and offers pure update steps over explicit states:
+A :class:`Learner` holds no training state; it takes the SAC and SAIL configs of a
+:class:`CoDesignConfig` (sized from the environment) and offers pure update steps over explicit
+states:
 
 * ``individual_updates``: lines 8-11 (SAIL critic, both critics, policy), fused per update;
 * ``population_updates``: lines 14-17, with the SAIL critic held fixed;
@@ -23,7 +24,6 @@ import numpy as np
 
 import cosil
 from cosil.agents import (
-    NormalizerConfig,
     ReplayBuffer,
     SACConfig,
     SACState,
@@ -86,39 +86,11 @@ class Learner:
     def __init__(self, config: CoDesignConfig, obs_dim: int, act_dim: int, design_dim: int):
         self.config = config
         self.obs_dim, self.act_dim = obs_dim, act_dim
-        norm = NormalizerConfig(
-            mode=config.normalisation,
-            scale=config.reward_norm_scale,
-            shift=config.reward_norm_shift,
-        )
-        self.sac = SACConfig(
-            hidden_sizes=tuple(config.hidden),
-            lr=config.lr,
-            gamma=config.gamma,
-            tau=config.tau,
-            alpha=config.alpha,
-            auto_entropy=config.auto_entropy,
-            q_weight_decay=config.q_weight_decay,
-            grad_clip_norm=config.grad_clip or None,
-            batch_size=config.batch_size,
-            omega=config.omega,
-            rl_reward_scale=config.rl_reward_scale,
-            rl_norm=norm,
-            il_norm=norm,
-        )
+        self.sac = config.sac
         # The bootstrap designs are trained with standard SAC (Sec. 4.1): omega = 0.
         self.sac_rl_only = replace(self.sac, omega=0.0)
         self.use_il = config.uses_imitation
-        self.sail = SailConfig(
-            hidden_sizes=tuple(config.sail_hidden),
-            lr=config.sail_lr,
-            weight_decay=config.sail_weight_decay,
-            batch_size=config.sail_batch_size,
-            gp_lambda=config.gradient_penalty,
-            pretrain_updates=config.sail_pretrain_updates,
-            use_prior=config.sail_prior,
-            design_dim=design_dim,
-        )
+        self.sail = replace(config.sail, design_dim=design_dim)
 
     # ------------------------------------------------------------------------- states
     def init_agent(self, key: jax.Array) -> SACState:
@@ -151,7 +123,7 @@ class Learner:
     def _batches(
         self, rng: np.random.Generator, k: int, current: ReplayBuffer, everything: ReplayBuffer
     ) -> dict:
-        p = self.config.individual_p_fraction
+        p = self.config.schedule.individual_p_fraction
         if p > 0 and len(everything) > 0:
             return sample_mixed([current, everything], [1 - p, p], rng, self.sac.batch_size, k)
         return current.sample_stacked(rng, k, self.sac.batch_size)
@@ -234,7 +206,7 @@ class Learner:
         """Sum of Eq. (10) over an episode's feature transitions (unnormalised)."""
         expert = demos.sample(rng, self.sail.batch_size)
         expert_x = transitions(expert["feat"], expert["next_feat"])
-        padded = np.zeros((self.config.max_episode_steps + 1, feats.shape[1]), np.float32)
+        padded = np.zeros((self.config.schedule.max_episode_steps + 1, feats.shape[1]), np.float32)
         padded[: len(feats)] = feats
         total = _episode_il_return(sail.params, padded, len(feats) - 1, expert_x, self.sail)
         return float(total)
@@ -242,7 +214,7 @@ class Learner:
 
 def make_env(config: CoDesignConfig) -> cosil.envs.CoDesignEnv:
     """The (unwrapped) environment of ``config``'s robot with its marker sets."""
-    return cosil.envs.make(config.robot, markers=tuple(config.markers)).unwrapped
+    return cosil.envs.make(config.robot, markers=config.imitation.markers).unwrapped
 
 
 def learner_for(config: CoDesignConfig) -> Learner:

@@ -33,7 +33,8 @@ from cosil.coadapt.expert import train_expert
 from cosil.coadapt.learner import Learner, PopulationQ, make_env
 from cosil.coadapt.online import OnlineAgent, train_episode, transition_buffer
 from cosil.coadapt.score import design_score
-from cosil.design import make_optimiser, uses_random_design
+from cosil.design import uses_random_design
+from cosil.design.registry import optimiser_from_config
 from cosil.design.surrogate import design_objective
 from cosil.imitation import Demonstrations
 
@@ -118,17 +119,18 @@ class CoDesignRun:
             self.learner.init_sail(k_sail, self.feat_dim),
         )
         dims = (obs_dim, act_dim, self.feat_dim)
-        per_design = config.episodes_per_design * config.max_episode_steps
-        self.C = transition_buffer(max(per_design, config.batch_size), *dims)  # this design's
-        self.P = transition_buffer(config.buffer_capacity, *dims)  # all designs' transitions
+        schedule = config.schedule
+        per_design = schedule.episodes_per_design * schedule.max_episode_steps
+        self.C = transition_buffer(max(per_design, config.sac.batch_size), *dims)  # this design's
+        self.P = transition_buffer(schedule.buffer_capacity, *dims)  # all designs' transitions
         self.p_rows = 0  # rows ever added to P (it is a ring buffer)
-        total_episodes = (config.bootstrap_designs + config.designs) * config.episodes_per_design
+        total_episodes = self.total_designs * schedule.episodes_per_design
         self.start_obs = np.zeros((total_episodes, obs_dim), np.float32)  # R0
         self.D: Demonstrations | None = None  # the demonstrations (Sec. 3.6)
         self.demo_replacements = 0  # demonstrations replaced by own episodes so far
         self.expert: dict | None = None
-        self.recent: deque = deque(maxlen=config.demo_candidates)
-        self.progress = Progress(phase="bootstrap" if config.bootstrap_designs else "random")
+        self.recent: deque = deque(maxlen=config.imitation.demo_candidates)
+        self.progress = Progress(phase="bootstrap" if schedule.bootstrap_designs else "random")
         self.designs: list[DesignRecord] = []
         self.design = self.env.design_space.low + self.rng.random(self.design_dim) * (
             self.env.design_space.high - self.env.design_space.low
@@ -140,7 +142,7 @@ class CoDesignRun:
 
     @property
     def total_designs(self) -> int:
-        return self.config.bootstrap_designs + self.config.designs
+        return self.config.schedule.bootstrap_designs + self.config.schedule.designs
 
     # ------------------------------------------------------------------------------ run
     def run(self) -> list[DesignRecord]:
@@ -160,7 +162,7 @@ class CoDesignRun:
             if self._at_boundary(design_end=False):
                 return self.designs
             self._episode()
-            if p.design_episode == config.episodes_per_design:
+            if p.design_episode == config.schedule.episodes_per_design:
                 self._close_design()
                 if self._at_boundary(design_end=True):
                     return self.designs
@@ -171,8 +173,8 @@ class CoDesignRun:
 
     def _episode(self) -> None:
         config, p = self.config, self.progress
-        bootstrap = p.design_id < config.bootstrap_designs
-        imitate = self.learner.use_il and not bootstrap and config.omega > 0
+        bootstrap = p.design_id < config.schedule.bootstrap_designs
+        imitate = self.learner.use_il and not bootstrap and config.sac.omega > 0
         self.key, episode_key = jax.random.split(self.key)
         episode = train_episode(
             self.env,
@@ -210,8 +212,8 @@ class CoDesignRun:
             self.hooks.episode(record)
 
     def _demo_update_due(self) -> bool:
-        c, e = self.config, self.progress.design_episode
-        if self.progress.design_id < c.bootstrap_designs:
+        c, e = self.config.imitation, self.progress.design_episode
+        if self.progress.design_id < self.config.schedule.bootstrap_designs:
             return False
         return bool(c.update_demos and c.demo_update_every and e % c.demo_update_every == 0)
 
@@ -221,7 +223,7 @@ class CoDesignRun:
         returns = [r for f, r in self.recent if len(f) >= 2]
         if not features:
             return 0
-        replaced = self.D.update(features, returns, self.config.demo_update_fraction)
+        replaced = self.D.update(features, returns, self.config.imitation.demo_update_fraction)
         self.demo_replacements += replaced
         self.recent.clear()  # each episode is a candidate once (else D fills with copies)
         return replaced
@@ -233,7 +235,7 @@ class CoDesignRun:
             design_id=p.design_id,
             design=self.design.tolist(),
             phase=p.phase,
-            score=design_score(p.design_returns, config.score_top_fraction),
+            score=design_score(p.design_returns, config.bookkeeping.score_top_fraction),
             episodes=len(p.design_returns),
             env_returns=list(p.design_returns),
             optimiser=p.optimiser,
@@ -267,15 +269,15 @@ class CoDesignRun:
         it). Bootstrap designs use plain SAC only, so they are the same for every method (and
         can be shared between runs)."""
         config, p = self.config, self.progress
-        imitate = self.learner.use_il and p.design_id >= config.bootstrap_designs
+        imitate = self.learner.use_il and p.design_id >= config.schedule.bootstrap_designs
         if imitate:
-            if config.update_demos:
+            if config.imitation.update_demos:
                 self._update_demos()
             self.individual.sail, _ = self.learner.sail_pretrain(
                 self.individual.sail, self.D, self.rng, self.P
             )
-        n_pop = config.pop_updates or self.individual.updates
-        if n_pop > 0 and len(self.P) >= config.batch_size:
+        n_pop = config.schedule.pop_updates or self.individual.updates
+        if n_pop > 0 and len(self.P) >= config.sac.batch_size:
             self.population, _ = self.learner.population_updates(
                 self.population, self.individual.sail, self.D, self.rng, n_pop,
                 self.P, imitate=imitate,
@@ -293,47 +295,38 @@ class CoDesignRun:
     def _next_design(self) -> tuple[np.ndarray, str, dict | None]:
         config, p = self.config, self.progress
         low, high = self.env.design_space.low, self.env.design_space.high
-        optimised_index = p.design_id - config.bootstrap_designs
-        if optimised_index < 0 or uses_random_design(optimised_index, config.alternate_random):
+        optimised_index = p.design_id - config.schedule.bootstrap_designs
+        alternate = config.design.alternate_random
+        if optimised_index < 0 or uses_random_design(optimised_index, alternate):
             phase = "bootstrap" if optimised_index < 0 else "random"
             return low + self.rng.random(self.design_dim) * (high - low), phase, None
         return self.optimise_design()
 
     def surrogate(self) -> Any:
         """Eq. (14) over start states s0 ~ R0 for the population agent: f(designs) -> [n]."""
-        config = self.config
+        settings = self.config.design
         seen = self.progress.episode
         # Always start_states rows (with replacement while R0 is smaller): one compiled shape.
-        idx = self.rng.choice(seen, size=config.start_states, replace=seen < config.start_states)
+        idx = self.rng.choice(
+            seen, size=settings.start_states, replace=seen < settings.start_states
+        )
         start_obs = self.start_obs[np.sort(idx)]
         q_fn = Partial(PopulationQ(self.learner.sac), self.population)
         obs_dim = start_obs.shape[1]
         return design_objective(
-            q_fn, start_obs, (obs_dim - self.design_dim, obs_dim), config.omega_opt
+            q_fn, start_obs, (obs_dim - self.design_dim, obs_dim), settings.omega_opt
         )
 
     def optimise_design(self, objective: Any = None) -> tuple[np.ndarray, str, dict]:
         """Line 21: the design maximising ``objective`` (default: a fresh Eq. 14 surrogate)."""
-        config = self.config
-        if config.optimiser == "pso":
-            optimiser = make_optimiser(
-                "pso",
-                n_particles=config.pso_particles,
-                iterations=config.pso_iterations,
-                c1=config.pso_c1,
-                c2=config.pso_c2,
-                w=config.pso_w,
-            )
-        elif config.optimiser == "random":
-            optimiser = make_optimiser("random", n_samples=config.random_samples)
-        else:
-            optimiser = make_optimiser("cmaes", iterations=config.pso_iterations)
+        settings = self.config.design
+        optimiser = optimiser_from_config(settings.chosen)
         key = jax.random.PRNGKey(int(self.rng.integers(0, 2**31 - 1)))
         objective = self.surrogate() if objective is None else objective
         low, high = self.env.design_space.low, self.env.design_space.high
         result = optimiser.optimise(objective, low, high, key)
         summary = {
-            "name": config.optimiser,
+            "name": settings.optimiser,
             "value": float(result.best_value),
             "evaluations": int(result.evaluations),
             "seconds": float(result.wall_s),

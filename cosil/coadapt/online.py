@@ -64,13 +64,13 @@ def train_episode(
     """One training episode (Algorithm 1, lines 5-11): every ``update_every`` steps the
     agent makes ``update_every x updates_per_step`` updates on batches from C, once C holds a
     batch. Random actions for the run's first ``random_steps`` steps."""
-    config = learner.config
-    k = config.update_every * config.updates_per_step
-    keys = np.asarray(jax.random.split(key, config.max_episode_steps))
+    schedule, batch_size = learner.config.schedule, learner.sac.batch_size
+    k = schedule.update_every * schedule.updates_per_step
+    keys = np.asarray(jax.random.split(key, schedule.max_episode_steps))
     act_dim = learner.act_dim
 
     def choose(obs: np.ndarray, t: int) -> np.ndarray:
-        if online.steps < config.random_steps:
+        if online.steps < schedule.random_steps:
             return rng.uniform(-1.0, 1.0, act_dim)
         return learner.act(online.agent, obs, keys[t])
 
@@ -86,15 +86,15 @@ def train_episode(
         )
         online.steps += 1
         online.since_update += 1
-        if online.since_update >= config.update_every:
+        if online.since_update >= schedule.update_every:
             online.since_update = 0
-            if len(current) >= config.batch_size:
+            if len(current) >= batch_size:
                 online.agent, online.sail, _ = learner.individual_updates(
                     online.agent, online.sail, demos, rng, k, current, everything, imitate
                 )
                 online.updates += k
 
-    return run_episode(env, choose, config.max_episode_steps, on_transition)
+    return run_episode(env, choose, schedule.max_episode_steps, on_transition)
 
 
 def policy_episode(env: CoDesignEnv, learner: Learner, agent: SACState, max_steps: int) -> Episode:

@@ -6,7 +6,6 @@ F), the method, the size preset (``paper``, ``quick`` or ``smoke``), then the us
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 from cosil.coadapt.config import METHODS, CoDesignConfig
@@ -54,6 +53,7 @@ SIZE_PRESETS: dict[str, dict[str, Any]] = {
         "pop_updates": 2000,
         "pso_particles": 200,
         "pso_iterations": 50,
+        "cmaes_iterations": 50,
         "buffer_capacity": 200_000,
     },
     "smoke": {
@@ -68,13 +68,14 @@ SIZE_PRESETS: dict[str, dict[str, Any]] = {
         "demo_candidates": 2,
         "sail_pretrain_updates": 10,
         "pop_updates": 20,
-        "hidden": (32, 32),
-        "sail_hidden": (32, 32),
+        "hidden_sizes": (32, 32),
+        "sail_hidden_sizes": (32, 32),
         "batch_size": 16,
         "sail_batch_size": 8,
         "buffer_capacity": 5_000,
         "pso_particles": 16,
         "pso_iterations": 4,
+        "cmaes_iterations": 4,
         "random_samples": 64,
         "start_states": 4,
     },
@@ -113,8 +114,7 @@ def make_config(
 def bootstrap_config(config: CoDesignConfig) -> CoDesignConfig:
     """The plain-SAC run of ``config``'s bootstrap designs alone (Sec. 4.1): the same for every
     method, so runs with the same robot, seed and settings can share it."""
-    return dataclasses.replace(
-        config,
+    return config.replace(
         method="coadapt",
         omega=0.0,
         omega_opt=0.0,

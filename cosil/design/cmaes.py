@@ -10,7 +10,7 @@ guards round-off.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import cma
@@ -35,20 +35,22 @@ X0_MODES = ("center", "random")
 
 @dataclass(frozen=True)
 class CMAESConfig:
-    """CMA-ES settings.
+    """CMA-ES settings; each field's meaning is its ``help`` metadata. The run may stop before
+    ``iterations`` on ``cma``'s own convergence tests (tolx, tolfun, ...): check
+    ``evaluations``."""
 
-    Attributes:
-        population: solutions per generation (``None``: cma's default ``4 + 3 ln d``, >= 2).
-        iterations: maximum number of generations; the run may stop earlier on ``cma``'s own
-            convergence tests (tolx, tolfun, ...), so check ``evaluations``.
-        sigma0: initial step size as a fraction of the box width, in (0, 1].
-        x0: start at the box centre or at a uniform random design drawn from the key.
-    """
-
-    population: int | None = 16
-    iterations: int = 100
-    sigma0: float = 0.3
-    x0: Literal["center", "random"] = "random"
+    population: int | None = field(
+        default=16,
+        metadata={"help": "CMA-ES solutions per generation (none: cma's 4 + 3 ln d; >= 2)"},
+    )
+    iterations: int = field(default=100, metadata={"help": "CMA-ES maximum generations"})
+    sigma0: float = field(
+        default=0.3, metadata={"help": "CMA-ES initial step size, a fraction of the box, (0, 1]"}
+    )
+    x0: Literal["center", "random"] = field(
+        default="random",
+        metadata={"help": "CMA-ES start: the box centre or a uniform random design"},
+    )
 
     def __post_init__(self) -> None:
         if self.population is not None:

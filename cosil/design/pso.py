@@ -30,7 +30,7 @@ Deliberate differences from pyswarms, each a config field:
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import jax
@@ -55,26 +55,32 @@ BOUNDARY_MODES = ("clip", "periodic")
 @dataclass(frozen=True)
 class PSOConfig:
     """Global-best PSO settings; defaults are the authors' (pyswarms options in REFERENCE.md).
+    Each field's meaning is its ``help`` metadata; ``name`` is its short command-line name."""
 
-    Attributes:
-        n_particles: swarm size (700 in the authors' code).
-        iterations: number of velocity/position updates after the initial evaluation (250).
-        c1: cognitive coefficient, pull towards each particle's own best (0.5).
-        c2: social coefficient, pull towards the swarm's best (0.3).
-        w: inertia weight (0.9).
-        velocity_init: initial velocities are U(-s, s) times the box width, s = this value.
-        boundary: ``"clip"`` (nearest bound) or ``"periodic"`` (wrap around, pyswarms default).
-        record_positions: also return every iteration's positions (memory: iters x n x d).
-    """
-
-    n_particles: int = 700
-    iterations: int = 250
-    c1: float = 0.5
-    c2: float = 0.3
-    w: float = 0.9
-    velocity_init: float = 0.1
-    boundary: Literal["clip", "periodic"] = "clip"
-    record_positions: bool = False
+    n_particles: int = field(
+        default=700, metadata={"help": "PSO swarm size (authors: 700)", "name": "particles"}
+    )
+    iterations: int = field(
+        default=250,
+        metadata={"help": "PSO velocity/position updates after the initial evaluation (250)"},
+    )
+    c1: float = field(
+        default=0.5, metadata={"help": "PSO cognitive coefficient: pull to a particle's best"}
+    )
+    c2: float = field(default=0.3, metadata={"help": "PSO social coefficient: pull to the best"})
+    w: float = field(default=0.9, metadata={"help": "PSO inertia weight"})
+    velocity_init: float = field(
+        default=0.1,
+        metadata={"help": "PSO initial velocities: U(-s, s) times the box width, s = this"},
+    )
+    boundary: Literal["clip", "periodic"] = field(
+        default="clip",
+        metadata={"help": "PSO bounds: clip to the nearest bound, or periodic (pyswarms)"},
+    )
+    record_positions: bool = field(
+        default=False,
+        metadata={"help": "PSO also returns every iteration's positions (memory: iters x n x d)"},
+    )
 
     def __post_init__(self) -> None:
         check_int("n_particles", self.n_particles, 1)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
@@ -23,16 +23,14 @@ from cosil.design.base import (
 
 @dataclass(frozen=True)
 class RandomSearchConfig:
-    """Random search settings.
+    """Random search settings; each field's meaning is its ``help`` metadata. Chunks run
+    sequentially inside one jitted ``lax.map``, so memory stays at one chunk's activations."""
 
-    Attributes:
-        n_samples: number of uniform designs evaluated (the paper's PSO budget is 700 x 251).
-        chunk: designs per objective call; chunks run sequentially inside one jitted
-            ``lax.map`` so memory stays at one chunk's worth of surrogate activations.
-    """
-
-    n_samples: int = 10_000
-    chunk: int = 1024
+    n_samples: int = field(
+        default=10_000,
+        metadata={"help": "designs evaluated by random search", "name": "samples"},
+    )
+    chunk: int = field(default=1024, metadata={"help": "random-search designs per objective call"})
 
     def __post_init__(self) -> None:
         check_int("n_samples", self.n_samples, 1)

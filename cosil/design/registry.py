@@ -1,4 +1,5 @@
-"""Optimiser registry and factory: ``make_optimiser("pso", n_particles=100)``."""
+"""Optimiser registry and factories: ``make_optimiser("pso", n_particles=100)`` and
+``optimiser_from_config(PSOConfig(n_particles=100))``."""
 
 from __future__ import annotations
 
@@ -35,3 +36,11 @@ def make_optimiser(name: str, **fields: Any) -> Optimiser:
             f"{name!r}; allowed fields: {allowed}"
         )
     return cls(config_cls(**fields))
+
+
+def optimiser_from_config(config: PSOConfig | RandomSearchConfig | CMAESConfig) -> Optimiser:
+    """The optimiser that ``config`` (an instance of a registered config class) configures."""
+    for cls, config_cls in OPTIMISERS.values():
+        if type(config) is config_cls:
+            return cls(config)
+    raise TypeError(f"{type(config).__name__} is no registered optimiser config")

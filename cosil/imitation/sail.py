@@ -17,7 +17,7 @@ g(phi, f(phi), xi) is what the expert would do from this state; SAC adds
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import partial
 
 import jax
@@ -32,34 +32,46 @@ Params = dict
 
 @dataclass(frozen=True)
 class SailConfig:
-    """SAIL hyper-parameters (Table 3 and REFERENCE.md section 1).
+    """SAIL hyper-parameters (Table 3 and REFERENCE.md section 1); each field's meaning is its
+    ``help`` metadata. ``reward_offset`` cancels exactly under z-score normalisation (running
+    or batch), so it matters only with ``NormalizerConfig(mode="none")``."""
 
-    Attributes:
-        hidden_sizes: rho's hidden layers (Table 3: 256; authors' code 2 x 200).
-        lr, betas, weight_decay: Adam with coupled L2 decay (torch style).
-        batch_size: agent and expert transitions per critic update (64).
-        gp_lambda: gradient-penalty weight (10).
-        reward_offset: constant added to Eq. (10). Paper: 0; authors' code: +1. Under z-score
-            normalisation (running or batch) it cancels exactly, so it matters only with
-            ``NormalizerConfig(mode="none")``.
-        pretrain_updates: offline critic updates after a design change (Table 3: 10^4); read by
-            the training loop.
-        use_prior: train the inverse-dynamics policy prior (see module docstring).
-        design_dim: trailing observation entries that are the design xi (the prior's input).
-        prior_hidden_sizes: hidden layers of the inverse-dynamics and forward nets.
-    """
-
-    hidden_sizes: tuple[int, ...] = (256, 256)
-    lr: float = 3e-4
-    betas: tuple[float, float] = (0.5, 0.9)
-    weight_decay: float = 1e-5
-    batch_size: int = 64
-    gp_lambda: float = 10.0
-    reward_offset: float = 0.0
-    pretrain_updates: int = 10_000
-    use_prior: bool = False
-    design_dim: int = 0
-    prior_hidden_sizes: tuple[int, ...] = (256, 256)
+    hidden_sizes: tuple[int, ...] = field(
+        default=(256, 256),
+        metadata={"help": "hidden layers of the critic rho (Table 3: 256; authors: 200 200)"},
+    )
+    lr: float = field(default=3e-4, metadata={"help": "Adam learning rate of the critic"})
+    betas: tuple[float, float] = field(
+        default=(0.5, 0.9), metadata={"help": "Adam betas of the critic"}
+    )
+    weight_decay: float = field(
+        default=1e-5, metadata={"help": "critic L2 weight decay (torch-style coupled)"}
+    )
+    batch_size: int = field(
+        default=64, metadata={"help": "agent and expert transitions per critic update (Table 3)"}
+    )
+    gp_lambda: float = field(default=10.0, metadata={"help": "WGAN-GP gradient-penalty weight"})
+    reward_offset: float = field(
+        default=0.0, metadata={"help": "constant added to Eq. 10 (paper: 0; authors: 1)"}
+    )
+    pretrain_updates: int = field(
+        default=10_000,
+        metadata={"help": "offline critic updates after each design change (Table 3)"},
+    )
+    use_prior: bool = field(
+        default=False, metadata={"help": "train the authors' inverse-dynamics policy prior"}
+    )
+    design_dim: int = field(
+        default=0,
+        metadata={
+            "help": "trailing observation entries that are the design xi (the prior's input)",
+            "derived": True,  # from the environment
+        },
+    )
+    prior_hidden_sizes: tuple[int, ...] = field(
+        default=(256, 256),
+        metadata={"help": "hidden layers of the prior's inverse-dynamics and forward nets"},
+    )
 
     def __post_init__(self) -> None:
         checks = [

@@ -76,7 +76,7 @@ class Session:
                 self.tb.scalars({"episode/il_return": r.il_return}, r.episode)
 
     def _on_design(self, r: DesignRecord, policy: Any) -> None:
-        save_policy(self.run_dir.path, r.design_id, policy, self.config.hidden, r.design)
+        save_policy(self.run_dir.path, r.design_id, policy, self.config.sac.hidden_sizes, r.design)
         self.design_log.append(
             r.design_id,
             r.design,
@@ -91,7 +91,10 @@ class Session:
 
     def _on_boundary(self, run: CoDesignRun, design_end: bool) -> bool:
         stop = self.stop is not None and self.stop.stop_requested
-        due = time.monotonic() - self.last_checkpoint >= 60 * self.config.checkpoint_minutes
+        due = (
+            time.monotonic() - self.last_checkpoint
+            >= 60 * self.config.bookkeeping.checkpoint_minutes
+        )
         if design_end or due or stop or run.progress.done:
             self.save_checkpoint()
         if stop:
@@ -165,7 +168,7 @@ class Session:
     # ------------------------------------------------------------------------------ run
     def execute(self) -> list[DesignRecord]:
         run, c = self.run, self.config
-        total = run.total_designs * c.episodes_per_design
+        total = run.total_designs * c.schedule.episodes_per_design
         self.tb = TBWriter(self.run_dir.tb_dir, purge_step=run.progress.episode)
         self.run_dir.set_status("running")
         try:
@@ -241,7 +244,7 @@ def load_state(out: str | Path) -> dict[str, np.ndarray]:
 
 def prepare_bootstrap(config: CoDesignConfig) -> Path | None:
     """The finished shared bootstrap run of ``config`` (computed or continued if needed)."""
-    if config.bootstrap_designs == 0 or not config.share_bootstrap:
+    if config.schedule.bootstrap_designs == 0 or not config.bookkeeping.share_bootstrap:
         return None
     path = bootstrap_dir(config)
     with locked(path):
