@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 from test_session import assert_same_results
 
+import cosil
 from cosil.coadapt.config import CoDesignConfig
+from cosil.coadapt.fields import leaves
 from cosil.coadapt.presets import make_config
-from cosil.runs.cache import BOOTSTRAP_FIELDS, EXPERT_FIELDS, bootstrap_dir, expert_cache_path
+from cosil.runs.cache import bootstrap_dir, expert_cache_path, key_fields
 from cosil.runs.session import train
 
 
@@ -36,36 +37,69 @@ def test_shared_bootstrap_is_computed_once_and_changes_nothing(tmp_path):
     assert_same_results(own, shared)
     boots = [p for p in (tmp_path / "cache" / "bootstrap").iterdir() if p.is_dir()]
     assert len(boots) == 1  # one bootstrap for both methods
-    n_boot = make_config("halfcheetah", "cosil", "smoke").bootstrap_designs
+    n_boot = make_config("halfcheetah", "cosil", "smoke").schedule.bootstrap_designs
     assert designs(coadapt)[:n_boot] == designs(shared)[:n_boot]
     assert "bootstrap designs from the shared run" in (shared / "log.txt").read_text()
 
 
-# Fields that cannot change what the bootstrap designs or the expert compute or record. A new
-# config field must be put here or in the cache key, so a cache is never reused by mistake.
-BOOTSTRAP_INDEPENDENT = {
-    "method", "preset", "designs", "omega", "omega_opt", "demos", "update_demos",
-    "demo_update_every", "demo_update_fraction", "demo_candidates", "expert_episodes",
-    "sail_pretrain_updates", "sail_batch_size", "sail_hidden", "sail_lr", "sail_weight_decay",
-    "gradient_penalty", "sail_prior", "optimiser", "pso_particles", "pso_iterations", "pso_c1",
-    "pso_c2", "pso_w", "random_samples", "start_states", "alternate_random",
-    "checkpoint_minutes", "cache_dir", "share_bootstrap",
+#: The fields the cache keys hold, as the fields declare: a changed declaration (or a new field)
+#: must be deliberate, so a cache is never reused by mistake.
+COMMON = {
+    "robot", "seed", "markers", "max_episode_steps", "random_steps", "update_every",
+    "updates_per_step", "hidden_sizes", "lr", "gamma", "tau", "alpha", "auto_entropy",
+    "target_entropy", "q_weight_decay", "grad_clip_norm", "batch_size", "rl_reward_scale",
+    "log_std_min", "log_std_max", "reward_norm_mode", "reward_norm_scale", "reward_norm_shift",
+    "reward_norm_eps",
 }  # fmt: skip
-EXPERT_INDEPENDENT = BOOTSTRAP_INDEPENDENT - {"demos", "expert_episodes"} | {
+EXPERT = COMMON | {"expert_episodes", "demos"}
+BOOTSTRAP = COMMON | {
     "bootstrap_designs", "episodes_per_design", "pop_updates", "individual_p_fraction",
     "buffer_capacity", "score_top_fraction",
 }  # fmt: skip
 
+#: Another valid value of the fields a generic change cannot make valid.
+OTHER = {
+    "robot": {"robot": "halfcheetah"},
+    "method": {"method": "cosil-no-update", "update_demos": False},
+    "preset": {"preset": "quick"},
+    "markers": {"markers": ("foot", "knee")},
+    "sail_betas": {"sail_betas": (0.6, 0.9)},
+}
 
-def test_every_config_field_is_in_the_cache_keys_or_declared_independent():
-    names = {f.name for f in dataclasses.fields(CoDesignConfig)}
-    assert names - set(BOOTSTRAP_FIELDS) == BOOTSTRAP_INDEPENDENT
-    assert names - set(EXPERT_FIELDS) == EXPERT_INDEPENDENT
+
+def changed(leaf, value):
+    """Another valid value of ``leaf`` (which now holds ``value``)."""
+    if leaf.choices is not None:
+        return next(c for c in leaf.choices if c != value)
+    if value is None:
+        return 10.0 if "float" in str(leaf.kind) else 20
+    if isinstance(value, bool):
+        return not value
+    if isinstance(value, int):
+        return value + 1
+    if isinstance(value, float):
+        return value * 0.5 if value else 0.5
+    if isinstance(value, tuple):
+        return (*value, value[-1])
+    return value + "-other"
+
+
+def test_cache_keys_hold_exactly_the_fields_that_declare_a_dependence():
+    assert set(key_fields("expert")) == EXPERT
+    assert set(key_fields("bootstrap")) == BOOTSTRAP
     base = make_config("walker", "cosil", "smoke")
-    for name in ("reward_norm_shift", "score_top_fraction"):
-        changed = dataclasses.replace(base, **{name: 0.5})
-        assert bootstrap_dir(changed) != bootstrap_dir(base), name
-    assert expert_cache_path(dataclasses.replace(base, reward_norm_scale=10.0)) != (
-        expert_cache_path(base)
-    )
-    assert bootstrap_dir(dataclasses.replace(base, omega=0.5)) == bootstrap_dir(base)
+    flat = base.to_dict()
+    for leaf in leaves(CoDesignConfig):
+        other = base.replace(**OTHER.get(leaf.name, {leaf.name: changed(leaf, flat[leaf.name])}))
+        assert other.to_dict()[leaf.name] != flat[leaf.name], leaf.name
+        expert_changed = expert_cache_path(other).name != expert_cache_path(base).name
+        bootstrap_changed = bootstrap_dir(other).name != bootstrap_dir(base).name
+        assert expert_changed == (leaf.name in EXPERT), leaf.name
+        assert bootstrap_changed == (leaf.name in BOOTSTRAP), leaf.name
+
+
+def test_cache_keys_change_with_the_code_version(monkeypatch):
+    base = make_config("walker", "cosil", "smoke")
+    expert, boot = expert_cache_path(base), bootstrap_dir(base)
+    monkeypatch.setattr(cosil, "__version__", "0.0.0-test")
+    assert expert_cache_path(base) != expert and bootstrap_dir(base) != boot

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import numbers
 import types
 import typing
 from dataclasses import dataclass
@@ -172,12 +173,11 @@ def type_error(leaf: Leaf, value: Any) -> str | None:
         if args[-1] is not Ellipsis and len(value) != len(args):
             return f"it must hold {len(args)} values"
         return None
-    return None if _is(value, kind) else f"it must be a {kind.__name__}"
+    return None if _is(value, kind) else f"it must be of type {kind.__name__}"
 
 
 def _is(value: Any, kind: type) -> bool:
-    if kind is float:
-        return isinstance(value, int | float) and not isinstance(value, bool)
-    if kind is int:
-        return isinstance(value, int) and not isinstance(value, bool)
+    if kind in (int, float):  # numpy scalars too; a bool is no number here
+        number = numbers.Integral if kind is int else numbers.Real
+        return isinstance(value, number) and not isinstance(value, bool)
     return isinstance(value, kind)
