@@ -8,7 +8,9 @@
   run with the same key continues from its final state. A run that adopts it is bit for bit the
   run that computed its bootstrap itself (tested).
 
-Each entry's name holds a digest of the config fields it depends on and the code's version.
+Each entry's name holds a digest of the code's version and of the config fields it depends on,
+as each field declares in its metadata (``expert``, ``bootstrap``; see
+:mod:`cosil.coadapt.config`).
 """
 
 from __future__ import annotations
@@ -27,37 +29,36 @@ import numpy as np
 import cosil
 from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.expert import train_expert
+from cosil.coadapt.fields import leaves
 from cosil.coadapt.learner import learner_for, make_env
+from cosil.coadapt.presets import bootstrap_config
 from cosil.imitation import Demonstrations
 from cosil.runs.atomic import atomic_write_bytes
 
-#: Config fields the expert depends on (its cache key).
-EXPERT_FIELDS = (
-    "robot", "seed", "markers", "max_episode_steps", "expert_episodes", "demos", "random_steps",
-    "update_every", "updates_per_step", "hidden", "lr", "gamma", "tau", "alpha", "auto_entropy",
-    "q_weight_decay", "grad_clip", "batch_size", "normalisation", "rl_reward_scale",
-    "reward_norm_scale", "reward_norm_shift",
-)  # fmt: skip
 
-#: Config fields the bootstrap designs depend on (its cache key).
-BOOTSTRAP_FIELDS = (
-    "robot", "seed", "bootstrap_designs", "episodes_per_design", "max_episode_steps",
-    "random_steps", "updates_per_step", "update_every", "pop_updates", "individual_p_fraction",
-    "markers", "hidden", "lr", "gamma", "tau", "alpha", "auto_entropy", "q_weight_decay",
-    "grad_clip", "batch_size", "buffer_capacity", "normalisation", "rl_reward_scale",
-    "reward_norm_scale", "reward_norm_shift", "score_top_fraction",
-)  # fmt: skip
+def key_fields(kind: str) -> tuple[str, ...]:
+    """The flat names of the config fields that declare (metadata ``kind``: ``"expert"`` or
+    ``"bootstrap"``) that the cached part depends on; raises if a field declares nothing."""
+    names = []
+    for leaf in leaves(CoDesignConfig):
+        depends = getattr(leaf, kind)
+        if depends is None:
+            raise TypeError(f"config field {leaf.name} does not declare whether {kind} uses it")
+        if depends:
+            names.append(leaf.name)
+    return tuple(names)
 
 
 def cache_dir(config: CoDesignConfig) -> Path:
-    if config.cache_dir:
-        return Path(config.cache_dir)
+    if config.bookkeeping.cache_dir:
+        return Path(config.bookkeeping.cache_dir)
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "cosil"
 
 
-def _key(config: CoDesignConfig, fields: tuple[str, ...]) -> str:
-    values = {name: getattr(config, name) for name in fields}
+def _key(config: CoDesignConfig, kind: str) -> str:
+    flat = config.to_dict()
+    values = {name: flat[name] for name in key_fields(kind)}
     values["version"] = cosil.__version__
     digest = hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()[:16]
     return f"{config.robot}-seed{config.seed}-{digest}"
@@ -65,12 +66,12 @@ def _key(config: CoDesignConfig, fields: tuple[str, ...]) -> str:
 
 def expert_cache_path(config: CoDesignConfig) -> Path:
     """Where the expert demonstrations of ``config`` are (or will be) cached."""
-    return cache_dir(config) / "experts" / f"{_key(config, EXPERT_FIELDS)}.npz"
+    return cache_dir(config) / "experts" / f"{_key(config, 'expert')}.npz"
 
 
 def bootstrap_dir(config: CoDesignConfig) -> Path:
     """The run directory of ``config``'s shared bootstrap designs."""
-    return cache_dir(config) / "bootstrap" / _key(config, BOOTSTRAP_FIELDS)
+    return cache_dir(config) / "bootstrap" / _key(config, "bootstrap")
 
 
 def cached_expert(
