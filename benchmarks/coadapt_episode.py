@@ -102,7 +102,7 @@ def sail_share(run: CoDesignRun, updates_s: float) -> float:
     from cosil.imitation import sail_update_many
     from cosil.imitation.sail import transitions
 
-    learner, rng, n = run.learner, np.random.default_rng(0), run.config.max_episode_steps
+    learner, rng, n = run.learner, np.random.default_rng(0), run.config.schedule.max_episode_steps
     b = learner.sail.batch_size
     idx = run.C.sample_indices(rng, (n, b))
     agent = transitions(run.C.arrays["feat"][idx], run.C.arrays["next_feat"][idx])

@@ -116,17 +116,17 @@ class Learner:
     # ------------------------------------------------------------------------ acting
     def act(self, state: SACState, obs: np.ndarray, key: np.ndarray, deterministic=False):
         # numpy in, numpy out: a jnp.asarray per step costs more than the policy itself.
-        action = act(state.policy, np.asarray(obs, np.float32), key, self.sac, deterministic)
+        action = act(state, np.asarray(obs, np.float32), key, self.sac, deterministic)
         return np.asarray(action, dtype=np.float64)
 
     # ----------------------------------------------------------------------- updates
     def _batches(
-        self, rng: np.random.Generator, k: int, current: ReplayBuffer, everything: ReplayBuffer
+        self, rng: np.random.Generator, k: int, C: ReplayBuffer, P: ReplayBuffer
     ) -> dict:
         p = self.config.schedule.individual_p_fraction
-        if p > 0 and len(everything) > 0:
-            return sample_mixed([current, everything], [1 - p, p], rng, self.sac.batch_size, k)
-        return current.sample_stacked(rng, k, self.sac.batch_size)
+        if p > 0 and len(P) > 0:
+            return sample_mixed([C, P], [1 - p, p], rng, self.sac.batch_size, k)
+        return C.sample_stacked(rng, k, self.sac.batch_size)
 
     def individual_updates(
         self,
@@ -135,12 +135,12 @@ class Learner:
         demos: Demonstrations | None,
         rng: np.random.Generator,
         k: int,
-        current: ReplayBuffer,
-        everything: ReplayBuffer,
+        C: ReplayBuffer,
+        P: ReplayBuffer,
         imitate: bool,
     ) -> tuple[SACState, SailState | None, dict]:
         """k updates of the individual agent on C (Algorithm 1, lines 8-11)."""
-        batches = self._batches(rng, k, current, everything)
+        batches = self._batches(rng, k, C, P)
         if imitate:
             experts = demos.sample(rng, self.sail.batch_size, k)
             state, sail, metrics = cosil_update_many(
@@ -157,7 +157,7 @@ class Learner:
         demos: Demonstrations | None,
         rng: np.random.Generator,
         n: int,
-        everything: ReplayBuffer,
+        P: ReplayBuffer,
         chunk: int = 500,
         imitate: bool = True,
     ) -> tuple[SACState, dict]:
@@ -167,7 +167,7 @@ class Learner:
         metrics: dict = {}
         done, k = 0, max(1, min(chunk, n))
         while done < n:
-            batches = everything.sample_stacked(rng, k, self.sac.batch_size)
+            batches = P.sample_stacked(rng, k, self.sac.batch_size)
             if self.use_il and imitate:
                 experts = demos.sample(rng, self.sail.batch_size, k)
                 state, metrics = population_update_many(
@@ -183,7 +183,7 @@ class Learner:
         sail: SailState,
         demos: Demonstrations,
         rng: np.random.Generator,
-        everything: ReplayBuffer,
+        P: ReplayBuffer,
         chunk: int = 1000,
     ) -> tuple[SailState, dict]:
         """The SAIL critic's offline updates on P against D after a design change."""
@@ -191,8 +191,8 @@ class Learner:
         n, b = self.sail.pretrain_updates, self.sail.batch_size
         done, k = 0, max(1, min(chunk, n))
         while done < n:
-            idx = everything.sample_indices(rng, (k, b))
-            agent = transitions(everything.arrays["feat"][idx], everything.arrays["next_feat"][idx])
+            idx = P.sample_indices(rng, (k, b))
+            agent = transitions(P.arrays["feat"][idx], P.arrays["next_feat"][idx])
             expert = demos.sample(rng, b, k)
             expert = transitions(expert["feat"], expert["next_feat"])
             key = jnp.asarray(rng.integers(0, 2**32, size=2, dtype=np.uint32))

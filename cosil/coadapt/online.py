@@ -53,8 +53,8 @@ def train_episode(
     env: CoDesignEnv,
     learner: Learner,
     online: OnlineAgent,
-    current: ReplayBuffer,
-    everything: ReplayBuffer,
+    C: ReplayBuffer,
+    P: ReplayBuffer,
     demos: Demonstrations | None,
     rng: np.random.Generator,
     key: jax.Array,
@@ -75,7 +75,7 @@ def train_episode(
         return learner.act(online.agent, obs, keys[t])
 
     def on_transition(obs, action, reward, next_obs, terminated, feat, next_feat) -> None:
-        current.add(
+        C.add(
             obs=obs,
             action=action,
             reward=reward,
@@ -88,9 +88,9 @@ def train_episode(
         online.since_update += 1
         if online.since_update >= schedule.update_every:
             online.since_update = 0
-            if len(current) >= batch_size:
+            if len(C) >= batch_size:
                 online.agent, online.sail, _ = learner.individual_updates(
-                    online.agent, online.sail, demos, rng, k, current, everything, imitate
+                    online.agent, online.sail, demos, rng, k, C, P, imitate
                 )
                 online.updates += k
 

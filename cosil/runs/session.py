@@ -76,7 +76,9 @@ class Session:
                 self.tb.scalars({"episode/il_return": r.il_return}, r.episode)
 
     def _on_design(self, r: DesignRecord, policy: Any) -> None:
-        save_policy(self.run_dir.path, r.design_id, policy, self.config.sac.hidden_sizes, r.design)
+        hidden = self.config.sac.hidden_sizes
+        act_dim = self.run.learner.act_dim
+        save_policy(self.run_dir.path, r.design_id, policy, hidden, r.design, act_dim=act_dim)
         self.design_log.append(
             r.design_id,
             r.design,
