@@ -12,9 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from matplotlib.colors import to_hex
+from matplotlib.figure import Figure
 
 import cosil
-from cosil.analysis import plots, report, video
+from cosil.analysis import plots, report, results, stats, style, video
 from cosil.cli import report as report_cli
 from cosil.cli import video as video_cli
 from cosil.coadapt.score import design_score
@@ -28,7 +30,9 @@ EPISODES_PER_DESIGN = 4
 DESIGNS = (6, 5)  # designs per seed: unequal, so rank alignment has to truncate
 
 
-def fabricate_run(path: Path, method: str, seed: int, n_designs: int) -> Path:
+def fabricate_run(
+    path: Path, method: str, seed: int, n_designs: int, **config_extra: object
+) -> Path:
     """A finished run directory in the co-design loop's exact layout: 1 bootstrap design,
     then optimised ones, ``EPISODES_PER_DESIGN`` episodes each, designs inside the bounds."""
     env = cosil.envs.make(ROBOT).unwrapped
@@ -45,6 +49,7 @@ def fabricate_run(path: Path, method: str, seed: int, n_designs: int) -> Path:
         "max_episode_steps": 25,
         "score_top_fraction": 0.2,
         "omega": 0.0 if method == "coadapt" else 0.1,
+        **config_extra,
     }
     run = RunDir.create(path, config)
     t = time.time()
@@ -106,19 +111,39 @@ def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
+class RecordingFigure(Figure):
+    """A matplotlib Figure that remembers every instance, so tests can read what was drawn."""
+
+    made: list[Figure] = []
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)
+        RecordingFigure.made.append(self)
+
+
 @pytest.fixture(scope="module")
-def built(sweep: Path, tmp_path_factory: pytest.TempPathFactory) -> report.Report:
+def drawn(sweep: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[report.Report, list]:
+    """The report of the fabricated sweep, and the figures it drew."""
     out = tmp_path_factory.mktemp("report")
     runs = sorted(p for p in sweep.iterdir())
-    return report.build_report(
-        runs,  # run directories given one by one (the sweep directory is tested below)
-        out,
-        max_strip_designs=3,
-        tile=(96, 72),
-        video_steps=8,
-        video_size=(96, 72),
-        policy_loader=sine_loader,
-    )
+    RecordingFigure.made = []
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plots, "Figure", RecordingFigure)
+        rep = report.build_report(
+            runs,  # run directories given one by one (the sweep directory is tested below)
+            out,
+            max_strip_designs=3,
+            tile=(96, 72),
+            video_steps=8,
+            video_size=(96, 72),
+            policy_loader=sine_loader,
+        )
+    return rep, RecordingFigure.made
+
+
+@pytest.fixture(scope="module")
+def built(drawn: tuple[report.Report, list]) -> report.Report:
+    return drawn[0]
 
 
 def _recomputed(run_dir: Path) -> list[float]:
@@ -213,13 +238,50 @@ def test_return_figure_marks_every_design_change(built: report.Report) -> None:
     assert fig["design_changes"] == [EPISODES_PER_DESIGN * k for k in range(1, max(DESIGNS))]
 
 
-def test_colours_are_fixed_per_method_in_every_figure(built: report.Report) -> None:
-    task = built.data["tasks"][ROBOT]
-    for kind in ("sorted", "order", "design-params", "returns"):
-        for method, entry in task["figures"][kind]["methods"].items():
-            assert entry["color"] == plots.PALETTE[method], (kind, method)
-    assert plots.PALETTE["cosil"] != plots.PALETTE["coadapt"]
-    assert plots.method_color("my-method") == plots.method_color("my-method")
+#: The paper's colours (CoSIL orange, Coadapt blue), written out here, not read from the code.
+EXPECTED_COLOURS = {"cosil": "#ff7f0e", "coadapt": "#1f77b4"}
+EXPECTED_LABELS = {"cosil": "CoSIL", "coadapt": "Coadapt (r_RL only)"}
+
+
+def _drawn_colours(fig: Figure) -> tuple[dict[str, set[str]], set[str]]:
+    """Legend label -> hex colours of the lines drawn under it, and the bands' colours."""
+    lines: dict[str, set[str]] = defaultdict(set)
+    bands: set[str] = set()
+    for ax in fig.axes:
+        for line in ax.get_lines():
+            lines[line.get_label()].add(to_hex(line.get_color()))
+        bands.update(to_hex(c.get_facecolor()[0]) for c in ax.collections)  # fill_between
+    return lines, bands
+
+
+def test_colours_are_fixed_per_method_in_every_figure(drawn: tuple[report.Report, list]) -> None:
+    built, figures = drawn
+    titled = {
+        " ".join([fig.get_suptitle(), *(ax.get_title() for ax in fig.axes)]): fig for fig in figures
+    }
+    kinds = {
+        "sorted": "sorted by score",
+        "order": "in the order met",
+        "design-params": "design parameters over the run",
+        "returns": "episode return",
+    }
+    for kind, words in kinds.items():
+        [fig] = [f for title, f in titled.items() if words in title]
+        lines, bands = _drawn_colours(fig)
+        assert bands == set(EXPECTED_COLOURS.values()), (kind, bands)  # each method's std band
+        for method, colour in EXPECTED_COLOURS.items():
+            label = f"{EXPECTED_LABELS[method]} (n={len(SEEDS)})"
+            assert lines[label] == {colour}, (kind, method, lines[label])
+            entry = built.data["tasks"][ROBOT]["figures"][kind]["methods"][method]
+            assert entry["color"] == colour, (kind, method)
+    rows = {r["method"]: r["color"] for r in built.data["tasks"][ROBOT]["table"]}
+    assert rows == EXPECTED_COLOURS
+    page = (built.out / "index.html").read_text()
+    for colour in EXPECTED_COLOURS.values():
+        assert f"background:{colour}" in page
+    # Another method's colour comes from a CRC of its name: the same in every process.
+    assert style.method_color("my-method") == "#e377c2"
+    assert style.method_color("my-method") not in style.PALETTE.values()
 
 
 def test_table_lists_the_best_design_per_method(built: report.Report, sweep: Path) -> None:
@@ -239,11 +301,22 @@ def test_table_lists_the_best_design_per_method(built: report.Report, sweep: Pat
     assert f"{rows['cosil']['best_score']:.1f}" in page
 
 
+def test_html_escapes_hostile_run_names_and_config_values(tmp_path: Path) -> None:
+    hostile = "<script>alert(1)</script>"
+    run = fabricate_run(tmp_path / "runs" / hostile, "cosil", 0, 2, preset=f"'>{hostile}")
+    rep = report.build_report([run.parent], tmp_path / "out", strips=False, videos=False)
+    page = rep.index.read_text()
+    assert "<script" not in page
+    assert page.count("&lt;script&gt;alert(1)&lt;/script&gt;") == 2  # run path, preset cell
+    assert "&#39;&gt;&lt;script&gt;" in page  # the quote cannot end an attribute
+    assert rep.data["runs"] == [str(run)]  # report.json keeps the raw value
+
+
 def test_strip_shows_designs_in_evolved_order(built: report.Report) -> None:
     strip = built.data["tasks"][ROBOT]["figures"]["cosil-strip"]
     assert strip["design_ids"] == sorted(strip["design_ids"]) and len(strip["design_ids"]) == 3
     assert strip["design_ids"][0] == 0  # first and last designs are always shown
-    assert plots.strip_indices(20, 10)[-1] == 19 and len(plots.strip_indices(20, 10)) == 10
+    assert stats.strip_indices(20, 10)[-1] == 19 and len(stats.strip_indices(20, 10)) == 10
 
 
 # ----------------------------------------------------------------------------- rendering
@@ -340,7 +413,7 @@ def test_a_dir_without_runs_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=re.escape(str(tmp_path / "empty")) + ".*not a cosil run"):
         report.build_report([tmp_path / "empty"], tmp_path / "out")
     with pytest.raises(ValueError, match="does not exist"):
-        report.discover_runs([tmp_path / "missing"])
+        results.discover_runs([tmp_path / "missing"])
     assert not (tmp_path / "out").exists()  # nothing written before the input is checked
 
 
@@ -348,10 +421,12 @@ def test_a_live_run_skips_torn_rows_and_unfinished_designs(tmp_path: Path) -> No
     run = fabricate_run(tmp_path / "run", "cosil", 0, 3)
     with open(run / "metrics.csv", "a") as f:
         f.write(f"3,12,999.0,,25,0,{time.time()}\n3,13,99")  # design 3 in progress, a torn last row
-    data = report.load_run(run)
+    data = results.load_run(run)
     assert [d.design_id for d in data.designs] == [0, 1, 2]
     assert data.n_episodes == 13 and data.env_return[-1] == 999.0
-    assert np.isnan(report.load_run(fabricate_run(tmp_path / "c", "coadapt", 0, 1)).il_return).all()
+    assert np.isnan(
+        results.load_run(fabricate_run(tmp_path / "c", "coadapt", 0, 1)).il_return
+    ).all()
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -387,7 +462,7 @@ def test_cli_video_records_the_best_design_with_the_loader(
         calls.append(design_id)
         return sine_loader(run_dir, design_id)
 
-    monkeypatch.setattr(report, "default_policy_loader", lambda: loader)
+    monkeypatch.setattr(results, "default_policy_loader", lambda: loader)
     run = sweep / f"{ROBOT}-cosil-s0"
     best = int(np.argmax(_recomputed(run)))
     args = _parser().parse_args(
@@ -407,7 +482,7 @@ def test_cli_video_records_the_best_design_with_the_loader(
     assert args.run(args) == 0
     assert calls == [best] and (tmp_path / "v.mp4").stat().st_size > 0
     with pytest.raises(ValueError, match="has designs"):
-        report.resolve_design(report.load_run(run), "99")
+        results.resolve_design(results.load_run(run), "99")
 
 
 def test_cli_video_uses_cosil_coadapt_policy_io(

@@ -6,7 +6,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from cosil.analysis.report import default_policy_loader, discover_runs, load_run, resolve_design
+from cosil.analysis import results
+from cosil.analysis.results import discover_runs, load_run, resolve_design
 from cosil.cli.sizes import frame_size
 
 
@@ -22,7 +23,7 @@ def run(args: argparse.Namespace) -> int:
     run = load_run(dirs[0])
     d = resolve_design(run, args.design)
     try:
-        loader = default_policy_loader()
+        loader = results.default_policy_loader()  # looked up at call time: tests patch it
     except ImportError as exc:
         raise ValueError(
             f"cosil video needs the policy loader cosil.runs.policy_io, which "

@@ -1,0 +1,51 @@
+"""``index.html``: the report's data rendered through ``templates/report.html`` (Jinja2).
+
+Autoescape is on, so every value (run paths, config values, notes) is HTML-escaped; the
+template holds all markup.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import jinja2
+
+from cosil.analysis.results import Task
+from cosil.analysis.style import method_label
+
+__all__ = ["fmt_number", "fmt_seconds", "render_page"]
+
+
+def fmt_seconds(s: float | None) -> str:
+    """``H:MM:SS``, or ``?`` when unknown."""
+    if s is None:
+        return "?"
+    s = int(round(s))
+    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
+
+
+def fmt_number(v: float | None, fmt: str = ".1f") -> str:
+    return "?" if v is None else format(v, fmt)
+
+
+@functools.cache
+def _environment() -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("cosil.analysis", "templates"),
+        autoescape=True,
+        undefined=jinja2.StrictUndefined,  # a misspelt field fails loudly, not as blank
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+    )
+    env.filters.update(seconds=fmt_seconds, number=fmt_number, method_label=method_label)
+    return env
+
+
+def render_page(data: Mapping[str, Any], tasks: Sequence[Task]) -> str:
+    """The page for ``data`` (report.json's content), one section per task in ``tasks``."""
+    sections = [{"slug": t.slug, "label": t.label, **data["tasks"][t.label]} for t in tasks]
+    template = _environment().get_template("report.html")
+    return template.render(generated=data["generated"], n_runs=len(data["runs"]), tasks=sections)

@@ -1,0 +1,378 @@
+"""Reading run directories: what ``cosil report`` and ``cosil video`` know about a run.
+
+``discover_runs`` finds run directories (alone or inside sweep directories), ``load_run`` reads
+one into a :class:`RunData` (per-episode columns as arrays, finished designs as
+:class:`DesignRecord`), ``group_runs`` groups runs into :class:`Task` s and ``resolve_design``
+picks a design by name. A design's score is recomputed from ``metrics.csv`` with
+:func:`cosil.coadapt.score.design_score`; a design still being trained (no ``designs.jsonl``
+record yet) is left out, and so is a torn last line of a live run's files.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import datetime as _dt
+import json
+import math
+import re
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cosil.coadapt.score import design_score
+
+__all__ = [
+    "DesignRecord",
+    "PolicyLoader",
+    "RunData",
+    "Task",
+    "default_policy_loader",
+    "discover_runs",
+    "group_runs",
+    "is_run_dir",
+    "load_run",
+    "resolve_design",
+    "robot_space",
+]
+
+PolicyLoader = Callable[[Path, int], Callable[[np.ndarray], np.ndarray]]
+_MAX_DEPTH = 4  # how deep a sweep directory is searched for run directories
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignRecord:
+    """One finished design of a run (a ``designs.jsonl`` record joined with its episodes)."""
+
+    design_id: int
+    design: tuple[float, ...]
+    score: float  #: recomputed from metrics.csv; the logged score if it has no rows
+    logged_score: float | None
+    episodes: int  #: this design's episodes
+    end_episode: int  #: episodes run in total when this design finished
+    phase: str | None
+    wall_time: float | None  #: Unix time when the design finished
+
+
+@dataclasses.dataclass(frozen=True)
+class RunData:
+    """Everything the report needs from one run directory (per-episode columns as arrays)."""
+
+    path: Path
+    config: dict[str, Any]
+    status: str | None
+    design_id: NDArray[np.int64]
+    episode: NDArray[np.int64]
+    env_return: NDArray[np.float64]
+    il_return: NDArray[np.float64]  #: NaN where empty (no IL reward, e.g. coadapt)
+    episode_length: NDArray[np.int64]
+    unstable: NDArray[np.bool_]
+    wall_time: NDArray[np.float64]
+    designs: tuple[DesignRecord, ...]
+    start_time: float | None  #: Unix time the run started (meta.json), if known
+    notes: tuple[str, ...] = ()
+
+    @property
+    def robot(self) -> str:
+        return str(self.config["robot"])
+
+    @property
+    def method(self) -> str:
+        return str(self.config["method"])
+
+    @property
+    def seed(self) -> int | None:
+        return self.config.get("seed")
+
+    @property
+    def top_fraction(self) -> float:
+        return float(self.config.get("score_top_fraction", 0.2))
+
+    @property
+    def n_episodes(self) -> int:
+        return int(self.episode.size)
+
+    def elapsed(self, until: float | None = None) -> float | None:
+        """Seconds from the run's start to ``until`` (default: its last episode)."""
+        if self.wall_time.size == 0:
+            return None
+        first = float(self.wall_time.min())
+        # meta.json's start precedes the first episode; a clock that disagrees is not trusted.
+        start = (
+            self.start_time if self.start_time is not None and self.start_time <= first else first
+        )
+        end = float(self.wall_time.max()) if until is None else until
+        return max(0.0, end - start)
+
+
+def is_run_dir(path: Path) -> bool:
+    return (path / "config.json").is_file() or (path / "metrics.csv").is_file()
+
+
+def discover_runs(paths: Iterable[str | Path]) -> list[Path]:
+    """Run directories named by ``paths``: each a run directory or a directory holding some
+    (searched ``_MAX_DEPTH`` levels deep, hidden folders skipped). Raises ``ValueError`` naming
+    a path that is neither."""
+    found: list[Path] = []
+    for raw in paths:
+        path = Path(raw)
+        if not path.is_dir():
+            raise ValueError(
+                f"{path} does not exist or is not a directory; expected a run "
+                "directory or a directory of run directories"
+            )
+        runs = [path] if is_run_dir(path) else _search(path, _MAX_DEPTH)
+        if not runs:
+            raise ValueError(
+                f"{path} is not a cosil run directory (no config.json or metrics.csv) and "
+                f"contains none (searched {_MAX_DEPTH} levels deep)"
+            )
+        found.extend(r for r in runs if r.resolve() not in {f.resolve() for f in found})
+    return found
+
+
+def _search(path: Path, depth: int) -> list[Path]:
+    if depth == 0:
+        return []
+    out: list[Path] = []
+    for child in sorted(p for p in path.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        out.extend([child] if is_run_dir(child) else _search(child, depth - 1))
+    return out
+
+
+def _whole_lines(path: Path) -> list[str]:
+    """The file's complete lines: a last line without newline is being written (the run is
+    live) or was torn by a crash, and is left out."""
+    text = path.read_text(encoding="utf-8")
+    lines = text.split("\n")
+    return lines[:-1]  # the piece after the last newline is empty or torn
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        value = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot read {path}: {exc}") from exc
+    if not isinstance(value, dict):
+        raise ValueError(f"{path} holds a {type(value).__name__}; expected a JSON object")
+    return value
+
+
+def _start_time(path: Path) -> float | None:
+    try:
+        stamp = _read_json(path / "meta.json").get("start_time")
+        return _dt.datetime.fromisoformat(stamp).timestamp() if stamp else None
+    except (ValueError, TypeError):
+        return None
+
+
+_NEEDED = (
+    "design_id",
+    "episode",
+    "env_return",
+    "il_return",
+    "episode_length",
+    "unstable",
+    "wall_time",
+)
+
+
+def _read_metrics(path: Path) -> dict[str, NDArray]:
+    columns: dict[str, list[str]] = {k: [] for k in _NEEDED}
+    if path.is_file():
+        reader = csv.DictReader(_whole_lines(path))
+        missing = [k for k in _NEEDED if k not in (reader.fieldnames or [])]
+        if missing:
+            raise ValueError(f"{path}: header lacks {missing}; expected {list(_NEEDED)}")
+        for row in reader:
+            for k in _NEEDED:
+                columns[k].append(row[k])
+
+    def num(k: str, dtype: Any) -> NDArray:
+        try:
+            return np.array(
+                [float(v) if v != "" else math.nan for v in columns[k]], dtype=float
+            ).astype(dtype)
+        except ValueError as exc:
+            raise ValueError(f"{path}: column {k!r} has a non-number: {exc}") from exc
+
+    return {
+        "design_id": num("design_id", np.int64),
+        "episode": num("episode", np.int64),
+        "env_return": num("env_return", np.float64),
+        "il_return": num("il_return", np.float64),
+        "episode_length": num("episode_length", np.int64),
+        "unstable": num("unstable", np.float64) > 0,
+        "wall_time": num("wall_time", np.float64),
+    }
+
+
+def _read_status(path: Path) -> str | None:
+    try:
+        return (path / "status").read_text(encoding="utf-8").split("\n", 1)[0].strip() or None
+    except FileNotFoundError:
+        return None
+
+
+def _read_design_lines(path: Path) -> list[dict[str, Any]]:
+    """The records of ``designs.jsonl`` (none if it is missing), in file order."""
+    if not path.is_file():
+        return []
+    records = []
+    for n, line in enumerate(_whole_lines(path), 1):
+        if line.strip():
+            try:
+                records.append(json.loads(line))
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"{path} line {n}: not JSON ({exc})") from exc
+    return records
+
+
+def _join_design(
+    rec: Mapping[str, Any], cols: Mapping[str, NDArray], top: float, cum: int, notes: list[str]
+) -> DesignRecord | None:
+    """``rec`` joined with its episodes (``cum``: episodes before it); notes say what was off."""
+    did = int(rec["design_id"])
+    mask = cols["design_id"] == did
+    logged = rec.get("score")
+    if mask.any():
+        score = design_score(cols["env_return"][mask], top)
+        end = int(cols["episode"][mask].max()) + 1
+        n_ep = int(mask.sum())
+        if logged is not None and not math.isclose(score, logged, rel_tol=1e-6, abs_tol=1e-6):
+            notes.append(
+                f"design {did}: logged score {logged:.6g} differs from "
+                f"{score:.6g} recomputed from metrics.csv (plotted)"
+            )
+    elif logged is not None:
+        score, n_ep = float(logged), int(rec.get("episodes") or 0)
+        end = cum + n_ep
+        notes.append(f"design {did}: no episodes in metrics.csv; logged score used")
+    else:
+        notes.append(f"design {did}: no episodes and no score; left out")
+        return None
+    return DesignRecord(
+        design_id=did,
+        design=tuple(float(v) for v in rec["design"]),
+        score=float(score),
+        logged_score=None if logged is None else float(logged),
+        episodes=n_ep,
+        end_episode=end,
+        phase=rec.get("phase"),
+        wall_time=rec.get("wall_time"),
+    )
+
+
+def load_run(path: str | Path) -> RunData:
+    """Read one run directory. Raises ``ValueError`` naming the file and field for bad input."""
+    path = Path(path)
+    config = _read_json(path / "config.json")
+    for key in ("robot", "method"):
+        if not isinstance(config.get(key), str):
+            raise ValueError(
+                f"{path / 'config.json'}: field {key!r} = {config.get(key)!r}; expected a string"
+            )
+    cols = _read_metrics(path / "metrics.csv")
+    top = float(config.get("score_top_fraction", 0.2))
+    notes: list[str] = []
+    designs: list[DesignRecord] = []
+    records = _read_design_lines(path / "designs.jsonl")
+    for rec in sorted(records, key=lambda r: int(r["design_id"])):
+        cum = designs[-1].end_episode if designs else 0
+        design = _join_design(rec, cols, top, cum, notes)
+        if design is not None:
+            designs.append(design)
+    if not designs:
+        notes.append("no finished designs yet")
+    return RunData(
+        path=path,
+        config=config,
+        status=_read_status(path),
+        designs=tuple(designs),
+        start_time=_start_time(path),
+        notes=tuple(notes),
+        **cols,
+    )
+
+
+@dataclasses.dataclass
+class Task:
+    """Runs of one robot under one schedule, by method (each list sorted by seed)."""
+
+    label: str
+    robot: str
+    runs_by_method: dict[str, list[RunData]]
+
+    @property
+    def slug(self) -> str:
+        return re.sub(r"[^A-Za-z0-9_.-]+", "-", self.label).strip("-") or "task"
+
+
+def group_runs(runs: Sequence[RunData]) -> list[Task]:
+    """Group by robot and, where runs of a robot differ, episodes per design and steps."""
+    by_robot: dict[str, list[RunData]] = {}
+    for r in runs:
+        by_robot.setdefault(r.robot, []).append(r)
+    tasks = []
+    for robot in sorted(by_robot):
+
+        def schedule(r: RunData) -> tuple[Any, Any]:
+            return r.config.get("episodes_per_design"), r.config.get("max_episode_steps")
+
+        schedules = sorted({schedule(r) for r in by_robot[robot]}, key=str)
+        for sched in schedules:
+            label = robot if len(schedules) == 1 else f"{robot}-E{sched[0]}-T{sched[1]}"
+            members = [r for r in by_robot[robot] if schedule(r) == sched]
+            by_method: dict[str, list[RunData]] = {}
+            for r in sorted(members, key=lambda r: (str(r.seed), str(r.path))):
+                by_method.setdefault(r.method, []).append(r)
+            tasks.append(Task(label, robot, by_method))
+    return tasks
+
+
+def resolve_design(run: RunData, which: str | int) -> DesignRecord:
+    """``best`` (highest score, first on ties), ``last`` (latest finished) or a design id."""
+    if not run.designs:
+        raise ValueError(f"{run.path}: no finished designs (designs.jsonl is empty or missing)")
+    if which == "best":
+        return max(run.designs, key=lambda d: d.score)
+    if which == "last":
+        return run.designs[-1]
+    try:
+        did = int(which)
+    except (TypeError, ValueError):
+        raise ValueError(f"design = {which!r}; allowed: best, last or a design id") from None
+    for d in run.designs:
+        if d.design_id == did:
+            return d
+    raise ValueError(f"design = {did}; {run.path} has designs {[d.design_id for d in run.designs]}")
+
+
+def robot_space(robot: str) -> tuple[list[str] | None, tuple | None, list[float] | None, str]:
+    """Design names, bounds and stock design of a registered robot, or a note why not."""
+    try:
+        import cosil.envs
+
+        env = cosil.envs.make(robot).unwrapped
+        try:
+            space = env.design_space
+            return (
+                list(env.design_names),
+                (space.low.tolist(), space.high.tolist()),
+                np.asarray(env.default_design).tolist(),
+                "",
+            )
+        finally:
+            env.close()
+    except Exception as exc:  # noqa: BLE001 - the robot may not be importable here
+        return None, None, None, f"design names and bounds unknown ({type(exc).__name__}: {exc})"
+
+
+def default_policy_loader() -> PolicyLoader:
+    """``cosil.runs.policy_io.load_policy``; raises ``ImportError`` where it is unavailable."""
+    from cosil.runs.policy_io import load_policy  # lazy: only videos need it (and JAX)
+
+    return lambda run_dir, design_id: load_policy(run_dir, design_id)

@@ -1,0 +1,41 @@
+"""How methods look in every figure and table: a fixed colour, label and order per method."""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Sequence
+
+__all__ = ["LABELS", "PALETTE", "method_color", "method_label", "ordered_methods"]
+
+#: Fixed colour per method, as in the paper's figures (CoSIL orange, Coadapt blue, COIL black).
+PALETTE: dict[str, str] = {
+    "cosil": "#ff7f0e",
+    "cosil-no-update": "#2ca02c",
+    "coadapt": "#1f77b4",
+    "coil": "#000000",
+}
+LABELS: dict[str, str] = {
+    "cosil": "CoSIL",
+    "cosil-no-update": "CoSIL (no update)",
+    "coadapt": "Coadapt (r_RL only)",
+    "coil": "COIL (r_IL only)",
+}
+# Other methods get a colour from their name's hash: the same in every figure and report.
+_EXTRA_COLOURS = ("#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
+
+
+def method_color(method: str) -> str:
+    """The method's colour: fixed for the paper's four, stable by name for any other."""
+    if method in PALETTE:
+        return PALETTE[method]
+    return _EXTRA_COLOURS[zlib.crc32(method.encode()) % len(_EXTRA_COLOURS)]
+
+
+def method_label(method: str) -> str:
+    return LABELS.get(method, method)
+
+
+def ordered_methods(methods: Sequence[str]) -> list[str]:
+    """The paper's methods first in a fixed order, then any others alphabetically."""
+    known = [m for m in PALETTE if m in methods]
+    return known + sorted(set(methods) - set(known))
