@@ -76,7 +76,7 @@ def _render(env, shadows: bool) -> NDArray[np.uint8]:
     if not shadows:
         # Shadows and reflections cost ~4x per frame on a software (llvmpipe) renderer and add
         # little to a gait video; the flags live on the scene, which mujoco keeps between frames.
-        renderer = getattr(env.unwrapped, "_renderer", None)
+        renderer = env.unwrapped.renderer
         scene = getattr(renderer, "scene", None)
         if scene is not None:
             import mujoco
