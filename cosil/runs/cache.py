@@ -31,7 +31,6 @@ from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.expert import train_expert
 from cosil.coadapt.fields import leaves
 from cosil.coadapt.learner import learner_for, make_env
-from cosil.coadapt.presets import bootstrap_config
 from cosil.imitation import Demonstrations
 from cosil.runs.atomic import atomic_write_bytes
 

@@ -56,7 +56,8 @@ def restore_run(
     if bootstrap:
         template = run.learner.init_expert(jax.random.PRNGKey(0))
         run.population = _with_rl(run.population, _restore(template, state["population"]))
-        run.individual.agent = _with_rl(run.individual.agent, _restore(template, state["individual"]))
+        individual = _restore(template, state["individual"])
+        run.individual.agent = _with_rl(run.individual.agent, individual)
     else:
         run.population = _restore(run.population, state["population"])
         run.individual.agent = _restore(run.individual.agent, state["individual"])
