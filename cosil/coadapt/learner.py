@@ -120,9 +120,7 @@ class Learner:
         return np.asarray(action, dtype=np.float64)
 
     # ----------------------------------------------------------------------- updates
-    def _batches(
-        self, rng: np.random.Generator, k: int, C: ReplayBuffer, P: ReplayBuffer
-    ) -> dict:
+    def _batches(self, rng: np.random.Generator, k: int, C: ReplayBuffer, P: ReplayBuffer) -> dict:
         p = self.config.schedule.individual_p_fraction
         if p > 0 and len(P) > 0:
             return sample_mixed([C, P], [1 - p, p], rng, self.sac.batch_size, k)
