@@ -10,7 +10,7 @@ import numpy as np
 from cosil.analysis.report import build_report
 from cosil.coadapt.presets import make_config
 from cosil.coadapt.score import design_score
-from cosil.runs.session import train
+from cosil.runs.lifecycle import train
 
 
 def test_report_from_a_smoke_run(tmp_path):

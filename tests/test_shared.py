@@ -11,7 +11,7 @@ from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.fields import leaves
 from cosil.coadapt.presets import make_config
 from cosil.runs.cache import bootstrap_dir, expert_cache_path, key_fields
-from cosil.runs.session import train
+from cosil.runs.lifecycle import train
 
 
 def designs(run_dir):

@@ -13,7 +13,7 @@ from cosil.coadapt.presets import SIZE_PRESETS
 
 def run_train(args: argparse.Namespace) -> int:
     from cosil.coadapt.presets import make_config
-    from cosil.runs.session import train
+    from cosil.runs.lifecycle import train
 
     config = make_config(args.robot, args.method, args.preset, args.seed, **config_overrides(args))
     out = args.out or os.path.join("runs", f"{args.robot}-{args.method}-seed{args.seed}")
@@ -26,9 +26,9 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def run_resume(args: argparse.Namespace) -> int:
-    from cosil.runs.session import resume
+    from cosil.runs.lifecycle import resume
 
-    session = resume(args.dir)
+    session = resume(args.dir, restart=args.restart, designs=args.designs)
     if session is None:
         print(f"{args.dir}: the run is already complete")
     return 0
@@ -60,4 +60,18 @@ def add_parsers(subparsers: Any, robots: list[str]) -> None:
 
     resume = subparsers.add_parser("resume", help="continue a run from its newest valid checkpoint")
     resume.add_argument("dir", help="the run directory")
+    resume.add_argument(
+        "--designs",
+        type=int,
+        default=None,
+        metavar="N",
+        help="extend the run to N optimised designs (at least its current number); "
+        "recorded in config.json and meta.json",
+    )
+    resume.add_argument(
+        "--restart",
+        action="store_true",
+        help="when no checkpoint is usable, start the run over from episode 0 "
+        "(without it, resume refuses and changes nothing)",
+    )
     resume.set_defaults(run=run_resume)

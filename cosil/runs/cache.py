@@ -21,8 +21,11 @@ import hashlib
 import io
 import json
 import os
+import time
+import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -32,7 +35,7 @@ from cosil.coadapt.expert import train_expert
 from cosil.coadapt.fields import leaves
 from cosil.coadapt.learner import learner_for, make_env
 from cosil.imitation import Demonstrations
-from cosil.runs.atomic import atomic_write_bytes
+from cosil.runs.atomic import atomic_write_bytes, open_nofollow
 
 
 def key_fields(kind: str) -> tuple[str, ...]:
@@ -56,9 +59,7 @@ def cache_dir(config: CoDesignConfig) -> Path:
 
 
 def _key(config: CoDesignConfig, kind: str) -> str:
-    flat = config.to_dict()
-    values = {name: flat[name] for name in key_fields(kind)}
-    values["version"] = cosil.__version__
+    values = key_values(config, kind) | {"version": cosil.__version__}
     digest = hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()[:16]
     return f"{config.robot}-seed{config.seed}-{digest}"
 
@@ -73,20 +74,47 @@ def bootstrap_dir(config: CoDesignConfig) -> Path:
     return cache_dir(config) / "bootstrap" / _key(config, "bootstrap")
 
 
+def key_values(config: CoDesignConfig, kind: str) -> dict[str, Any]:
+    """The values of the fields ``kind`` (``"expert"`` or ``"bootstrap"``) depends on, as JSON
+    gives them back (lists, not tuples), so they compare equal to what an entry recorded."""
+    flat = config.to_dict()
+    return json.loads(json.dumps({name: flat[name] for name in key_fields(kind)}))
+
+
+class CacheEntryError(ValueError):
+    """A cache entry is unreadable, or was made for other settings than its key says."""
+
+
+def set_aside(path: Path, why: str, log: Callable[[str], None]) -> Path:
+    """Move a bad cache entry out of the way (kept for inspection, never used again)."""
+    stamp = time.strftime("%Y%m%dT%H%M%S")
+    aside = path.with_name(f"{path.name}.bad-{stamp}-{os.getpid()}")
+    os.replace(path, aside)
+    message = f"cache entry {path} is not usable ({why}); moved to {aside.name} and rebuilt"
+    warnings.warn(message, RuntimeWarning, stacklevel=2)
+    log(message)
+    return aside
+
+
 def cached_expert(
     config: CoDesignConfig, log: Callable[[str], None] = print
 ) -> tuple[Demonstrations, dict]:
     """D^E of ``config`` from the cache, else trained and cached; with the expert's description
-    (its design, returns, cache path and whether it came from the cache)."""
+    (its design, returns, cache path and whether it came from the cache). Concurrent runs with
+    the same key train it once (a lock); a bad entry is reported, set aside and rebuilt."""
     path = expert_cache_path(config)
-    if path.exists():
-        with np.load(path) as f:
-            demos = _unpack(f)
-            info = json.loads(str(f["info"]))
-        log(f"expert demonstrations from the cache {path}")
-        return demos, info | {"cache": str(path), "cached": True}
-    demos, info = train_expert(config, learner_for(config), make_env(config), log)
-    _save(path, demos, info)
+    wanted = key_values(config, "expert")
+    with locked(path):
+        if path.exists():
+            try:
+                demos, info = _load_expert(path, wanted)
+                log(f"expert demonstrations from the cache {path}")
+                return demos, info | {"cache": str(path), "cached": True}
+            except CacheEntryError as exc:
+                set_aside(path, str(exc), log)
+        demos, info = train_expert(config, learner_for(config), make_env(config), log)
+        info["key"] = wanted
+        _save(path, demos, info)
     log(f"expert demonstrations (mean return {np.mean(info['demo_returns']):.1f}) cached in {path}")
     return demos, info | {"cache": str(path), "cached": False}
 
@@ -104,15 +132,38 @@ def _save(path: Path, demos: Demonstrations, info: dict) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def _unpack(f: np.lib.npyio.NpzFile) -> Demonstrations:
-    bounds = np.cumsum(f["lengths"])[:-1]
-    return Demonstrations(np.split(f["features"], bounds), f["returns"].tolist())
+def _load_expert(path: Path, wanted: dict[str, Any]) -> tuple[Demonstrations, dict]:
+    """The demonstrations in ``path``, checked whole and against the key's field values."""
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            features, lengths, returns = f["features"], f["lengths"], f["returns"]
+            info = json.loads(str(f["info"]))
+    except Exception as exc:  # noqa: BLE001 - any unreadable file (zip, npy, JSON) is bad
+        raise CacheEntryError(f"unreadable: {type(exc).__name__}: {exc}") from None
+    if not isinstance(info, dict) or info.get("key") != wanted:
+        raise CacheEntryError("it was made for other settings than its key")
+    ok = (
+        features.ndim == 2
+        and lengths.ndim == 1
+        and returns.shape == lengths.shape
+        and np.issubdtype(lengths.dtype, np.integer)
+        and lengths.size > 0
+        and bool(np.all(lengths > 0))
+        and int(lengths.sum()) == len(features)
+    )
+    if not ok:
+        raise CacheEntryError("its arrays are inconsistent")
+    bounds = np.cumsum(lengths)[:-1]
+    return Demonstrations(np.split(features, bounds), returns.tolist()), info
 
 
 @contextlib.contextmanager
 def locked(path: Path) -> Iterator[None]:
     """An exclusive lock, so concurrent runs compute a shared part once."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path.with_suffix(".lock"), "w") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
+    fd = open_nofollow(path.with_name(path.name + ".lock"), os.O_RDWR | os.O_CREAT)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
         yield
+    finally:
+        os.close(fd)

@@ -1,27 +1,25 @@
-"""A co-design run's lifecycle: run directory, logs, progress, checkpoints, exact resume.
+"""A co-design run wired to its run directory: logs, progress, checkpoints, exact restore.
 
-``train(config, out)`` creates the run directory and runs; ``resume(out)`` continues from the
-newest valid checkpoint. Checkpoints are written at every design boundary and every
-``checkpoint_minutes`` at an episode boundary, and on SIGINT/SIGTERM before exiting. P is stored
-in append-only chunks (``buffers/P``), so a checkpoint costs the same at hour 1 and hour 60.
+Checkpoints are written at every design boundary, every ``checkpoint_minutes`` at an episode
+boundary, and on SIGINT/SIGTERM before exiting. P is stored in append-only chunks
+(``buffers/P``), so a checkpoint costs the same at hour 1 and hour 60. Each checkpoint records
+the config it was made with. Starting, resuming and sharing runs: :mod:`cosil.runs.lifecycle`.
 """
 
 from __future__ import annotations
 
-import logging
+import csv
+import json
+import shutil
 import time
-from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.loop import CoDesignRun, DesignRecord, EpisodeRecord, Hooks
-from cosil.coadapt.presets import bootstrap_config
-from cosil.runs.cache import bootstrap_dir, cached_expert, expert_cache_path, locked
-from cosil.runs.checkpoint import CheckpointManager
+from cosil.runs.cache import cached_expert
+from cosil.runs.checkpoint import CheckpointError, CheckpointManager, read_meta
 from cosil.runs.chunks import ChunkedArrayStore
 from cosil.runs.metrics import DesignLog, EpisodeLog, TBWriter
 from cosil.runs.policy_io import save_policy
@@ -30,6 +28,39 @@ from cosil.runs.rundir import RunDir
 from cosil.runs.runlog import FILE_ONLY, close_run_logger, setup_run_logger
 from cosil.runs.signals import GracefulStop
 from cosil.runs.state import restore_run, run_state
+
+
+@dataclass
+class Checkpoint:
+    """A checkpoint chosen to continue from, with every buffer chunk it needs verified."""
+
+    path: Path
+    step: int
+    state: dict[str, Any]
+    meta: dict[str, Any]
+
+
+def usable_checkpoint(run_path: Path, p_capacity: int) -> tuple[Checkpoint | None, list]:
+    """The newest checkpoint of ``run_path`` that verifies and whose P chunks (the last
+    ``p_capacity`` rows, what a restore reads) are intact; and ``(path, why)`` of each one
+    rejected on the way."""
+    manager = CheckpointManager(run_path)
+
+    def chunks_intact(step: int, tree: Any, meta: dict[str, Any]) -> None:
+        try:
+            store = ChunkedArrayStore(run_path / "buffers" / "P", meta["p_manifest"])
+            for key in ("metrics_rows", "design_rows", "config"):
+                meta[key]  # noqa: B018 - a missing record is a damaged checkpoint
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CheckpointError(f"its record is incomplete ({exc!r})") from None
+        store.verify(start=max(0, store.n_rows - p_capacity))
+
+    latest = manager.load_latest(accept=chunks_intact)
+    if latest is None:
+        return None, manager.rejected
+    step, state = latest
+    path = manager.path_for(step)
+    return Checkpoint(path, step, state, read_meta(path)), manager.rejected
 
 
 class Session:
@@ -115,44 +146,30 @@ class Session:
             "metrics_rows": self.episodes.n_rows,
             "design_rows": self.design_log.n_rows,
             "p_manifest": manifest,
+            "config": json.loads(json.dumps(self.config.to_dict())),
         }
         self.checkpoints.save(run.progress.episode, state, meta=meta)
         self.last_checkpoint = time.monotonic()
         self.logger.info(f"checkpoint at episode {run.progress.episode}", extra={FILE_ONLY: True})
 
-    def restore(self) -> bool:
-        """Load the newest valid checkpoint; False when there is none (a fresh start)."""
-        from cosil.runs.checkpoint import read_meta
-
-        latest = self.checkpoints.load_latest()
-        if latest is None:
-            return False
-        step, state = latest
-        meta = read_meta(self.checkpoints.path_for(step))
-        self.p_store = ChunkedArrayStore(self.run_dir.buffers_dir / "P", meta["p_manifest"])
-        n = meta["p_manifest"]["n_rows"]
+    def restore(self, checkpoint: Checkpoint) -> None:
+        """Continue from ``checkpoint`` (see :func:`usable_checkpoint`)."""
+        manifest = checkpoint.meta["p_manifest"]
+        self.p_store = ChunkedArrayStore(self.run_dir.buffers_dir / "P", manifest)
+        n = manifest["n_rows"]
         keep = min(n, self.run.P.capacity)
-        restore_run(self.run, state, self.p_store.load(n, start=n - keep))
-        self.episodes.truncate_to(meta["metrics_rows"])
-        self.design_log.truncate_to(meta["design_rows"])
-        self.logger.info(f"resumed from the checkpoint at episode {step}")
-        return True
+        restore_run(self.run, checkpoint.state, self.p_store.load(n, start=n - keep))
+        self.episodes.truncate_to(checkpoint.meta["metrics_rows"])
+        self.design_log.truncate_to(checkpoint.meta["design_rows"])
+        self.logger.info(f"resumed from the checkpoint at episode {checkpoint.step}")
 
-    def adopt_bootstrap(self, path: Path) -> None:
-        """Start from the shared bootstrap run at ``path`` (see cosil.runs.cache)."""
-        import csv
-        import json
-        import shutil
-
-        from cosil.runs.checkpoint import read_meta
-
-        manager = CheckpointManager(path)
-        step, state = manager.load_latest()
-        meta = read_meta(manager.path_for(step))
+    def adopt_bootstrap(self, path: Path, checkpoint: Checkpoint) -> None:
+        """Start from the shared bootstrap run at ``path`` (verified by the caller)."""
+        meta = checkpoint.meta
         store = ChunkedArrayStore(path / "buffers" / "P", meta["p_manifest"])
         n = meta["p_manifest"]["n_rows"]
         keep = min(n, self.run.P.capacity)
-        restore_run(self.run, state, store.load(n, start=n - keep), bootstrap=True)
+        restore_run(self.run, checkpoint.state, store.load(n, start=n - keep), bootstrap=True)
         with open(path / "metrics.csv", newline="") as f:
             for row in list(csv.DictReader(f))[: meta["metrics_rows"]]:
                 self.episodes.append(row)
@@ -199,76 +216,3 @@ class Session:
             self.run_dir.set_status("running", "stopped; continue with cosil resume")
         close_run_logger(self.logger)
         return designs
-
-
-def _start(run_dir: RunDir, config: CoDesignConfig, interactive: bool | None) -> Session:
-    """Continue from the newest checkpoint, else from the shared bootstrap, else afresh."""
-    resumable = bool(CheckpointManager(run_dir.path).list_valid())
-    # Before this run's logger exists: the bootstrap is a run (and a logger) of its own.
-    bootstrap = None if resumable else prepare_bootstrap(config)
-    session = Session(run_dir, config, interactive)
-    if not (resumable and session.restore()):
-        # A fresh start: drop rows an attempt killed before its first checkpoint left behind.
-        session.episodes.truncate_to(0)
-        session.design_log.truncate_to(0)
-        if bootstrap is not None:
-            session.adopt_bootstrap(bootstrap)
-    return session
-
-
-def train(config: CoDesignConfig, out: str | Path, interactive: bool | None = None) -> Session:
-    """Start a new run in ``out`` (which must not hold a run) and run it."""
-    run_dir = RunDir.create(out, config.to_dict())
-    session = _start(run_dir, config, interactive)
-    session.execute()
-    return session
-
-
-def resume(out: str | Path, interactive: bool | None = None) -> Session | None:
-    """Continue the run in ``out`` from its newest valid checkpoint; None if it is complete."""
-    run_dir = RunDir.open(out)
-    if run_dir.status == "completed":
-        logging.getLogger("cosil").info(f"{out}: the run is already complete")
-        return None
-    config = CoDesignConfig.from_dict(dict(run_dir.config))
-    session = _start(run_dir, config, interactive)
-    run_dir.record_resume(from_step=session.run.progress.episode)
-    session.execute()
-    return session
-
-
-def load_state(out: str | Path) -> dict[str, np.ndarray]:
-    """The newest checkpoint's state tree of a run (for analysis and tests)."""
-    latest = CheckpointManager(Path(out)).load_latest()
-    if latest is None:
-        raise ValueError(f"{out} has no valid checkpoint")
-    return latest[1]
-
-
-def prepare_bootstrap(config: CoDesignConfig) -> Path | None:
-    """The finished shared bootstrap run of ``config`` (computed or continued if needed)."""
-    if config.schedule.bootstrap_designs == 0 or not config.bookkeeping.share_bootstrap:
-        return None
-    path = bootstrap_dir(config)
-    with locked(path):
-        if not path.exists():
-            train(bootstrap_config(config), path, interactive=False)
-        elif RunDir.open(path).status != "completed":
-            resume(path, interactive=False)
-    return path
-
-
-def prepare_shared(config: CoDesignConfig, log: Callable[[str], None] = print) -> list[str]:
-    """Compute (or find in the cache) the expert demonstrations and the bootstrap designs of
-    ``config``, which other runs with the same robot, seed and settings reuse. Returns the
-    cache paths."""
-    paths = []
-    if config.uses_imitation:
-        path = expert_cache_path(config)
-        with locked(path):
-            cached_expert(config, log)
-        paths.append(str(path))
-    boot = prepare_bootstrap(config)
-    if boot is not None:
-        paths.append(str(boot))
-    return paths

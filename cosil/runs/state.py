@@ -89,8 +89,8 @@ def restore_run(
     run.recent.clear()
     run.recent.extend((f, r) for f, r in state["recent"])
     run.progress = Progress(**state["progress"])
-    if bootstrap:  # the bootstrap run ended there; this run goes on to its own designs
-        run.progress.done = run.progress.design_id >= run.total_designs
+    # A bootstrap run ended there, and an extended run has more designs: go on to them.
+    run.progress.done = run.progress.design_id >= run.total_designs
     run.designs = [DesignRecord(**d) for d in state["designs"]]
 
 

@@ -1,0 +1,214 @@
+"""Starting, continuing and sharing runs: ``train``, ``resume`` and the shared bootstrap.
+
+A run directory is evidence; nothing in it is rewritten behind the user's back:
+
+* one writer at a time (the run directory's lock, held for the whole run);
+* ``resume`` continues from the newest checkpoint whose file *and* buffer chunks verify,
+  falling back to the older one; with none usable it refuses (status ``failed``, the reason in
+  ``log.txt``) unless ``restart`` is asked for;
+* ``resume`` refuses a ``config.json`` that differs from the checkpoint's config, listing the
+  fields; the one deliberate change is ``designs=N`` (extend the run), recorded in meta.json;
+* cached shared parts (expert, bootstrap) are checked against what their key stands for.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cosil.coadapt.config import CoDesignConfig
+from cosil.coadapt.presets import bootstrap_config
+from cosil.runs.atomic import RunDirError, atomic_write_json
+from cosil.runs.cache import bootstrap_dir, cached_expert, key_values, locked, set_aside
+from cosil.runs.checkpoint import CheckpointManager
+from cosil.runs.rundir import RunDir
+from cosil.runs.runlog import close_run_logger
+from cosil.runs.session import Checkpoint, Session, usable_checkpoint
+
+
+def train(config: CoDesignConfig, out: str | Path, interactive: bool | None = None) -> Session:
+    """Start a new run in ``out`` (which must not hold a run) and run it."""
+    run_dir = RunDir.create(out, config.to_dict())
+    try:
+        bootstrap = prepare_bootstrap(config)
+        session = Session(run_dir, config, interactive)
+        if bootstrap is not None:
+            session.adopt_bootstrap(*bootstrap)
+        session.execute()
+        return session
+    finally:
+        run_dir.release()
+
+
+def resume(
+    out: str | Path,
+    interactive: bool | None = None,
+    *,
+    restart: bool = False,
+    designs: int | None = None,
+) -> Session | None:
+    """Continue the run in ``out`` from its newest usable checkpoint; None if it is complete.
+
+    ``restart``: start the run over when no checkpoint is usable (else that is refused).
+    ``designs``: extend the run to that many optimised designs (never fewer than it has).
+    """
+    run_dir = RunDir.open(out, writer=True)
+    try:
+        if run_dir.status == "completed" and designs is None:
+            logging.getLogger("cosil").info(f"{out}: the run is already complete")
+            return None
+        config = _config_of(run_dir, designs)
+        session = Session(run_dir, config, interactive)
+        checkpoint, rejected = usable_checkpoint(run_dir.path, session.run.P.capacity)
+        if checkpoint is None:
+            _start_over(session, rejected, restart)
+        else:
+            _check_config(run_dir, checkpoint, designs)
+            session.restore(checkpoint)
+            _extend(run_dir, session, designs)
+        run_dir.record_resume(from_step=session.run.progress.episode)
+        session.execute()
+        return session
+    finally:
+        run_dir.release()
+
+
+def _config_of(run_dir: RunDir, designs: int | None) -> CoDesignConfig:
+    try:
+        values = run_dir.config
+    except (OSError, ValueError) as exc:
+        raise RunDirError(f"{run_dir.config_path} is unreadable: {exc}", run_dir.path) from None
+    if not isinstance(values, dict):
+        raise ValueError(f"{run_dir.config_path} holds {type(values).__name__}; allowed: a dict")
+    if designs is not None:
+        values = {**values, "designs": designs}
+    return CoDesignConfig.from_dict(values)
+
+
+def _start_over(session: Session, rejected: list, restart: bool) -> None:
+    """No usable checkpoint: start afresh, if nothing would be lost or the user asked."""
+    run_dir, rows = session.run_dir, session.episodes.n_rows
+    if (rejected or rows) and not restart:
+        why = "; ".join(f"{p.name}: {reason}" for p, reason in rejected)
+        reason = (
+            f"no usable checkpoint in {run_dir.checkpoints_dir}"
+            + (f" ({why})" if why else f" and {rows} episode rows would be lost")
+            + f"; nothing was changed. `cosil resume {run_dir.path} --restart` starts it over"
+        )
+        session.logger.error(reason)
+        close_run_logger(session.logger)
+        run_dir.set_status("failed", "no usable checkpoint")
+        raise RunDirError(reason, run_dir.path)
+    if rows or rejected:
+        session.logger.warning(f"restarting from episode 0 as asked ({rows} rows dropped)")
+    session.episodes.truncate_to(0)
+    session.design_log.truncate_to(0)
+    bootstrap = prepare_bootstrap(session.config)
+    if bootstrap is not None:
+        session.adopt_bootstrap(*bootstrap)
+
+
+def config_diff(saved: dict[str, Any], current: dict[str, Any]) -> list[str]:
+    """``field: checkpoint X, config.json Y`` for every field whose values differ."""
+    keys = sorted(set(saved) | set(current))
+    return [
+        f"{k}: checkpoint {saved.get(k, '(absent)')!r}, config.json {current.get(k, '(absent)')!r}"
+        for k in keys
+        if saved.get(k) != current.get(k)
+    ]
+
+
+def _check_config(run_dir: RunDir, checkpoint: Checkpoint, designs: int | None) -> None:
+    current = json.loads(json.dumps(run_dir.config))
+    saved = dict(checkpoint.meta["config"])
+    extensions = [e.get("designs") for e in run_dir.meta.get("extensions", [])]
+    extended = bool(extensions) and current.get("designs") == extensions[-1]
+    if extended and isinstance(saved.get("designs"), int) and saved["designs"] <= extensions[-1]:
+        saved["designs"] = extensions[-1]  # extended on purpose: older checkpoints have fewer
+    diff = config_diff(saved, current)
+    if diff:
+        raise ValueError(
+            f"{run_dir.config_path} differs from the config of checkpoint {checkpoint.path.name}"
+            f" ({'; '.join(diff)}); restore config.json, or start a new run with the new "
+            f"settings (extending a run: cosil resume {run_dir.path} --designs N)"
+        )
+    if designs is not None and designs < int(current["designs"]):
+        raise ValueError(
+            f"designs = {designs} is not allowed: the run already has designs = "
+            f"{current['designs']}; --designs only extends a run"
+        )
+
+
+def _extend(run_dir: RunDir, session: Session, designs: int | None) -> None:
+    """Record ``designs`` in config.json and meta.json; the run goes on to the new total."""
+    if designs is None or designs == run_dir.config["designs"]:
+        return
+    old = run_dir.config["designs"]
+    meta = run_dir.meta
+    meta.setdefault("extensions", []).append({"designs": designs, "from": old})
+    atomic_write_json(run_dir.meta_path, meta)
+    atomic_write_json(run_dir.config_path, session.config.to_dict())
+    session.logger.info(f"extended from {old} to {designs} optimised designs, as asked")
+
+
+def load_state(out: str | Path) -> dict[str, np.ndarray]:
+    """The newest checkpoint's state tree of a run (for analysis and tests)."""
+    latest = CheckpointManager(Path(out)).load_latest()
+    if latest is None:
+        raise ValueError(f"{out} has no valid checkpoint")
+    return latest[1]
+
+
+# ----------------------------------------------------------------- shared between runs
+def prepare_bootstrap(config: CoDesignConfig) -> tuple[Path, Checkpoint] | None:
+    """The finished shared bootstrap run of ``config`` (computed, continued or rebuilt as
+    needed) and its verified final checkpoint; None when the run does not share one."""
+    if config.schedule.bootstrap_designs == 0 or not config.bookkeeping.share_bootstrap:
+        return None
+    path, want = bootstrap_dir(config), bootstrap_config(config)
+    log = logging.getLogger("cosil").warning
+    with locked(path):
+        for _attempt in range(2):
+            if not path.exists():
+                train(want, path, interactive=False)
+            try:
+                return path, _finished_bootstrap(path, want)
+            except (RunDirError, ValueError) as exc:
+                set_aside(path, str(exc), log)
+    raise RunDirError(f"the shared bootstrap {path} could not be built", path)
+
+
+def _finished_bootstrap(path: Path, want: CoDesignConfig) -> Checkpoint:
+    run_dir = RunDir.open(path)
+    try:
+        have = CoDesignConfig.from_dict(run_dir.config)
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"its config.json is unusable: {exc}") from None
+    if key_values(have, "bootstrap") != key_values(want, "bootstrap"):
+        raise ValueError("its config does not match its key")
+    if run_dir.status != "completed":
+        resume(path, interactive=False)
+    checkpoint, rejected = usable_checkpoint(path, want.schedule.buffer_capacity)
+    if checkpoint is None:
+        raise ValueError(f"no usable checkpoint ({rejected})")
+    return checkpoint
+
+
+def prepare_shared(config: CoDesignConfig, log: Callable[[str], None] = print) -> list[str]:
+    """Compute (or find in the cache) the expert demonstrations and the bootstrap designs of
+    ``config``, which other runs with the same robot, seed and settings reuse. Returns the
+    cache paths."""
+    paths = []
+    if config.uses_imitation:
+        demos, info = cached_expert(config, log)
+        paths.append(info["cache"])
+    boot = prepare_bootstrap(config)
+    if boot is not None:
+        paths.append(str(boot[0]))
+    return paths
+

@@ -1,0 +1,159 @@
+"""Resuming a run someone else may have touched: nothing it wrote is lost or silently reused.
+
+Each test copies one finished smoke run (Co-Adaptation: no expert, so it is quick) and does to
+it what a user, a crash or a colleague might: a second writer, corrupt checkpoints, a lost
+buffer chunk, an edited config.json, a poisoned cache entry.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosil.cli import main as cli_main
+from cosil.coadapt.presets import make_config
+from cosil.runs.cache import bootstrap_dir, expert_cache_path
+from cosil.runs.checkpoint import read_meta
+from cosil.runs.lifecycle import prepare_bootstrap, prepare_shared, train
+from cosil.runs.rundir import RunDir
+
+COLUMNS = slice(0, 6)  # metrics.csv without the wall time
+
+
+def smoke(cache: Path, **overrides):
+    return make_config("halfcheetah", "coadapt", "smoke", cache_dir=str(cache), **overrides)
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("finished")
+    train(smoke(tmp / "cache"), tmp / "run", interactive=False)
+    return tmp / "run"
+
+
+@pytest.fixture
+def run(finished: Path, tmp_path: Path) -> Path:
+    """A copy of the finished run, marked as interrupted so that resume has work to do."""
+    copy = tmp_path / "run"
+    shutil.copytree(finished, copy, ignore=shutil.ignore_patterns(".lock"))
+    RunDir(copy).set_status("running")
+    return copy
+
+
+def metrics(run_dir: Path) -> list[list[str]]:
+    lines = (run_dir / "metrics.csv").read_text().splitlines()
+    return [line.split(",")[COLUMNS] for line in lines]
+
+
+def checkpoints(run_dir: Path) -> list[Path]:
+    return sorted((run_dir / "checkpoints").glob("ckpt-*.cosil"))
+
+
+def test_a_second_resume_fails_at_once_naming_the_holder(run: Path) -> None:
+    held = RunDir.open(run, writer=True)
+    try:
+        other = subprocess.run(
+            [sys.executable, "-m", "cosil.cli", "resume", str(run)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        held.release()
+    assert other.returncode == 2
+    assert "another cosil process" in other.stderr and str(run) in other.stderr
+
+
+def test_with_both_checkpoints_corrupt_resume_refuses_and_changes_nothing(run, capsys) -> None:
+    for path in checkpoints(run):
+        blob = bytearray(path.read_bytes())
+        blob[len(blob) // 2] ^= 0xFF
+        path.write_bytes(bytes(blob))
+    before = {p.name: p.read_bytes() for p in (run / "metrics.csv", run / "designs.jsonl")}
+    assert cli_main(["resume", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert "no usable checkpoint" in err and "--restart" in err
+    assert all(p.name in err for p in checkpoints(run))  # each one named, with why
+    assert {p: (run / p).read_bytes() for p in before} == before
+    assert RunDir(run).status == "failed"
+    assert "no usable checkpoint" in (run / "log.txt").read_text().splitlines()[-1]
+    assert cli_main(["resume", str(run), "--restart"]) == 0  # asked for: starts over
+    assert RunDir(run).status == "completed"
+
+
+def test_a_missing_chunk_falls_back_to_the_older_checkpoint(run, finished) -> None:
+    newest = read_meta(checkpoints(run)[-1])
+    last_chunk = newest["p_manifest"]["chunks"][-1]["file"]
+    (run / "buffers" / "P" / last_chunk).unlink()  # only the newest checkpoint needs it
+    assert cli_main(["resume", str(run)]) == 0
+    log = (run / "log.txt").read_text()
+    assert f"skipping checkpoint {checkpoints(run)[-1].name}" in log and last_chunk in log
+    assert "resumed from the checkpoint at episode 6" in log
+    assert RunDir(run).status == "completed"
+    assert metrics(run) == metrics(finished)  # the last design retrained, identically
+
+
+def test_an_edited_config_is_refused_with_a_field_by_field_diff(run, capsys) -> None:
+    config = json.loads((run / "config.json").read_text())
+    config["alpha"], config["designs"] = 0.5, config["designs"] + 3
+    (run / "config.json").write_text(json.dumps(config))
+    assert cli_main(["resume", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert "alpha: checkpoint 0.2, config.json 0.5" in err and "designs: checkpoint" in err
+    assert RunDir(run).status == "running"  # refused, not failed: restoring config.json fixes it
+
+
+def test_designs_extends_a_finished_run_on_purpose(finished, tmp_path, capsys) -> None:
+    run = tmp_path / "run"
+    shutil.copytree(finished, run, ignore=shutil.ignore_patterns(".lock"))
+    designs = json.loads((run / "config.json").read_text())["designs"]
+    assert cli_main(["resume", str(run), "--designs", str(designs - 1)]) == 2
+    assert "only extends" in capsys.readouterr().err
+    assert cli_main(["resume", str(run), "--designs", str(designs + 1)]) == 0
+    rows = (run / "designs.jsonl").read_text().splitlines()
+    assert len(rows) == len((finished / "designs.jsonl").read_text().splitlines()) + 1
+    assert json.loads((run / "config.json").read_text())["designs"] == designs + 1
+    assert RunDir(run).meta["extensions"][-1] == {"designs": designs + 1, "from": designs}
+    assert cli_main(["resume", str(run)]) == 0  # complete, and config.json now agrees
+
+
+def test_a_bootstrap_of_another_seed_under_this_key_is_refused_and_rebuilt(tmp_path) -> None:
+    seed0, seed3 = smoke(tmp_path / "c", seed=0), smoke(tmp_path / "c", seed=3)
+    own = prepare_bootstrap(seed0)[0]
+    planted = bootstrap_dir(seed3)
+    shutil.copytree(own, planted, ignore=shutil.ignore_patterns(".lock"))
+    with pytest.warns(RuntimeWarning, match="does not match its key"):
+        path, checkpoint = prepare_bootstrap(seed3)
+    assert path == planted and RunDir(path).config["seed"] == 3
+    assert list(planted.parent.glob(f"{planted.name}.bad-*"))  # kept aside, not deleted
+    design = lambda p: json.loads((p / "designs.jsonl").read_text().splitlines()[0])["design"]  # noqa: E731
+    assert design(path) != design(own)
+
+
+def test_a_bootstrap_with_corrupt_checkpoints_is_rebuilt(tmp_path) -> None:
+    config = smoke(tmp_path / "c")
+    path = prepare_bootstrap(config)[0]
+    for ckpt in checkpoints(path):
+        ckpt.write_bytes(ckpt.read_bytes()[:100])
+    with pytest.warns(RuntimeWarning, match="not usable"):
+        again, checkpoint = prepare_bootstrap(config)
+    assert again == path and checkpoint.step > 0
+
+
+def test_a_truncated_expert_is_reported_set_aside_and_rebuilt(tmp_path) -> None:
+    config = make_config("halfcheetah", "cosil", "smoke", cache_dir=str(tmp_path / "c"))
+    config = config.replace(bootstrap_designs=0)
+    prepare_shared(config, log=lambda _m: None)
+    path = expert_cache_path(config)
+    good = np.load(path)["returns"].copy()
+    path.write_bytes(path.read_bytes()[:200])
+    with pytest.warns(RuntimeWarning, match="unreadable"):
+        prepare_shared(config, log=lambda _m: None)
+    np.testing.assert_array_equal(np.load(path)["returns"], good)  # rebuilt identically
+    assert list(path.parent.glob(f"{path.name}.bad-*"))
