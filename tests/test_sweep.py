@@ -23,11 +23,13 @@ from cosil.cli import main as cli_main
 from cosil.cli import sweep as sweep_cli
 from cosil.coadapt.presets import make_config
 from cosil.runs.rundir import RunDir
-from cosil.sweep import core as sweep_mod
-from cosil.sweep.core import SweepSpec, parse_seeds, plan_runs, run_sweep
-from cosil.sweep.engines import Outcome
+from cosil.sweep import SweepSpec, parse_seeds, plan, plan_runs, run_sweep, scheduler
+from cosil.sweep.jobs import Outcome
 
-ROBOTS, METHODS, SEEDS = ("halfcheetah", "walker"), ("cosil", "coadapt"), (0, 1)
+# One robot: 4 runs are enough for 2 workers to overlap and for a kill to catch one in flight;
+# 2 seeds give 2 shared-preparation groups, each with a method that needs its expert and one
+# that does not.
+ROBOTS, METHODS, SEEDS = ("walker",), ("cosil", "coadapt"), (0, 1)
 NAMES = [f"{r}-{m}-seed{s}" for r in ROBOTS for m in METHODS for s in SEEDS]
 # The smoke preset, one optimised design after the bootstrap one: every step of Algorithm 1.
 FAST = ["--designs", "1"]
@@ -35,7 +37,7 @@ FAST = ["--designs", "1"]
 
 def sweep_cmd(out: Path, *extra: str) -> list[str]:
     return [
-        sys.executable, "-m", "cosil.sweep.core",
+        sys.executable, "-m", "cosil.cli", "sweep",
         "--robots", *ROBOTS, "--methods", *METHODS, "--seeds", "0-1",
         "--preset", "smoke", *FAST, "--out", str(out), *extra,
     ]  # fmt: skip
@@ -311,8 +313,12 @@ def test_parser_builds_the_grid_and_config_overrides(tmp_path):
     assert spec.overrides == {"designs": 1, "episodes_per_design": 2}
     runs = plan_runs(spec)
     assert [r.name for r in runs][:2] == ["walker-coil-seed0", "walker-coil-seed1"]
-    assert runs[0].config.designs == 1 and runs[0].config.episodes_per_design == 2
-    assert runs[0].config.cache_dir == str(tmp_path.resolve() / ".cache")
+    cache = str(tmp_path.resolve() / ".cache")  # the sweep's, given to every run
+    wanted = make_config(
+        "walker", "coil", "smoke", 0, designs=1, episodes_per_design=2, cache_dir=cache
+    )
+    assert runs[0].config == wanted
+    assert runs[0].total_designs == 2 and runs[0].total_episodes == 4  # 1 bootstrap + 1 design
     assert runs[0].path == tmp_path.resolve() / "walker-coil-seed0"
 
 
@@ -338,7 +344,7 @@ def test_a_changed_config_is_refused_before_any_work(tmp_path):
 
 
 def test_workers_share_the_cores_without_oversubscribing(tmp_path, monkeypatch):
-    monkeypatch.setattr(sweep_mod, "_cores", lambda: 8)
+    monkeypatch.setattr(plan, "available_cores", lambda: 8)
     spec = lambda **kw: SweepSpec(["walker"], ["cosil"], [0], tmp_path, **kw)  # noqa: E731
     assert spec().resources() == (8, 1)
     assert spec(parallel=2).resources() == (2, 4)
@@ -403,7 +409,7 @@ def test_failed_runs_are_retried_up_to_the_limit_across_reruns(tmp_path, monkeyp
     spec = SweepSpec(["walker"], ["cosil", "coadapt"], [0, 1], tmp_path / "s", preset="smoke")
     spec.retries = 1
     engine = ScriptedEngine({"walker-cosil-seed0": 99, "walker-coadapt-seed1": 1})
-    monkeypatch.setattr(sweep_mod, "make_engine", lambda *a: engine)
+    monkeypatch.setattr(scheduler, "make_engine", lambda *a: engine)
     console = Console(file=open(os.devnull, "w"))  # noqa: SIM115
 
     result = run_sweep(spec, console=console, live=False)

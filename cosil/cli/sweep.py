@@ -9,8 +9,7 @@ from typing import Any
 from cosil.cli.flags import config_flags, config_overrides
 from cosil.coadapt.config import METHODS
 from cosil.coadapt.presets import ROBOT_PRESETS, SIZE_PRESETS
-from cosil.sweep.core import SweepSpec, run_sweep
-from cosil.sweep.engines import ENGINES
+from cosil.sweep import ENGINES, SweepSpec, run_sweep
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:

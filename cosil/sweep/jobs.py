@@ -1,0 +1,52 @@
+"""What the scheduler hands an engine, and what it gets back.
+
+A *job* is either one co-design run (train it, or resume it from its checkpoints) or the shared
+preparation of a group of runs (:func:`cosil.runs.session.prepare_shared`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+__all__ = ["STOP_GRACE_S", "Job", "Outcome"]
+
+#: Seconds a stopped child gets to checkpoint and exit before it is killed.
+STOP_GRACE_S = 300.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+    """One unit of work: ``kind`` is ``run`` or ``prepare``; ``payload`` is JSON-able."""
+
+    kind: str
+    name: str
+    attempt: int
+    payload: dict[str, Any]
+    log_path: str
+    result_path: str
+    cpus: int = 1
+    gpus: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Job:
+        return cls(**d)
+
+
+@dataclasses.dataclass
+class Outcome:
+    """How a job's process ended. ``returncode`` None: it never ran or its task was lost."""
+
+    returncode: int | None
+    wall_time: float
+    host: str
+    cpus: list[int] | None
+    error: str = ""
+    stopped: bool = False  #: the sweep asked it to stop
+
+    @property
+    def ok(self) -> bool:
+        return self.returncode == 0

@@ -1,0 +1,42 @@
+"""``DIR/.sweep/lock``: one sweep process per sweep directory."""
+
+from __future__ import annotations
+
+import fcntl
+import os
+from pathlib import Path
+
+from cosil.runs.atomic import RunDirError
+
+__all__ = ["SweepLock"]
+
+
+class SweepLock:
+    """An exclusive ``flock`` on ``<DIR>/.sweep/lock``, released when its process exits however
+    it exits; the file names the holder, for the message another sweep gets."""
+
+    def __init__(self, out: Path) -> None:
+        self.path = out / ".sweep" / "lock"
+        self.fd: int | None = None
+
+    def __enter__(self) -> SweepLock:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.read(fd, 200).decode(errors="replace").strip()
+            os.close(fd)
+            raise RunDirError(
+                f"another sweep is working on {self.path.parent.parent} ({holder or 'unknown'}); "
+                "wait for it or stop it first",
+                self.path,
+            ) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()} on {os.uname().nodename}\n".encode())
+        self.fd = fd
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.fd is not None:
+            os.close(self.fd)

@@ -1,0 +1,172 @@
+"""How a job's process is launched, by either engine: :func:`spawn`, a child process that
+
+- is pinned (``sched_setaffinity``) to the job's share of this node's cores before it imports
+  anything. XLA sizes its CPU thread pool from the affinity mask and OpenMP/BLAS from
+  ``OMP_NUM_THREADS`` and friends, which are set too, so parallel runs never oversubscribe the
+  cores. Cores are claimed with one ``flock`` per core (``$TMPDIR/cosil-cores-<uid>/``), handed
+  to the child, so they are free again the moment it exits, however it exits;
+- gets SIGTERM if the process that launched it dies (``PR_SET_PDEATHSIG``), so an orphan
+  checkpoints and stops instead of racing a resumed copy of itself;
+- writes its output to the job's log file in the sweep directory;
+- runs :func:`cosil.sweep.worker.worker_main`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import fcntl
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from cosil.sweep.jobs import STOP_GRACE_S, Job, Outcome
+
+__all__ = ["Running", "acquire_cores", "child_env", "execute_job", "spawn"]
+
+# Run by the child with ``python -c`` so that it executes before ``import cosil`` pulls in
+# numpy, MuJoCo and JAX (whose thread pools take the affinity mask at creation).
+_BOOT = """\
+import os, sys
+cpus = os.environ.pop("COSIL_SWEEP_CPUS", "")
+if cpus:
+    os.sched_setaffinity(0, {int(c) for c in cpus.split(",")})
+try:
+    import ctypes, signal
+    ctypes.CDLL(None).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+except Exception:
+    pass
+parent = os.environ.pop("COSIL_SWEEP_PARENT", "")
+if parent and str(os.getppid()) != parent:
+    sys.exit(75)  # the launcher died before prctl took effect
+from cosil.sweep.worker import worker_main
+sys.exit(worker_main(sys.argv[1:]))
+"""
+
+
+def _core_lock_dir() -> Path:
+    return Path(tempfile.gettempdir()) / f"cosil-cores-{os.getuid()}"
+
+
+def acquire_cores(n: int) -> tuple[list[int], list[int]]:
+    """Claim ``n`` of this process's allowed cores: ``(cores, lock fds)``, or ``([], [])``
+    when fewer than ``n`` are free (the job then runs unpinned, threads still limited)."""
+    allowed = sorted(os.sched_getaffinity(0))
+    if n >= len(allowed):
+        return [], []  # the whole node: pinning would change nothing
+    lock_dir = _core_lock_dir()
+    lock_dir.mkdir(parents=True, exist_ok=True)
+    cores: list[int] = []
+    fds: list[int] = []
+    for core in allowed:
+        fd = os.open(lock_dir / f"core-{core}.lock", os.O_RDWR | os.O_CREAT, 0o600)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        cores.append(core)
+        fds.append(fd)
+        if len(cores) == n:
+            return cores, fds
+    for fd in fds:
+        os.close(fd)
+    return [], []
+
+
+def child_env(job: Job, cores: list[int]) -> dict[str, str]:
+    """The environment of a job's process: thread limits, pinning, platform."""
+    env = dict(os.environ)
+    threads = str(job.cpus)
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        env[var] = threads
+    env["PYTHONUNBUFFERED"] = "1"
+    env["COSIL_SWEEP_PARENT"] = str(os.getpid())
+    if cores:
+        env["COSIL_SWEEP_CPUS"] = ",".join(map(str, cores))
+    if job.gpus == 0:
+        # A CPU job must not grab a GPU that happens to be visible (JAX would take 75% of it).
+        env.setdefault("JAX_PLATFORMS", "cpu")
+    elif job.gpus < 1:
+        env.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")  # GPU shared between runs
+    return env
+
+
+@dataclasses.dataclass
+class Running:
+    """A launched job's process."""
+
+    job: Job
+    proc: subprocess.Popen
+    cores: list[int]
+    started: float
+    log: Any
+    stopped: bool = False
+
+    def outcome(self) -> Outcome:
+        self.log.close()
+        return Outcome(
+            returncode=self.proc.returncode,
+            wall_time=time.time() - self.started,
+            host=socket.gethostname(),
+            cpus=self.cores or None,
+            stopped=self.stopped,
+        )
+
+    def stop(self) -> None:
+        """Ask the job to checkpoint and exit (the run's own SIGTERM handling)."""
+        self.stopped = True
+        if self.proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                self.proc.send_signal(signal.SIGTERM)
+
+
+def spawn(job: Job) -> Running:
+    """Launch the job's process (see the module docstring); returns at once."""
+    cores, fds = acquire_cores(job.cpus)
+    Path(job.log_path).parent.mkdir(parents=True, exist_ok=True)
+    log = open(job.log_path, "ab")  # noqa: SIM115 - closed by Running.outcome
+    try:
+        head = f"# {time.strftime('%Y-%m-%d %H:%M:%S')} {job.kind} {job.name} attempt {job.attempt}"
+        head += f" on {socket.gethostname()} cores {cores or 'unpinned'}\n"
+        log.write(head.encode())
+        log.flush()
+        proc = subprocess.Popen(
+            [sys.executable, "-c", _BOOT, json.dumps(job.to_dict())],
+            env=child_env(job, cores),
+            stdin=subprocess.DEVNULL,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            pass_fds=fds,  # the child holds the core locks for as long as it lives
+        )
+    except BaseException:
+        log.close()
+        raise
+    finally:
+        for fd in fds:
+            os.close(fd)
+    return Running(job, proc, cores, time.time(), log)
+
+
+def execute_job(job: Job) -> Outcome:
+    """Run ``job`` to the end in a child process (what a Ray task does)."""
+    running = spawn(job)
+    try:
+        running.proc.wait()
+    except BaseException:  # Ray's cancel arrives as KeyboardInterrupt: stop the run cleanly
+        running.stop()
+        try:
+            running.proc.wait(timeout=STOP_GRACE_S)
+        except subprocess.TimeoutExpired:
+            running.proc.kill()
+            running.proc.wait()
+        running.log.close()
+        raise
+    return running.outcome()

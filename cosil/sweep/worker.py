@@ -1,0 +1,68 @@
+"""The child side of a job: what :func:`cosil.sweep.spawn.spawn`'s process runs, then records
+in the job's result file."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+from cosil.sweep.jobs import Job
+from cosil.sweep.rundirs import clear_unstarted, forget_uncheckpointed_rows, run_dir_state
+
+__all__ = ["worker_main"]
+
+
+def _run(payload: dict[str, Any]) -> str:
+    from cosil.coadapt.config import CoDesignConfig
+    from cosil.runs.session import resume, train
+
+    path = Path(payload["run_dir"])
+    state = run_dir_state(path)
+    if state == "completed":
+        return "already completed"
+    if state == "foreign":
+        raise RuntimeError(f"{path} holds files but no config.json; it is not a cosil run")
+    if state == "new":
+        if path.exists():
+            clear_unstarted(path)
+        train(CoDesignConfig.from_dict(payload["config"]), path, interactive=False)
+        return "trained"
+    forget_uncheckpointed_rows(path)
+    resume(path, interactive=False)
+    return "resumed"
+
+
+def _prepare(payload: dict[str, Any]) -> list[str]:
+    from cosil.coadapt.config import CoDesignConfig
+    from cosil.runs.session import prepare_shared
+
+    paths: list[str] = []
+    for values in payload["configs"]:
+        # One call per distinct config of the group, in turn: whatever the first computes,
+        # the others find in the cache.
+        for p in prepare_shared(CoDesignConfig.from_dict(values)):
+            if p not in paths:
+                paths.append(p)
+    return paths
+
+
+def worker_main(argv: list[str]) -> int:
+    """Entry of a job's child process: ``argv[0]`` is the job as JSON."""
+    from cosil.runs.atomic import atomic_write_json
+
+    job = Job.from_dict(json.loads(argv[0]))
+    start = time.time()
+    result: dict[str, Any] = {"kind": job.kind, "name": job.name, "attempt": job.attempt}
+    if job.kind == "run":
+        result["action"] = _run(job.payload)
+    elif job.kind == "prepare":
+        result["paths"] = _prepare(job.payload)
+    else:
+        raise ValueError(f"job kind = {job.kind!r}; allowed: run, prepare")
+    result["wall_time"] = time.time() - start
+    Path(job.result_path).parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(job.result_path, result)
+    print(f"# done: {json.dumps(result)}", flush=True)
+    return 0
