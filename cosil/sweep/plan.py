@@ -173,11 +173,11 @@ class SweepRun:
 
     @property
     def total_designs(self) -> int:
-        return self.config.bootstrap_designs + self.config.designs
+        return self.config.schedule.bootstrap_designs + self.config.schedule.designs
 
     @property
     def total_episodes(self) -> int:
-        return self.total_designs * self.config.episodes_per_design
+        return self.total_designs * self.config.schedule.episodes_per_design
 
 
 def run_name(robot: str, method: str, seed: int) -> str:

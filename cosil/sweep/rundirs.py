@@ -12,7 +12,7 @@ from cosil.runs.atomic import TMP_SUFFIX
 __all__ = [
     "clear_unstarted",
     "episodes_done",
-    "forget_uncheckpointed_rows",
+    "has_checkpoint_files",
     "last_write",
     "read_designs",
     "run_dir_state",
@@ -20,7 +20,7 @@ __all__ = [
 ]
 
 #: What ``RunDir.create`` writes before the first episode.
-_UNSTARTED = {"config.json", "status", ".write-test"}
+_UNSTARTED = {"config.json", "status", ".write-test", ".lock"}
 
 
 def run_dir_state(path: Path) -> str:
@@ -86,17 +86,6 @@ def clear_unstarted(path: Path) -> None:
             raise RuntimeError(f"{path}: unexpected {p} in an unstarted run directory")
 
 
-def forget_uncheckpointed_rows(path: Path) -> None:
-    """Without a valid checkpoint the run restarts from episode 0: drop the rows the killed
-    attempt logged, or ``resume`` would append a second copy of them."""
-    from cosil.runs.checkpoint import CheckpointManager
-    from cosil.runs.metrics import DesignLog, EpisodeLog
-
-    manager = CheckpointManager(path)
-    if manager.list_checkpoints() and manager.load_latest() is not None:
-        return
-    for log_class, name in ((EpisodeLog, "metrics.csv"), (DesignLog, "designs.jsonl")):
-        if (path / name).exists():
-            log = log_class(path / name)
-            log.truncate_to(0)
-            log.close()
+def has_checkpoint_files(path: Path) -> bool:
+    """Whether the run wrote any checkpoint (usable or not); read-only."""
+    return any((path / "checkpoints").glob("ckpt-*.cosil"))

@@ -9,14 +9,14 @@ from pathlib import Path
 from typing import Any
 
 from cosil.sweep.jobs import Job
-from cosil.sweep.rundirs import clear_unstarted, forget_uncheckpointed_rows, run_dir_state
+from cosil.sweep.rundirs import clear_unstarted, has_checkpoint_files, run_dir_state
 
 __all__ = ["worker_main"]
 
 
 def _run(payload: dict[str, Any]) -> str:
     from cosil.coadapt.config import CoDesignConfig
-    from cosil.runs.session import resume, train
+    from cosil.runs.lifecycle import resume, train
 
     path = Path(payload["run_dir"])
     state = run_dir_state(path)
@@ -29,14 +29,15 @@ def _run(payload: dict[str, Any]) -> str:
             clear_unstarted(path)
         train(CoDesignConfig.from_dict(payload["config"]), path, interactive=False)
         return "trained"
-    forget_uncheckpointed_rows(path)
-    resume(path, interactive=False)
+    # Killed before its first checkpoint, a run can only start over (resume logs the rows it
+    # drops); with checkpoints none usable, resume refuses and the job fails with the reason.
+    resume(path, interactive=False, restart=not has_checkpoint_files(path))
     return "resumed"
 
 
 def _prepare(payload: dict[str, Any]) -> list[str]:
     from cosil.coadapt.config import CoDesignConfig
-    from cosil.runs.session import prepare_shared
+    from cosil.runs.lifecycle import prepare_shared
 
     paths: list[str] = []
     for values in payload["configs"]:
