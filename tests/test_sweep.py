@@ -349,9 +349,19 @@ def test_workers_share_the_cores_without_oversubscribing(tmp_path, monkeypatch):
     assert spec().resources() == (8, 1)
     assert spec(parallel=2).resources() == (2, 4)
     assert spec(cpus_per_run=3).resources() == (2, 3)
-    assert spec(engine="ray").resources() == (None, 1)
+    assert spec(engine="ray", address="127.0.0.1:6379").resources() == (None, 1)
     with pytest.raises(ValueError, match="address"):
         spec(address="127.0.0.1:6379")  # only with engine ray
+
+
+def test_ray_is_never_started_privately(tmp_path, monkeypatch, capsys):
+    """Ray listens on every interface, so cosil only joins a cluster its user secured."""
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    args = ["--robots", "walker", "--methods", "cosil", "--out", str(tmp_path / "s")]
+    assert cli_main(["sweep", *args, "--engine", "ray"]) == 2
+    err = capsys.readouterr().err
+    assert "address" in err and "secured" in err and "engine local" in err
+    assert not (tmp_path / "s").exists()
 
 
 # ------------------------------------------------- scheduler with a scripted engine

@@ -78,7 +78,7 @@ class RayEngine:
 
     name = "ray"
 
-    def __init__(self, address: str | None, parallel: int | None, local_cpus: int) -> None:
+    def __init__(self, address: str | None, parallel: int | None) -> None:
         try:
             import ray
         except ImportError as exc:
@@ -88,20 +88,19 @@ class RayEngine:
             ) from exc
         self.ray = ray
         address = address or os.environ.get("RAY_ADDRESS") or None
+        if not address:
+            # Ray's processes listen on every network interface (2.61: even with a loopback
+            # node address), so cosil never starts a Ray instance of its own.
+            raise ValueError(
+                "engine = 'ray' needs a Ray cluster you started and secured: give --address "
+                "HEAD_IP:PORT (or set RAY_ADDRESS); on one machine use --engine local"
+            )
         try:
-            if address:
-                ray.init(address=address, log_to_driver=False, logging_level="WARNING")
-            else:
-                ray.init(
-                    num_cpus=local_cpus,
-                    include_dashboard=False,
-                    log_to_driver=False,
-                    logging_level="WARNING",
-                    _node_ip_address="127.0.0.1",  # a private instance: loopback only
-                )
+            ray.init(address=address, log_to_driver=False, logging_level="WARNING")
         except (ConnectionError, RuntimeError, TimeoutError) as exc:
-            where = f"the Ray cluster at {address}" if address else "a local Ray instance"
-            raise ValueError(f"address: cannot connect to {where}: {exc}") from exc
+            raise ValueError(
+                f"address: cannot connect to the Ray cluster at {address}: {exc}"
+            ) from exc
         self.address = address
         self.parallel = parallel
         self.refs: dict[Any, Job] = {}
@@ -162,9 +161,7 @@ class RayEngine:
         self.ray.shutdown()
 
 
-def make_engine(
-    engine: str, parallel: int | None, address: str | None, local_cpus: int
-) -> LocalEngine | RayEngine:
+def make_engine(engine: str, parallel: int | None, address: str | None) -> LocalEngine | RayEngine:
     if engine == "local":
         return LocalEngine(parallel or 1)
-    return RayEngine(address, parallel, local_cpus)
+    return RayEngine(address, parallel)

@@ -111,6 +111,11 @@ class SweepSpec:
             raise ValueError(f"engine: {self.engine!r} is not allowed; choose from {list(ENGINES)}")
         if self.address and self.engine != "ray":
             raise ValueError(f"address: {self.address!r} is only allowed with engine ray")
+        if self.engine == "ray" and not (self.address or os.environ.get("RAY_ADDRESS")):
+            raise ValueError(
+                "address: engine ray needs the address of a Ray cluster you started and "
+                "secured (--address HEAD_IP:PORT or RAY_ADDRESS); on one machine use engine local"
+            )
         for name in ("parallel", "cpus_per_run"):
             value = getattr(self, name)
             if value is not None and value < 1:

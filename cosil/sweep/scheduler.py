@@ -117,7 +117,7 @@ class _Sweep:
     # -- the loop ---------------------------------------------------------------------
     def execute(self) -> SweepResult:
         # The engine first: a missing Ray or an unreachable cluster fails before any record.
-        engine = make_engine(self.spec.engine, self.parallel, self.spec.address, available_cores())
+        engine = make_engine(self.spec.engine, self.parallel, self.spec.address)
         try:
             return self._execute(engine)
         finally:
