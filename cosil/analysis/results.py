@@ -225,10 +225,26 @@ def _read_design_lines(path: Path) -> list[dict[str, Any]]:
     for n, line in enumerate(_whole_lines(path), 1):
         if line.strip():
             try:
-                records.append(json.loads(line))
+                record = json.loads(line)
             except json.JSONDecodeError as exc:
                 raise ValueError(f"{path} line {n}: not JSON ({exc})") from exc
+            _check_design_record(record, path, n)
+            records.append(record)
     return records
+
+
+def _check_design_record(record: Any, path: Path, n: int) -> None:
+    """A design record is an object with an integer ``design_id`` and a list of numbers."""
+    if not isinstance(record, dict):
+        raise ValueError(f"{path} line {n}: a {type(record).__name__}; allowed: a JSON object")
+    did, design = record.get("design_id"), record.get("design")
+    if not isinstance(did, int) or isinstance(did, bool) or did < 0:
+        raise ValueError(f"{path} line {n}: design_id = {did!r}; allowed: an integer >= 0")
+    numbers = isinstance(design, list) and all(
+        isinstance(x, int | float) and not isinstance(x, bool) for x in design
+    )
+    if not numbers or not design:
+        raise ValueError(f"{path} line {n}: design = {design!r}; allowed: a list of numbers")
 
 
 def _join_design(

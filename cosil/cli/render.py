@@ -5,10 +5,14 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from cosil.cli.sizes import pixels
+
 
 def run(args: argparse.Namespace) -> int:
+    from cosil.cli.sizes import check_out_file
     from cosil.envs.render import render_design, save_png
 
+    check_out_file(args.out, "--out", suffixes=(".png",))
     frame = render_design(args.robot, args.design, width=args.width, height=args.height)
     save_png(args.out, frame)
     print(f"wrote {args.out}")
@@ -20,6 +24,6 @@ def add_parser(subparsers: Any, robots: list[str]) -> None:
     render.add_argument("robot", choices=robots)
     render.add_argument("--design", type=float, nargs="+", default=None)
     render.add_argument("--out", required=True, help="PNG file to write")
-    render.add_argument("--width", type=int, default=480)
-    render.add_argument("--height", type=int, default=480)
+    render.add_argument("--width", type=pixels, default=480, help="image width (16-8192)")
+    render.add_argument("--height", type=pixels, default=480, help="image height (16-8192)")
     render.set_defaults(run=run)

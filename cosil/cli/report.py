@@ -8,12 +8,13 @@ import time
 from typing import Any
 
 from cosil.analysis.report import build_report
-from cosil.cli.sizes import frame_size
+from cosil.cli.sizes import check_out_dir, frame_size
 from cosil.runs.atomic import RunDirError
 
 
 def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
+    check_out_dir(args.out, "--out")
     try:
         report = build_report(
             args.dirs,

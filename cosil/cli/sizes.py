@@ -1,9 +1,12 @@
-"""Argument types shared by the commands."""
+"""Argument types and output-path checks shared by the commands."""
 
 from __future__ import annotations
 
 import argparse
+import os
 import re
+from collections.abc import Sequence
+from pathlib import Path
 
 
 def frame_size(text: str) -> tuple[int, int]:
@@ -11,3 +14,37 @@ def frame_size(text: str) -> tuple[int, int]:
     if not m or int(m[1]) < 16 or int(m[2]) < 16:
         raise argparse.ArgumentTypeError(f"size = {text!r}; allowed: WIDTHxHEIGHT, each >= 16")
     return int(m[1]), int(m[2])
+
+
+def pixels(text: str) -> int:
+    """An image side in pixels: 16 to 8192."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 16 <= value <= 8192:
+        raise argparse.ArgumentTypeError(f"{text!r}; allowed: an integer from 16 to 8192")
+    return value
+
+
+def check_out_dir(out: str | os.PathLike[str], flag: str) -> None:
+    """``out`` is (or can be created as) a writable directory: else a ValueError naming it."""
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{flag} {path} exists and is not a directory; choose a directory")
+    parent = next((p for p in (path, *path.parents) if p.exists()), Path("."))
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise ValueError(f"{flag} {path}: {parent} is not a writable directory")
+
+
+def check_out_file(out: str | os.PathLike[str], flag: str, suffixes: Sequence[str]) -> None:
+    """``out`` names a file with one of ``suffixes`` in an existing, writable directory."""
+    path = Path(out)
+    if path.suffix.lower() not in suffixes:
+        raise ValueError(f"{flag} {path}: allowed file types {list(suffixes)}")
+    if path.is_dir():
+        raise ValueError(f"{flag} {path} is a directory; name a file")
+    if not path.parent.is_dir():
+        raise ValueError(f"{flag} {path}: the directory {path.parent} does not exist")
+    if not os.access(path.parent, os.W_OK | os.X_OK):
+        raise ValueError(f"{flag} {path}: the directory {path.parent} is not writable")

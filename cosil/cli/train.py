@@ -71,7 +71,7 @@ def add_parsers(subparsers: Any, robots: list[str]) -> None:
     resume.add_argument(
         "--restart",
         action="store_true",
-        help="when no checkpoint is usable, start the run over from episode 0 "
-        "(without it, resume refuses and changes nothing)",
+        help="start the run over from episode 0, dropping its rows (for a run with no usable "
+        "checkpoint, which resume otherwise refuses, changing nothing)",
     )
     resume.set_defaults(run=run_resume)

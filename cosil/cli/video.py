@@ -8,12 +8,13 @@ from typing import Any
 
 from cosil.analysis import results
 from cosil.analysis.results import discover_runs, load_run, resolve_design
-from cosil.cli.sizes import frame_size
+from cosil.cli.sizes import check_out_file, frame_size
 
 
 def run(args: argparse.Namespace) -> int:
     from cosil.analysis.video import record_video
 
+    check_out_file(args.out, "--out", suffixes=(".mp4", ".gif"))
     dirs = discover_runs([args.dir])
     if len(dirs) != 1 or Path(dirs[0]).resolve() != Path(args.dir).resolve():
         raise ValueError(

@@ -8,6 +8,7 @@ import jax
 import numpy as np
 
 from cosil.agents import ReplayBuffer, SACState
+from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.learner import Learner
 from cosil.coadapt.rollout import Episode, run_episode
 from cosil.envs.base import CoDesignEnv
@@ -101,3 +102,12 @@ def policy_episode(env: CoDesignEnv, learner: Learner, agent: SACState, max_step
     """An episode of the deterministic policy (no learning): recording demonstrations."""
     key = np.zeros(2, np.uint32)
     return run_episode(env, lambda obs, _t: learner.act(agent, obs, key, True), max_steps)
+
+
+def buffer_bytes(config: CoDesignConfig, obs_dim: int, act_dim: int, feat_dim: int) -> int:
+    """Memory the run's transition buffers take (P, C and the expert's), float32 columns."""
+    row = 4 * (2 * obs_dim + act_dim + 2 + 2 * feat_dim)
+    s = config.schedule
+    per_design = max(s.episodes_per_design * s.max_episode_steps, config.sac.batch_size)
+    expert = min(config.imitation.expert_episodes * s.max_episode_steps, s.buffer_capacity)
+    return row * (s.buffer_capacity + per_design + (expert if config.uses_imitation else 0))

@@ -40,8 +40,19 @@ def validate(values: dict[str, Any], leaves: Sequence[Leaf]) -> None:
     for leaf in leaves:
         reason = type_error(leaf, values[leaf.name])
         need(reason is None, leaf.name, str(reason))
+        _sane_number(values[leaf.name], leaf.name, need)
     _ranges(values, need)
     _method(values, need)
+
+
+def _sane_number(x: Any, name: str, need: Any) -> None:
+    """No field is inf/nan, and no integer is so large that numpy or JAX overflow on it."""
+    items = x if isinstance(x, tuple | list) else (x,)
+    for item in items:
+        if isinstance(item, float):
+            need(math.isfinite(item), name, "it must be a finite number")
+        elif isinstance(item, int) and not isinstance(item, bool):
+            need(abs(item) < 2**53, name, "it must be below 2**53")
 
 
 def _finite(x: Any) -> bool:
@@ -64,6 +75,7 @@ def _ranges(v: dict[str, Any], need: Any) -> None:
     need(0.0 < v["score_top_fraction"] <= 1.0, "score_top_fraction", "it must be in (0, 1]")
     need(0.0 < v["cmaes_sigma0"] <= 1.0, "cmaes_sigma0", "it must be in (0, 1]")
     need(0.0 < v["tau"] <= 1.0, "tau", "it must be in (0, 1]")
+    need(v["seed"] < 2**32, "seed", "it must be in [0, 2**32)")
     need(0.0 <= v["gamma"] < 1.0, "gamma", "it must be in [0, 1)")
     need(all(0 <= b < 1 for b in v["sail_betas"]), "sail_betas", "two numbers in [0, 1)")
     need(v["log_std_min"] < v["log_std_max"], "log_std_min", "it must be < log_std_max")

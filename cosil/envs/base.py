@@ -216,8 +216,13 @@ class CoDesignEnv(MujocoSimEnv):
         raise NotImplementedError
 
     # ----------------------------------------------------------------------- design handling
+    #: Relative tolerance at the design bounds: a bound such as 0.2 x 0.2 = 0.04000000000000001
+    #: must accept the 0.04 a user reads off a report, and is then clipped onto the bound.
+    BOUND_RTOL = 1e-9
+
     def validate_design(self, design: Any) -> NDArray[np.float64]:
-        """The design as a float64 vector, or ValueError naming robot, index, value and bound."""
+        """The design as a float64 vector, or ValueError naming robot, index, value and bound.
+        Values within ``BOUND_RTOL`` (relative) of a bound count as on it."""
         xi = np.asarray(design, dtype=np.float64)
         d = len(self.design_names)
         if xi.ndim != 1 or xi.size != d:
@@ -225,15 +230,16 @@ class CoDesignEnv(MujocoSimEnv):
                 f"{self.robot}: a design has {d} values {self.design_names}, got shape {xi.shape}"
             )
         low, high = self.design_space.low, self.design_space.high
+        slack = self.BOUND_RTOL * np.maximum(np.abs(low), np.abs(high))
         for i, v in enumerate(xi):
             if not np.isfinite(v):
                 raise ValueError(f"{self.robot}: design[{i}] ({self.design_names[i]}) is {v}")
-            if not low[i] <= v <= high[i]:
+            if not low[i] - slack[i] <= v <= high[i] + slack[i]:
                 raise ValueError(
                     f"{self.robot}: design[{i}] ({self.design_names[i]}) = {v:.6g} is outside "
                     f"its bounds [{low[i]:.6g}, {high[i]:.6g}]"
                 )
-        return xi
+        return np.clip(xi, low, high)
 
     def set_design(self, design: Any) -> None:
         """Rebuild the model for ``design``; call ``reset()`` before the next step."""

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import json
 import logging
+import os
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -22,17 +24,54 @@ from typing import Any
 import numpy as np
 
 from cosil.coadapt.config import CoDesignConfig
+from cosil.coadapt.learner import make_env
+from cosil.coadapt.online import buffer_bytes
 from cosil.coadapt.presets import bootstrap_config
-from cosil.runs.atomic import RunDirError, atomic_write_json
-from cosil.runs.cache import bootstrap_dir, cached_expert, key_values, locked, set_aside
+from cosil.runs.atomic import RunDirError, atomic_write_json, describe_os_error
+from cosil.runs.cache import (
+    bootstrap_dir,
+    cache_dir,
+    cached_expert,
+    key_values,
+    locked,
+    set_aside,
+)
 from cosil.runs.checkpoint import CheckpointManager
 from cosil.runs.rundir import RunDir
 from cosil.runs.runlog import close_run_logger
 from cosil.runs.session import Checkpoint, Session, usable_checkpoint
 
 
+def preflight(config: CoDesignConfig) -> None:
+    """Refuse, before any directory or work, what cannot succeed: buffers larger than this
+    machine's memory, a cache directory that is not a writable directory."""
+    env = make_env(config)
+    dims = env.observation_space.shape[0], env.action_space.shape[0], env.feature_dim
+    need = buffer_bytes(config, *dims)
+    have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    if need > have:
+        raise ValueError(
+            f"buffer_capacity = {config.schedule.buffer_capacity} is not allowed here: the "
+            f"transition buffers would take {need / 2**30:.1f} GiB and this machine has "
+            f"{have / 2**30:.1f} GiB; choose at most about "
+            f"{int(config.schedule.buffer_capacity * have / need * 0.8)}"
+        )
+    cache = cache_dir(config)
+    if cache.exists() and not cache.is_dir():
+        raise ValueError(f"cache_dir = {str(cache)!r} is not allowed: it is not a directory")
+    try:  # the cache is created now anyway; a run directory only once this passed
+        cache.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=cache).close()
+    except OSError as exc:
+        raise ValueError(
+            f"cache_dir = {str(cache)!r} is not allowed: {describe_os_error(exc)}; "
+            "choose a writable directory"
+        ) from None
+
+
 def train(config: CoDesignConfig, out: str | Path, interactive: bool | None = None) -> Session:
     """Start a new run in ``out`` (which must not hold a run) and run it."""
+    preflight(config)
     run_dir = RunDir.create(out, config.to_dict())
     try:
         bootstrap = prepare_bootstrap(config)
@@ -54,7 +93,8 @@ def resume(
 ) -> Session | None:
     """Continue the run in ``out`` from its newest usable checkpoint; None if it is complete.
 
-    ``restart``: start the run over when no checkpoint is usable (else that is refused).
+    ``restart``: start the run over from episode 0 (asked for: e.g. no checkpoint is usable,
+    which is otherwise refused).
     ``designs``: extend the run to that many optimised designs (never fewer than it has).
     """
     run_dir = RunDir.open(out, writer=True)
@@ -63,8 +103,11 @@ def resume(
             logging.getLogger("cosil").info(f"{out}: the run is already complete")
             return None
         config = _config_of(run_dir, designs)
+        preflight(config)
         session = Session(run_dir, config, interactive)
-        checkpoint, rejected = usable_checkpoint(run_dir.path, session.run.P.capacity)
+        checkpoint, rejected = None, []
+        if not restart:
+            checkpoint, rejected = usable_checkpoint(run_dir.path, session.run.P.capacity)
         if checkpoint is None:
             _start_over(session, rejected, restart)
         else:
@@ -87,7 +130,10 @@ def _config_of(run_dir: RunDir, designs: int | None) -> CoDesignConfig:
         raise ValueError(f"{run_dir.config_path} holds {type(values).__name__}; allowed: a dict")
     if designs is not None:
         values = {**values, "designs": designs}
-    return CoDesignConfig.from_dict(values)
+    try:
+        return CoDesignConfig.from_dict(values)
+    except ValueError as exc:
+        raise ValueError(f"{run_dir.config_path}: {exc}") from None
 
 
 def _start_over(session: Session, rejected: list, restart: bool) -> None:
@@ -104,7 +150,7 @@ def _start_over(session: Session, rejected: list, restart: bool) -> None:
         close_run_logger(session.logger)
         run_dir.set_status("failed", "no usable checkpoint")
         raise RunDirError(reason, run_dir.path)
-    if rows or rejected:
+    if rows:
         session.logger.warning(f"restarting from episode 0 as asked ({rows} rows dropped)")
     session.episodes.truncate_to(0)
     session.design_log.truncate_to(0)
@@ -211,4 +257,3 @@ def prepare_shared(config: CoDesignConfig, log: Callable[[str], None] = print) -
     if boot is not None:
         paths.append(str(boot[0]))
     return paths
-

@@ -18,6 +18,7 @@ from typing import Any
 
 from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.loop import CoDesignRun, DesignRecord, EpisodeRecord, Hooks
+from cosil.runs.atomic import RunDirError
 from cosil.runs.cache import cached_expert
 from cosil.runs.checkpoint import CheckpointError, CheckpointManager, read_meta
 from cosil.runs.chunks import ChunkedArrayStore
@@ -154,6 +155,14 @@ class Session:
 
     def restore(self, checkpoint: Checkpoint) -> None:
         """Continue from ``checkpoint`` (see :func:`usable_checkpoint`)."""
+        for log, key in ((self.episodes, "metrics_rows"), (self.design_log, "design_rows")):
+            if log.n_rows < checkpoint.meta[key]:
+                raise RunDirError(
+                    f"{log.path} has {log.n_rows} rows but checkpoint {checkpoint.path.name} "
+                    f"counts {checkpoint.meta[key]}: rows the run wrote were deleted; restore "
+                    f"the file, or start over with cosil resume {self.run_dir.path} --restart",
+                    log.path,
+                )
         manifest = checkpoint.meta["p_manifest"]
         self.p_store = ChunkedArrayStore(self.run_dir.buffers_dir / "P", manifest)
         n = manifest["n_rows"]
