@@ -12,9 +12,19 @@ from cosil.coadapt.presets import make_config
 from cosil.runs.cache import cached_expert, expert_cache_path
 
 
-def smoke(robot: str, method: str, tmp_path, **overrides):
-    config = make_config(robot, method, "smoke", cache_dir=str(tmp_path / "cache"), **overrides)
-    quiet = lambda _msg: None  # noqa: E731
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    """One expert cache for the module: each robot's expert is trained once (its cache key
+    does not depend on the method or the run sizes the tests vary)."""
+    return tmp_path_factory.mktemp("cache")
+
+
+def quiet(_msg: str) -> None:
+    pass
+
+
+def smoke(robot: str, method: str, cache, **overrides):
+    config = make_config(robot, method, "smoke", cache_dir=str(cache), **overrides)
     return CoDesignRun(config, Hooks(log=quiet, expert=lambda: cached_expert(config, quiet)))
 
 
@@ -25,11 +35,15 @@ def leaves_equal(a, b) -> bool:
     )
 
 
-@pytest.mark.parametrize("method", METHODS)
-@pytest.mark.parametrize("robot", ["halfcheetah", "walker", "humanoid", "go1"])
-def test_smoke_preset_runs_end_to_end(robot, method, tmp_path):
+@pytest.mark.parametrize(
+    "robot, method",
+    [("halfcheetah", m) for m in METHODS] + [(r, "cosil") for r in ("walker", "humanoid", "go1")],
+)
+def test_smoke_preset_runs_end_to_end(robot, method, cache):
+    # Every method on one robot, every robot with CoSIL: the methods differ only in their
+    # config, the robots only in their environment.
     episodes = []
-    run = smoke(robot, method, tmp_path)
+    run = smoke(robot, method, cache)
     run.hooks.episode = episodes.append
     designs = run.run()
     c = run.config
@@ -54,7 +68,7 @@ def test_smoke_preset_runs_end_to_end(robot, method, tmp_path):
 
 
 def test_coadapt_never_builds_imitation_parts(tmp_path):
-    run = smoke("halfcheetah", "coadapt", tmp_path)
+    run = smoke("halfcheetah", "coadapt", tmp_path / "cache")  # its own cache: none is made
     run.run()
     assert not run.learner.use_il
     assert run.individual.sail is None and run.D is None and run.expert is None
@@ -62,26 +76,27 @@ def test_coadapt_never_builds_imitation_parts(tmp_path):
     assert not expert_cache_path(run.config).exists()  # no expert was trained
 
 
-def test_no_update_methods_keep_the_initial_demonstrations(tmp_path):
-    for method in ("cosil-no-update", "coil"):
-        run = smoke("halfcheetah", method, tmp_path)
-        run.run()
-        with np.load(expert_cache_path(run.config)) as cached:
-            np.testing.assert_array_equal(run.D.returns, cached["returns"])
-        assert run.demo_replacements == 0
-
-
-def test_cosil_replaces_worse_demonstrations_with_own_episodes(tmp_path):
-    run = smoke("halfcheetah", "cosil", tmp_path)
-    run.D, run.expert = cached_expert(run.config, lambda _m: None)
+@pytest.mark.parametrize("method", ["cosil-no-update", "coil", "cosil"])
+def test_only_cosil_replaces_the_demonstrations_by_better_own_episodes(method, cache):
+    run = smoke("halfcheetah", method, cache)
+    run.D, run.expert = cached_expert(run.config, quiet)
     run.D.returns[:] = -1e9  # every own episode is better than these demonstrations
+    initial = [e.copy() for e in run.D.episodes]
     run.run()
-    assert run.demo_replacements > 0
-    assert np.sum(run.D.returns > -1e9) == run.demo_replacements
+    kept = [any(np.array_equal(e, d) for d in initial) for e in run.D.episodes]
+    if method == "cosil":
+        assert run.demo_replacements > 0
+        assert np.sum(run.D.returns > -1e9) == run.demo_replacements
+        assert kept.count(False) == run.demo_replacements
+    else:  # the no-update methods keep D^E as it was, though every own episode beats it
+        assert run.demo_replacements == 0
+        np.testing.assert_array_equal(run.D.returns, -1e9)
+        assert len(run.D.episodes) == len(initial)
+        assert all(np.array_equal(a, b) for a, b in zip(run.D.episodes, initial, strict=True))
 
 
-def test_design_change_reinitialises_the_individual_from_the_population(tmp_path):
-    run = smoke("walker", "cosil", tmp_path)
+def test_design_change_reinitialises_the_individual_from_the_population(cache):
+    run = smoke("walker", "cosil", cache)
     trained, seen = [], []
     run.hooks.design = lambda record, policy: trained.append(policy)
 
@@ -106,14 +121,14 @@ def test_design_change_reinitialises_the_individual_from_the_population(tmp_path
     assert all(copied and not same and not same_key for copied, same, same_key in seen)
 
 
-def test_each_own_episode_is_offered_to_the_demonstrations_once(tmp_path):
+def test_each_own_episode_is_offered_to_the_demonstrations_once(cache):
     # E a multiple of demo_update_every: the last periodic update coincides with the design
     # change, where the same recent episodes must not be offered again (D would hold copies).
     run = smoke(
-        "halfcheetah", "cosil", tmp_path,
+        "halfcheetah", "cosil", cache,
         episodes_per_design=4, demo_update_every=2, demo_candidates=2, demo_update_fraction=0.5,
     )  # fmt: skip
-    run.D, run.expert = cached_expert(run.config, lambda _m: None)
+    run.D, run.expert = cached_expert(run.config, quiet)
     run.D.returns[:] = -1e9
     offered, update = [], run.D.update
 
@@ -129,8 +144,8 @@ def test_each_own_episode_is_offered_to_the_demonstrations_once(tmp_path):
     assert not any(np.array_equal(a, b) for i, a in enumerate(stored) for b in stored[i + 1 :])
 
 
-def test_population_updates_use_a_pretrained_sail_critic(tmp_path):
-    run = smoke("walker", "cosil", tmp_path)
+def test_population_updates_use_a_pretrained_sail_critic(cache):
+    run = smoke("walker", "cosil", cache)
     initial = jax.tree_util.tree_map(np.array, run.individual.sail)
     calls, population_updates = [], run.learner.population_updates
 
@@ -147,8 +162,8 @@ def test_population_updates_use_a_pretrained_sail_critic(tmp_path):
     assert calls == [(True, False)] * (run.total_designs - 1)
 
 
-def test_optimised_design_beats_random_designs_on_the_surrogate(tmp_path):
-    run = smoke("halfcheetah", "cosil", tmp_path, pso_particles=200, pso_iterations=60)
+def test_optimised_design_beats_random_designs_on_the_surrogate(cache):
+    run = smoke("halfcheetah", "cosil", cache, pso_particles=200, pso_iterations=60)
     run.run()
     objective = run.surrogate()
     design, phase, info = run.optimise_design(objective)
@@ -161,8 +176,8 @@ def test_optimised_design_beats_random_designs_on_the_surrogate(tmp_path):
     assert np.all(design >= space.low) and np.all(design <= space.high)
 
 
-def test_alternating_random_designs(tmp_path):
-    run = smoke("halfcheetah", "coadapt", tmp_path, designs=3, alternate_random=True)
+def test_alternating_random_designs(cache):
+    run = smoke("halfcheetah", "coadapt", cache, designs=3, alternate_random=True)
     phases = [d.phase for d in run.run()]
     assert phases == ["bootstrap", "optimised", "random", "optimised"]
     assert [d.optimiser is None for d in run.designs] == [True, False, True, False]
@@ -185,8 +200,8 @@ def test_bad_config_values_name_field_value_and_allowed(field, value, message):
         make_config("walker", "cosil", "smoke", **{field: value})
 
 
-def test_reward_normalisation_options_reach_both_streams(tmp_path):
-    run = smoke("walker", "cosil", tmp_path, reward_norm_scale=10.0, reward_norm_shift=1.0)
+def test_reward_normalisation_options_reach_both_streams(cache):
+    run = smoke("walker", "cosil", cache, reward_norm_scale=10.0, reward_norm_shift=1.0)
     for norm in (run.learner.sac.rl_norm, run.learner.sac.il_norm):
         assert (norm.mode, norm.scale, norm.shift) == ("running", 10.0, 1.0)
 

@@ -1,4 +1,5 @@
-"""Runs that survive: SIGKILL anywhere, SIGTERM, corrupt checkpoints, refusing to overwrite."""
+"""Runs that survive: SIGKILL anywhere (and at chosen points: expert, bootstrap, checkpoint
+write), SIGTERM, corrupt checkpoints, refusing to overwrite."""
 
 from __future__ import annotations
 
@@ -15,6 +16,8 @@ import pytest
 
 from cosil.coadapt.presets import make_config
 from cosil.runs.atomic import TMP_SUFFIX
+from cosil.runs.cache import bootstrap_dir, expert_cache_path
+from cosil.runs.checkpoint import verify
 from cosil.runs.session import load_state, resume, train
 
 ROBOT, METHOD = "halfcheetah", "cosil"
@@ -166,3 +169,151 @@ def test_unwritable_output_fails_before_any_work(tmp_path):
     )
     assert result.returncode != 0
     assert str(target) in result.stderr and "Traceback" not in result.stderr
+
+
+# ------------------------------------------------------------- kills that are made to fire
+
+#: Run in the child instead of ``python -m cosil.cli``: it patches one point of the code to
+#: write the marker file and hang there, so the parent's SIGKILL lands exactly at that point.
+#: COSIL_KILL_AT: ``expert`` (mid-episode of the expert's training), ``bootstrap`` (mid-episode
+#: of the shared bootstrap run) or ``checkpoint`` (a checkpoint of the run directory written to
+#: its temporary file, fsynced, not yet renamed); COSIL_KILL_N: at which episode/checkpoint.
+KILL_CHILD = r"""
+import os, sys, time
+from pathlib import Path
+
+at, n = os.environ["COSIL_KILL_AT"], int(os.environ["COSIL_KILL_N"])
+marker = Path(os.environ["COSIL_KILL_MARKER"])
+
+
+def hang(what):
+    marker.write_text(what)
+    time.sleep(600)
+    os._exit(3)  # the parent kills long before
+
+
+class HangingEnv:  # hangs in the middle of an episode, at its 10th step
+    def __init__(self, env):
+        self._env, self._steps = env, 0
+
+    def __getattr__(self, name):
+        return getattr(self._env, name)
+
+    def step(self, action):
+        self._steps += 1
+        if self._steps == 10:
+            hang(f"{at} episode {n} step 10")
+        return self._env.step(action)
+
+
+if at in ("expert", "bootstrap"):
+    import cosil.coadapt.expert as expert_module
+    import cosil.coadapt.loop as loop_module
+
+    module = expert_module if at == "expert" else loop_module
+    real_episode, calls = module.train_episode, [0]
+
+    def train_episode(env, learner, *args, **kwargs):
+        if at == "expert" or learner.config.designs == 0:  # the bootstrap run has no designs
+            calls[0] += 1
+            if calls[0] == n:
+                env = HangingEnv(env)
+        return real_episode(env, learner, *args, **kwargs)
+
+    module.train_episode = train_episode
+else:
+    import cosil.runs.atomic as atomic
+
+    checkpoints, renames = Path(os.environ["COSIL_KILL_DIR"]).resolve() / "checkpoints", [0]
+
+    class Os:  # atomic's view of os, with the rename of a run checkpoint intercepted
+        def __getattr__(self, name):
+            return getattr(os, name)
+
+        @staticmethod
+        def replace(src, dst):
+            if Path(dst).resolve().parent == checkpoints:
+                renames[0] += 1
+                if renames[0] == n:
+                    hang(f"{src} -> {dst}")
+            return os.replace(src, dst)
+
+    atomic.os = Os()
+
+from cosil.cli import main
+
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def kill_at(point: str, n: int, run_dir: Path, cache: Path, tmp_path: Path) -> str:
+    """Train in a child that hangs at ``point``; SIGKILL it there. Returns the marker text."""
+    marker = tmp_path / f"killed-{point}"
+    env = {
+        **os.environ,
+        "COSIL_KILL_AT": point,
+        "COSIL_KILL_N": str(n),
+        "COSIL_KILL_MARKER": str(marker),
+        "COSIL_KILL_DIR": str(run_dir),
+    }
+    args = ["train", ROBOT, "--method", METHOD, *FLAGS, "--out", str(run_dir)]
+    proc = subprocess.Popen(
+        [sys.executable, "-c", KILL_CHILD, *args, "--cache-dir", str(cache)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+    try:
+        while not marker.exists() and proc.poll() is None:
+            time.sleep(0.01)
+        assert marker.exists(), f"never reached {point}:\n{proc.communicate()[0].decode()}"
+        proc.kill()
+    finally:
+        proc.kill()
+        proc.communicate(timeout=120)
+    assert proc.returncode == -signal.SIGKILL  # killed there, not exited
+    return marker.read_text()
+
+
+def resume_and_compare(reference: Path, run_dir: Path) -> None:
+    resume(run_dir, interactive=False)
+    assert (run_dir / "status").read_text().startswith("completed")
+    assert_same_results(reference, run_dir)
+
+
+def test_sigkill_during_the_expert_training_then_resume(reference, tmp_path):
+    cache, run_dir = tmp_path / "cache", tmp_path / "run"
+    kill_at("expert", 2, run_dir, cache, tmp_path)  # the expert's second episode
+    cfg = make_config(ROBOT, METHOD, "smoke", cache_dir=str(cache), checkpoint_minutes=1e-6)
+    assert not expert_cache_path(cfg).exists()  # no half-trained expert was cached
+    assert (bootstrap_dir(cfg) / "status").read_text().startswith("completed")
+    # The run had adopted the bootstrap (3 episodes, a checkpoint); the expert comes next.
+    assert metric_rows(run_dir) == 3 and list((run_dir / "checkpoints").glob("ckpt-*.cosil"))
+    resume_and_compare(reference, run_dir)
+    assert expert_cache_path(cfg).exists()
+
+
+def test_sigkill_during_the_shared_bootstrap_run_then_resume(reference, tmp_path):
+    cache, run_dir = tmp_path / "cache", tmp_path / "run"
+    kill_at("bootstrap", 2, run_dir, cache, tmp_path)  # its second episode
+    cfg = make_config(ROBOT, METHOD, "smoke", cache_dir=str(cache), checkpoint_minutes=1e-6)
+    boot = bootstrap_dir(cfg)
+    assert (boot / "status").read_text().startswith("running")
+    assert metric_rows(boot) == 1  # killed inside the second episode, after a checkpoint
+    assert list((boot / "checkpoints").glob("ckpt-*.cosil"))
+    assert not expert_cache_path(cfg).exists()  # the expert comes after the bootstrap
+    resume_and_compare(reference, run_dir)
+    assert (boot / "status").read_text().startswith("completed")
+
+
+def test_sigkill_inside_a_checkpoint_write_then_resume(reference, tmp_path):
+    cache, run_dir = tmp_path / "cache", tmp_path / "run"
+    # The 6th checkpoint of the run: at the end of its first own design (episode 6), after
+    # the new rows of P went to their chunk files, which no checkpoint references yet.
+    what = kill_at("checkpoint", 6, run_dir, cache, tmp_path)
+    src, dst = (Path(p) for p in what.split(" -> "))
+    assert src.name.endswith(TMP_SUFFIX) and dst.parent == run_dir / "checkpoints"
+    assert dst.name == "ckpt-000006.cosil" and not dst.exists()
+    verify(src)  # the temporary file was complete: only the rename was missing
+    resume_and_compare(reference, run_dir)
+    assert not src.exists()
