@@ -48,11 +48,13 @@ def test_smoke_preset_runs_end_to_end(robot, method, cache):
     designs = run.run()
     c = run.config
     assert run.progress.done
-    assert [d.design_id for d in designs] == list(range(c.bootstrap_designs + c.designs))
-    assert [d.phase for d in designs] == ["bootstrap"] * c.bootstrap_designs + ["optimised"] * (
-        c.designs
+    assert [d.design_id for d in designs] == list(
+        range(c.schedule.bootstrap_designs + c.schedule.designs)
     )
-    assert len(episodes) == len(designs) * c.episodes_per_design
+    assert [d.phase for d in designs] == ["bootstrap"] * c.schedule.bootstrap_designs + [
+        "optimised"
+    ] * c.schedule.designs
+    assert len(episodes) == len(designs) * c.schedule.episodes_per_design
     space = run.env.design_space
     for d in designs:
         assert np.all(d.design >= space.low) and np.all(d.design <= space.high)
@@ -63,7 +65,7 @@ def test_smoke_preset_runs_end_to_end(robot, method, cache):
     uses_il = method != "coadapt"
     assert (run.D is not None) == uses_il
     # Bootstrap designs are plain SAC for every method: no imitation return there.
-    boot = c.bootstrap_designs
+    boot = c.schedule.bootstrap_designs
     assert all((e.il_return is not None) == (uses_il and e.design_id >= boot) for e in episodes)
 
 
@@ -138,7 +140,7 @@ def test_each_own_episode_is_offered_to_the_demonstrations_once(cache):
 
     run.D.update = recording_update
     run.run()
-    assert len(offered) >= run.config.designs * run.config.episodes_per_design
+    assert len(offered) >= run.config.schedule.designs * run.config.schedule.episodes_per_design
     assert not any(a is b for i, a in enumerate(offered) for b in offered[i + 1 :])
     stored = run.D.episodes
     assert not any(np.array_equal(a, b) for i, a in enumerate(stored) for b in stored[i + 1 :])
@@ -158,7 +160,7 @@ def test_population_updates_use_a_pretrained_sail_critic(cache):
     # Before each imitating design (here every design after the one bootstrap design) the
     # population learns Q_IL from a critic already pre-trained on P against D, never from its
     # random initialisation (the bootstrap designs never train it).
-    assert run.config.bootstrap_designs == 1
+    assert run.config.schedule.bootstrap_designs == 1
     assert calls == [(True, False)] * (run.total_designs - 1)
 
 
@@ -207,13 +209,14 @@ def test_reward_normalisation_options_reach_both_streams(cache):
 
 
 def test_method_presets():
-    assert make_config("walker", "coadapt").omega == 0.0
+    assert make_config("walker", "coadapt").sac.omega == 0.0
     coil = make_config("walker", "coil")
-    assert (coil.omega, coil.omega_opt, coil.update_demos) == (1.0, 1.0, False)
+    assert (coil.sac.omega, coil.design.omega_opt, coil.imitation.update_demos) == (1.0, 1.0, False)
     cosil_cfg = make_config("walker", "cosil")
-    assert (cosil_cfg.omega, cosil_cfg.episodes_per_design, cosil_cfg.demos) == (0.2, 200, 20)
-    assert make_config("humanoid", "cosil").markers == ("foot", "hand")
-    assert make_config("go1", "cosil").max_episode_steps == 600
+    assert (cosil_cfg.sac.omega, cosil_cfg.schedule.episodes_per_design) == (0.2, 200)
+    assert cosil_cfg.imitation.demos == 20
+    assert make_config("humanoid", "cosil").imitation.markers == ("foot", "hand")
+    assert make_config("go1", "cosil").schedule.max_episode_steps == 600
     with pytest.raises(ValueError, match="robot = 'dog'"):
         make_config("dog")
     with pytest.raises(ValueError, match="coadapt uses omega = 0"):

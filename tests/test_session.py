@@ -18,7 +18,7 @@ from cosil.coadapt.presets import make_config
 from cosil.runs.atomic import TMP_SUFFIX
 from cosil.runs.cache import bootstrap_dir, expert_cache_path
 from cosil.runs.checkpoint import verify
-from cosil.runs.session import load_state, resume, train
+from cosil.runs.lifecycle import load_state, resume, train
 
 ROBOT, METHOD = "halfcheetah", "cosil"
 FLAGS = ["--preset", "smoke", "--checkpoint-minutes", "1e-6"]  # a checkpoint every episode
@@ -211,7 +211,7 @@ if at in ("expert", "bootstrap"):
     real_episode, calls = module.train_episode, [0]
 
     def train_episode(env, learner, *args, **kwargs):
-        if at == "expert" or learner.config.designs == 0:  # the bootstrap run has no designs
+        if at == "expert" or learner.config.schedule.designs == 0:  # the bootstrap run: no designs
             calls[0] += 1
             if calls[0] == n:
                 env = HangingEnv(env)
