@@ -137,21 +137,22 @@ def _config_of(run_dir: RunDir, designs: int | None) -> CoDesignConfig:
 
 
 def _start_over(session: Session, rejected: list, restart: bool) -> None:
-    """No usable checkpoint: start afresh, if nothing would be lost or the user asked."""
+    """No usable checkpoint: start afresh if none was ever written or the user asked;
+    refuse if checkpoints exist but none is usable (they are evidence to look at)."""
     run_dir, rows = session.run_dir, session.episodes.n_rows
-    if (rejected or rows) and not restart:
+    if rejected and not restart:
         why = "; ".join(f"{p.name}: {reason}" for p, reason in rejected)
         reason = (
-            f"no usable checkpoint in {run_dir.checkpoints_dir}"
-            + (f" ({why})" if why else f" and {rows} episode rows would be lost")
-            + f"; nothing was changed. `cosil resume {run_dir.path} --restart` starts it over"
+            f"no usable checkpoint in {run_dir.checkpoints_dir} ({why}); nothing was changed. "
+            f"`cosil resume {run_dir.path} --restart` starts it over"
         )
         session.logger.error(reason)
         close_run_logger(session.logger)
         run_dir.set_status("failed", "no usable checkpoint")
         raise RunDirError(reason, run_dir.path)
-    if rows:
-        session.logger.warning(f"restarting from episode 0 as asked ({rows} rows dropped)")
+    if rows:  # asked for, or killed before its first checkpoint: nothing could continue them
+        why = "as asked" if restart else "(no checkpoint was written yet)"
+        session.logger.warning(f"starting from episode 0 {why}: {rows} episode rows dropped")
     session.episodes.truncate_to(0)
     session.design_log.truncate_to(0)
     bootstrap = prepare_bootstrap(session.config)
