@@ -33,7 +33,7 @@ def episodes(robot: str, max_steps: int, n: int, seed: int = 0):
             env, learner, online, current, current, None, rng, jax.random.PRNGKey(i), imitate=False
         )
         assert online.updates == 0
-        yield ep, {k: a[: len(current)].copy() for k, a in current.arrays.items()}
+        yield ep, {k: np.asarray(a[: len(current)]) for k, a in current.arrays.items()}
 
 
 def check_rows(ep, rows) -> None:

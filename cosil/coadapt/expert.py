@@ -40,7 +40,7 @@ def train_expert(
     for episode in range(episodes):
         key, episode_key = jax.random.split(key)
         ep = train_episode(
-            env, learner, online, buffer, buffer, None, rng, episode_key, imitate=False
+            env, learner, online, buffer, None, None, rng, episode_key, imitate=False
         )
         returns.append(ep.env_return)
         log(f"expert episode {episode + 1}/{episodes}: return {ep.env_return:.1f}")

@@ -4,7 +4,8 @@ A :class:`Learner` holds no training state; it takes the SAC and SAIL configs of
 :class:`CoDesignConfig` (sized from the environment) and offers pure update steps over explicit
 states:
 
-* ``individual_updates``: lines 8-11 (SAIL critic, both critics, policy), fused per update;
+* ``individual_step``: lines 6-11 for one env step (the transition into C, the SAIL critic,
+  both critics and the policy, the next action) in one compiled call, C on the device;
 * ``population_updates``: lines 14-17, with the SAIL critic held fixed;
 * ``sail_pretrain``: the SAIL critic's offline updates after a design change (Table 3);
 * ``episode_imitation_return``: an episode's imitation return under the current critic.
@@ -23,37 +24,103 @@ import jax.numpy as jnp
 import numpy as np
 
 import cosil
-from cosil.agents import (
-    ReplayBuffer,
-    SACConfig,
-    SACState,
-    act,
-    init_sac,
-    policy_mean_q,
-    sac_update_many,
-    sample_mixed,
-)
+from cosil.agents import SACConfig, SACState, act, init_sac, policy_mean_q, sac_update_many
+from cosil.agents.device_replay import DeviceBuffer, DeviceReplay, add_row, mixed_counts
+from cosil.agents.device_replay import sample as sample_rows
+from cosil.agents.device_replay import sample_mixed as sample_rows_mixed
 from cosil.coadapt.config import CoDesignConfig
 from cosil.imitation import Demonstrations, SailConfig, SailState, init_sail, sail_update_many
 from cosil.imitation.cosil_update import cosil_update_many
+from cosil.imitation.demos import DeviceDemos, sample_demos
 from cosil.imitation.sail import sail_reward, transitions
 
 
-@partial(jax.jit, static_argnames=("sac_config", "sail_config"), donate_argnums=0)
+@dataclass(frozen=True)
+class StepSettings:
+    """What a compiled individual step needs to know statically (hashable)."""
+
+    sac: SACConfig
+    sac_rl_only: SACConfig
+    sail: SailConfig
+    k: int  # updates per update call
+    counts: tuple[int, ...]  # batch rows from C (and P)
+
+
+@partial(jax.jit, static_argnames=("s", "update", "imitate", "act_next"), donate_argnums=(0, 1, 2))
+def individual_step(
+    agent: SACState,
+    sail: SailState | None,
+    C: DeviceBuffer,
+    P: DeviceBuffer | None,
+    demos: DeviceDemos | None,
+    row: dict,
+    key: jax.Array,
+    s: StepSettings,
+    update: bool,
+    imitate: bool,
+    act_next: bool,
+) -> tuple[SACState, SailState | None, DeviceBuffer, jax.Array | None, dict]:
+    """One env step of the individual agent in one compiled call (Algorithm 1, lines 6-11):
+    the transition joins C; ``update``: k updates on batches sampled from C (and P) on the
+    device; ``act_next``: the action for ``row["next_obs"]`` from the updated policy."""
+    C = add_row(C, row)
+    k_batch, k_expert, k_act = jax.random.split(key, 3)
+    metrics: dict = {}
+    if update:
+        bufs, counts = ((C,), (s.sac.batch_size,)) if P is None else ((C, P), s.counts)
+        batches = sample_rows_mixed(bufs, counts, k_batch, s.k)
+        if imitate:
+            experts = sample_demos(demos, k_expert, (s.k, s.sail.batch_size))
+            agent, sail, metrics = cosil_update_many(agent, sail, batches, experts, s.sac, s.sail)
+        else:
+            agent, metrics = sac_update_many(agent, batches, s.sac_rl_only)
+    action = act(agent, row["next_obs"], k_act, s.sac) if act_next else None
+    return agent, sail, C, action, metrics
+
+
+@partial(jax.jit, static_argnames=("sac_config", "sail_config", "k", "imitate"), donate_argnums=0)
 def population_update_many(
     state: SACState,
-    sail_params: dict,
-    batches: dict,
-    experts: dict,
+    sail_params: dict | None,
+    P: DeviceBuffer,
+    demos: DeviceDemos | None,
+    key: jax.Array,
     sac_config: SACConfig,
     sail_config: SailConfig,
+    k: int,
+    imitate: bool,
 ) -> tuple[SACState, dict]:
-    """K population updates (Algorithm 1, lines 14-17): r_IL from a fixed SAIL critic."""
-    expert_x = transitions(experts["feat"], experts["next_feat"])
-    il = jax.vmap(lambda f, nf, ex: sail_reward(sail_params, f, nf, ex, sail_config))(
-        batches["feat"], batches["next_feat"], expert_x
-    )
-    return sac_update_many(state, dict(batches, il_reward=il), sac_config)
+    """K population updates on batches of P (Algorithm 1, lines 14-17); ``imitate``: r_IL
+    from the fixed SAIL critic against D."""
+    k_batch, k_expert = jax.random.split(key)
+    batches = sample_rows(P, k_batch, (k, sac_config.batch_size))
+    if imitate:
+        experts = sample_demos(demos, k_expert, (k, sail_config.batch_size))
+        expert_x = transitions(experts["feat"], experts["next_feat"])
+        il = jax.vmap(lambda f, nf, ex: sail_reward(sail_params, f, nf, ex, sail_config))(
+            batches["feat"], batches["next_feat"], expert_x
+        )
+        batches = dict(batches, il_reward=il)
+    return sac_update_many(state, batches, sac_config)
+
+
+@partial(jax.jit, static_argnames=("sail_config", "k"), donate_argnums=0)
+def sail_pretrain_many(
+    sail: SailState, P: DeviceBuffer, demos: DeviceDemos, key: jax.Array, sail_config, k: int
+) -> tuple[SailState, dict]:
+    """K SAIL critic updates on transitions of P against D (Table 3's pre-training)."""
+    k_agent, k_expert, k_gp = jax.random.split(key, 3)
+    b = sail_config.batch_size
+    agent = sample_rows(P, k_agent, (k, b))
+    expert = sample_demos(demos, k_expert, (k, b))
+    agent_x = transitions(agent["feat"], agent["next_feat"])
+    expert_x = transitions(expert["feat"], expert["next_feat"])
+    return sail_update_many(sail, agent_x, expert_x, k_gp, sail_config)
+
+
+def _host_key(rng: np.random.Generator) -> jax.Array:
+    """A JAX key drawn from the run's numpy generator (one per compiled call)."""
+    return jnp.asarray(rng.integers(0, 2**32, size=2, dtype=np.uint32))
 
 
 @partial(jax.jit, static_argnames="sail_config")
@@ -120,33 +187,18 @@ class Learner:
         return np.asarray(action, dtype=np.float64)
 
     # ----------------------------------------------------------------------- updates
-    def _batches(self, rng: np.random.Generator, k: int, C: ReplayBuffer, P: ReplayBuffer) -> dict:
-        p = self.config.schedule.individual_p_fraction
-        if p > 0 and len(P) > 0:
-            return sample_mixed([C, P], [1 - p, p], rng, self.sac.batch_size, k)
-        return C.sample_stacked(rng, k, self.sac.batch_size)
+    def step_settings(self) -> StepSettings:
+        schedule = self.config.schedule
+        p = schedule.individual_p_fraction
+        b = self.sac.batch_size
+        counts = mixed_counts(b, [1 - p, p]) if p > 0 else (b,)
+        k = schedule.update_every * schedule.updates_per_step
+        return StepSettings(self.sac, self.sac_rl_only, self.sail, k, counts)
 
-    def individual_updates(
-        self,
-        state: SACState,
-        sail: SailState | None,
-        demos: Demonstrations | None,
-        rng: np.random.Generator,
-        k: int,
-        C: ReplayBuffer,
-        P: ReplayBuffer,
-        imitate: bool,
-    ) -> tuple[SACState, SailState | None, dict]:
-        """k updates of the individual agent on C (Algorithm 1, lines 8-11)."""
-        batches = self._batches(rng, k, C, P)
-        if imitate:
-            experts = demos.sample(rng, self.sail.batch_size, k)
-            state, sail, metrics = cosil_update_many(
-                state, sail, batches, experts, self.sac, self.sail
-            )
-        else:
-            state, metrics = sac_update_many(state, batches, self.sac_rl_only)
-        return state, sail, metrics
+    def demos_on_device(self, demos: Demonstrations | None) -> DeviceDemos | None:
+        if demos is None:
+            return None
+        return demos.on_device(len(demos) * self.config.schedule.max_episode_steps)
 
     def population_updates(
         self,
@@ -155,7 +207,7 @@ class Learner:
         demos: Demonstrations | None,
         rng: np.random.Generator,
         n: int,
-        P: ReplayBuffer,
+        P: DeviceReplay,
         chunk: int = 500,
         imitate: bool = True,
     ) -> tuple[SACState, dict]:
@@ -164,15 +216,14 @@ class Learner:
         ``imitate=False``: plain SAC (the bootstrap designs)."""
         metrics: dict = {}
         done, k = 0, max(1, min(chunk, n))
+        imitate = self.use_il and imitate
+        config = self.sac if imitate else self.sac_rl_only
+        params = sail.params if imitate else None
+        device_demos = self.demos_on_device(demos) if imitate else None
         while done < n:
-            batches = P.sample_stacked(rng, k, self.sac.batch_size)
-            if self.use_il and imitate:
-                experts = demos.sample(rng, self.sail.batch_size, k)
-                state, metrics = population_update_many(
-                    state, sail.params, batches, experts, self.sac, self.sail
-                )
-            else:
-                state, metrics = sac_update_many(state, batches, self.sac_rl_only)
+            state, metrics = population_update_many(
+                state, params, P.buf, device_demos, _host_key(rng), config, self.sail, k, imitate
+            )
             done += k
         return state, metrics
 
@@ -181,20 +232,18 @@ class Learner:
         sail: SailState,
         demos: Demonstrations,
         rng: np.random.Generator,
-        P: ReplayBuffer,
+        P: DeviceReplay,
         chunk: int = 1000,
     ) -> tuple[SailState, dict]:
         """The SAIL critic's offline updates on P against D after a design change."""
         metrics: dict = {}
-        n, b = self.sail.pretrain_updates, self.sail.batch_size
+        n = self.sail.pretrain_updates
         done, k = 0, max(1, min(chunk, n))
+        device_demos = self.demos_on_device(demos)
         while done < n:
-            idx = P.sample_indices(rng, (k, b))
-            agent = transitions(P.arrays["feat"][idx], P.arrays["next_feat"][idx])
-            expert = demos.sample(rng, b, k)
-            expert = transitions(expert["feat"], expert["next_feat"])
-            key = jnp.asarray(rng.integers(0, 2**32, size=2, dtype=np.uint32))
-            sail, metrics = sail_update_many(sail, agent, expert, key, self.sail)
+            sail, metrics = sail_pretrain_many(
+                sail, P.buf, device_demos, _host_key(rng), self.sail, k
+            )
             done += k
         return sail, metrics
 

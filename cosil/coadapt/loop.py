@@ -241,9 +241,9 @@ class CoDesignRun:
             optimiser=p.optimiser,
             wall_time=time.time(),
         )
-        self.P.add_batch({k: a[: len(self.C)] for k, a in self.C.arrays.items()})
+        self.P.add_rows(self.C.arrays, len(self.C))  # on the device
         self.p_rows += len(self.C)
-        self.C.ptr = self.C.size = 0
+        self.C.clear()
         self.designs.append(record)
         log(
             f"design {p.design_id} ({p.phase}) {np.round(self.design, 3).tolist()}: "

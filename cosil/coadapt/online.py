@@ -7,9 +7,10 @@ from dataclasses import dataclass
 import jax
 import numpy as np
 
-from cosil.agents import ReplayBuffer, SACState
+from cosil.agents import SACState
+from cosil.agents.device_replay import DeviceReplay
 from cosil.coadapt.config import CoDesignConfig
-from cosil.coadapt.learner import Learner
+from cosil.coadapt.learner import Learner, individual_step
 from cosil.coadapt.rollout import Episode, run_episode
 from cosil.envs.base import CoDesignEnv
 from cosil.imitation import Demonstrations, SailState
@@ -17,18 +18,14 @@ from cosil.imitation import Demonstrations, SailState
 TRANSITION_FIELDS = ("obs", "action", "reward", "next_obs", "done", "feat", "next_feat")
 
 
-def transition_buffer(capacity: int, obs_dim: int, act_dim: int, feat_dim: int) -> ReplayBuffer:
-    """A replay buffer of transitions with their marker features."""
-    shapes = {
-        "obs": (obs_dim,),
-        "action": (act_dim,),
-        "reward": (),
-        "next_obs": (obs_dim,),
-        "done": (),
-        "feat": (feat_dim,),
-        "next_feat": (feat_dim,),
-    }
-    return ReplayBuffer(capacity, shapes)
+def transition_buffer(capacity: int, obs_dim: int, act_dim: int, feat_dim: int) -> DeviceReplay:
+    """A replay buffer of transitions with their marker features, on the device."""
+    return DeviceReplay(capacity, transition_shapes(obs_dim, act_dim, feat_dim))
+
+
+def transition_shapes(obs_dim: int, act_dim: int, feat_dim: int) -> dict[str, tuple[int, ...]]:
+    sizes = (obs_dim, act_dim, 0, obs_dim, 0, feat_dim, feat_dim)
+    return {f: ((n,) if n else ()) for f, n in zip(TRANSITION_FIELDS, sizes, strict=True)}
 
 
 @dataclass
@@ -54,48 +51,60 @@ def train_episode(
     env: CoDesignEnv,
     learner: Learner,
     online: OnlineAgent,
-    C: ReplayBuffer,
-    P: ReplayBuffer,
+    C: DeviceReplay,
+    P: DeviceReplay | None,
     demos: Demonstrations | None,
     rng: np.random.Generator,
     key: jax.Array,
     *,
     imitate: bool,
 ) -> Episode:
-    """One training episode (Algorithm 1, lines 5-11): every ``update_every`` steps the
-    agent makes ``update_every x updates_per_step`` updates on batches from C, once C holds a
-    batch. Random actions for the run's first ``random_steps`` steps."""
-    schedule, batch_size = learner.config.schedule, learner.sac.batch_size
-    k = schedule.update_every * schedule.updates_per_step
-    keys = np.asarray(jax.random.split(key, schedule.max_episode_steps))
-    act_dim = learner.act_dim
+    """One training episode (Algorithm 1, lines 5-11): each env step is one compiled call
+    that stores the transition in C, makes ``update_every x updates_per_step`` updates every
+    ``update_every`` steps once C holds a batch (batches sampled on the device), and returns
+    the next action. Random actions for the run's first ``random_steps`` steps. ``P``: the
+    all-designs buffer, sampled when ``individual_p_fraction`` > 0 (None: C only)."""
+    schedule, settings = learner.config.schedule, learner.step_settings()
+    keys = np.asarray(jax.random.split(key, schedule.max_episode_steps + 1))  # on the host
+    mix = P if (P is not None and len(P) > 0 and len(settings.counts) > 1) else None
+    device_demos = learner.demos_on_device(demos) if imitate else None
+    pending: list[np.ndarray | None] = [None]
+    steps = [0]
 
     def choose(obs: np.ndarray, t: int) -> np.ndarray:
         if online.steps < schedule.random_steps:
-            return rng.uniform(-1.0, 1.0, act_dim)
-        return learner.act(online.agent, obs, keys[t])
+            return rng.uniform(-1.0, 1.0, learner.act_dim)
+        if pending[0] is None:  # the episode's first action
+            return learner.act(online.agent, obs, keys[schedule.max_episode_steps])
+        return pending[0]
 
     def on_transition(obs, action, reward, next_obs, terminated, feat, next_feat) -> None:
-        C.add(
-            obs=obs,
-            action=action,
-            reward=reward,
-            next_obs=next_obs,
-            done=float(terminated),
-            feat=feat,
-            next_feat=next_feat,
-        )
+        row = pack_row(obs, action, reward, next_obs, terminated, feat, next_feat)
         online.steps += 1
         online.since_update += 1
+        steps[0] += 1
+        update = False
         if online.since_update >= schedule.update_every:
             online.since_update = 0
-            if len(C) >= batch_size:
-                online.agent, online.sail, _ = learner.individual_updates(
-                    online.agent, online.sail, demos, rng, k, C, P, imitate
-                )
-                online.updates += k
+            update = len(C) + 1 >= learner.sac.batch_size
+        last = terminated or steps[0] == schedule.max_episode_steps
+        act_next = not last and online.steps >= schedule.random_steps
+        online.agent, online.sail, C.buf, action, _ = individual_step(
+            online.agent, online.sail, C.buf, mix.buf if mix else None, device_demos,
+            row, keys[steps[0] - 1], settings, update, imitate and update, act_next,
+        )  # fmt: skip
+        C.advance(1)
+        if update:
+            online.updates += settings.k
+        pending[0] = np.asarray(action, np.float64) if act_next else None
 
     return run_episode(env, choose, schedule.max_episode_steps, on_transition)
+
+
+def pack_row(obs, action, reward, next_obs, terminated, feat, next_feat) -> dict:
+    """One transition as float32 host arrays (moved to the device with the step call)."""
+    values = (obs, action, reward, next_obs, float(terminated), feat, next_feat)
+    return {f: np.asarray(v, np.float32) for f, v in zip(TRANSITION_FIELDS, values, strict=True)}
 
 
 def policy_episode(env: CoDesignEnv, learner: Learner, agent: SACState, max_steps: int) -> Episode:

@@ -4,7 +4,26 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import jax
+import jax.numpy as jnp
 import numpy as np
+from flax import struct
+
+
+@struct.dataclass
+class DeviceDemos:
+    """D's transitions on the device, padded to a fixed number of rows (one compiled shape
+    however long the episodes are); the first ``count`` rows are real."""
+
+    feat: jax.Array
+    next_feat: jax.Array
+    count: jax.Array
+
+
+def sample_demos(demos: DeviceDemos, key: jax.Array, shape: tuple[int, ...]) -> dict:
+    """Uniform expert transitions {feat, next_feat} with leading ``shape`` (call inside jit)."""
+    idx = jax.random.randint(key, shape, 0, demos.count)
+    return {"feat": demos.feat[idx], "next_feat": demos.next_feat[idx]}
 
 
 class Demonstrations:
@@ -36,6 +55,21 @@ class Demonstrations:
     def _build(self) -> None:
         self._feat = np.concatenate([e[:-1] for e in self.episodes])
         self._next = np.concatenate([e[1:] for e in self.episodes])
+        self._device: DeviceDemos | None = None
+
+    def on_device(self, rows: int) -> DeviceDemos:
+        """The transitions as :class:`DeviceDemos` padded to ``rows`` (made once per change)."""
+        m = len(self._feat)
+        if m > rows:
+            raise ValueError(f"Demonstrations: {m} transitions do not fit in {rows} rows")
+        if self._device is None or self._device.feat.shape[0] != rows:
+            pad = ((0, rows - m), (0, 0))
+            self._device = DeviceDemos(
+                jnp.asarray(np.pad(self._feat, pad)),
+                jnp.asarray(np.pad(self._next, pad)),
+                jnp.int32(m),
+            )
+        return self._device
 
     def transitions(self) -> tuple[np.ndarray, np.ndarray]:
         """All (phi(s_t), phi(s_t+1)) pairs, shapes (M, F) and (M, F)."""

@@ -33,7 +33,7 @@ def run_state(run: CoDesignRun) -> dict[str, Any]:
         "rng": run.rng.bit_generator.state,
         "env_rng": run.env.np_random.bit_generator.state,
         "design": np.asarray(run.design),
-        "current": {k: a[: len(run.C)] for k, a in run.C.arrays.items()},
+        "current": run.C.rows(0, len(run.C)),
         "p_rows": run.p_rows,
         "start_obs": run.start_obs[: p.episode],
         "demos": demos,
@@ -70,16 +70,12 @@ def restore_run(
     run.env.set_design(run.design)
     run.env.np_random.bit_generator.state = state["env_rng"]
     n = len(next(iter(state["current"].values())))
-    for k, a in state["current"].items():
-        run.C.arrays[k][:n] = a
-    run.C.ptr = run.C.size = n
+    run.C.load(state["current"], n % run.C.capacity, n, np.arange(n))
     run.p_rows = int(state["p_rows"])
     cap = run.P.capacity
     kept = len(next(iter(p_rows.values()))) if p_rows else 0
     idx = np.arange(run.p_rows - kept, run.p_rows) % cap
-    for k, a in p_rows.items():
-        run.P.arrays[k][idx] = a
-    run.P.ptr, run.P.size = run.p_rows % cap, min(run.p_rows, cap)
+    run.P.load(p_rows, run.p_rows % cap, min(run.p_rows, cap), idx)
     run.start_obs[: len(state["start_obs"])] = state["start_obs"]
     if not bootstrap:
         if state["demos"] is not None:
