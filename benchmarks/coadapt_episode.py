@@ -3,7 +3,7 @@ and ``cosil``, broken down into physics, policy, updates and SAIL, plus one pape
 design step. Prints one JSON object on its last line:
 
 ``{"coadapt": {"episode_s": ..., "breakdown": {...}}, "cosil": {...}, "cost_ratio": ...,
-"flop_ratio": ..., "pso_step_s": ...}``
+"flop_ratio": ..., "pso_step_s": ..., "device": ..., "jax": ...}``
 
 The FLOP ratio is XLA's cost analysis of one fused CoSIL update over one SAC update. Each
 episode figure is the median of ``--repeats`` episodes after a warm-up episode (compilation).
@@ -19,6 +19,7 @@ import warnings
 
 import jax
 import numpy as np
+from peak import device_info
 
 from cosil.coadapt import online
 from cosil.coadapt.loop import CoDesignRun, Hooks
@@ -43,8 +44,10 @@ class Timer:
         return timed
 
 
-def setup(method: str, pso: bool) -> CoDesignRun:
-    overrides = {"random_steps": 0, "buffer_capacity": 200_000}
+def setup(method: str, pso: bool = True, **overrides) -> CoDesignRun:
+    """A paper-size HalfCheetah run of ``method`` with C and P prefilled (``overrides``: config
+    changes, e.g. ``max_episode_steps`` for a shorter episode)."""
+    overrides = {"random_steps": 0, "buffer_capacity": 200_000} | overrides
     config = make_config("halfcheetah", method, "paper", seed=0, **overrides)
     run = CoDesignRun(config, Hooks(log=lambda _m: None))
     if run.learner.use_il:  # stand-in demonstrations: the cost does not depend on their content
@@ -60,29 +63,33 @@ def setup(method: str, pso: bool) -> CoDesignRun:
     return run
 
 
+def train_episode(run: CoDesignRun) -> online.Episode:
+    """One training episode of ``run``'s individual agent, one update a step."""
+    run.key, key = jax.random.split(run.key)
+    return online.train_episode(
+        run.env,
+        run.learner,
+        run.individual,
+        run.C,
+        run.P,
+        run.D,
+        run.rng,
+        key,
+        imitate=run.learner.use_il,
+    )
+
+
 def episode_seconds(run: CoDesignRun, repeats: int) -> tuple[float, dict[str, float]]:
     learner, timer = run.learner, Timer()
     env_step = run.env.step
     run.env.step = timer.wrap("physics", env_step)
     learner.act = timer.wrap("policy", learner.act)
     learner.individual_updates = timer.wrap("updates", learner.individual_updates)
-    imitate = learner.use_il
     totals, parts = [], []
     for i in range(repeats + 1):
         timer.seconds.clear()
         start = time.perf_counter()
-        run.key, key = jax.random.split(run.key)
-        ep = online.train_episode(
-            run.env,
-            learner,
-            run.individual,
-            run.C,
-            run.P,
-            run.D,
-            run.rng,
-            key,
-            imitate=imitate,
-        )
+        ep = train_episode(run)
         if learner.use_il:
             timer.wrap("il_return", learner.episode_imitation_return)(
                 run.individual.sail, run.D, ep.features, run.rng
@@ -116,7 +123,8 @@ def sail_share(run: CoDesignRun, updates_s: float) -> float:
 
 
 def flop_ratio(cosil_run: CoDesignRun, coadapt_run: CoDesignRun) -> float:
-    from cosil.agents import cosil_update_many, sac_update_many
+    from cosil.agents import sac_update_many
+    from cosil.imitation import cosil_update_many
 
     def flops(fn, *args) -> float:
         return float(fn.lower(*args).compile().cost_analysis()["flops"])
@@ -164,7 +172,7 @@ def main() -> None:
         run.optimise_design()
         out["pso_step_s"] = round(time.perf_counter() - start, 3)
     out["load_avg_1min"] = round(os.getloadavg()[0], 2)
-    print(json.dumps(out))
+    print(json.dumps(out | device_info()))
 
 
 if __name__ == "__main__":

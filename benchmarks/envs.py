@@ -13,6 +13,7 @@ import time
 import warnings
 
 import numpy as np
+from peak import device_info
 
 import cosil
 from cosil.envs import ROBOTS
@@ -57,7 +58,7 @@ def main() -> None:
             "set_design_ms": round(set_design_ms(env, 10 * args.repeats, rng), 3),
         }
         print(robot, out[robot], flush=True)
-    print(json.dumps({"robots": out}))
+    print(json.dumps({"robots": out} | device_info()))
 
 
 if __name__ == "__main__":

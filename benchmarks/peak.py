@@ -1,4 +1,5 @@
-"""This machine's float32 matmul peak, the yardstick of the speed benchmarks.
+"""This machine's float32 matmul peak, the yardstick of the speed benchmarks, and the device
+every benchmark reports (:func:`device_info`).
 
 Only JAX and NumPy are imported, so a peer's environment without cosil can use it too
 (``peer_sbx.py``).
@@ -12,6 +13,12 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+
+def device_info() -> dict[str, str]:
+    """Where the figures were taken: ``{"device": "gpu:NVIDIA H100 80GB HBM3", "jax": ...}``."""
+    dev = jax.devices()[0]
+    return {"device": f"{dev.platform}:{dev.device_kind}", "jax": jax.__version__}
 
 
 def matmul_peak(n: int = 256, chain: int = 200, repeats: int = 7) -> float:

@@ -20,8 +20,7 @@ import os
 import time
 
 import gymnasium as gym
-import jax
-from peak import matmul_peak
+from peak import device_info, matmul_peak
 
 
 def main() -> None:
@@ -76,7 +75,7 @@ def main() -> None:
                 "env_steps_per_s_steady": round(rate, 1),
                 "wall_s": round(wall, 1),
                 "peak_gflops": round(peak, 1),
-                "jax": jax.__version__,
+                **device_info(),
                 "load_avg_1m": os.getloadavg()[0],
             }
         )

@@ -20,7 +20,7 @@ import time
 import gymnasium as gym
 import jax
 import numpy as np
-from peak import matmul_peak
+from peak import device_info, matmul_peak
 
 from cosil.agents.normalizer import NormalizerConfig
 from cosil.agents.replay import ReplayBuffer, as_generator
@@ -147,6 +147,7 @@ def main() -> None:
                 "env_steps_per_s_steady": None if steady is None else round(steady, 1),
                 "peak_gflops": round(peak, 1),
                 "load_avg_1m": os.getloadavg()[0],
+                **device_info(),
             }
         )
     )

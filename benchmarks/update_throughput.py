@@ -18,7 +18,7 @@ import time
 
 import jax
 import numpy as np
-from peak import matmul_peak
+from peak import device_info, matmul_peak
 
 from cosil.agents.replay import ReplayBuffer
 from cosil.agents.sac import SACConfig, init_sac, sac_update, sac_update_many
@@ -75,6 +75,54 @@ def time_loop(step, repeats: int, calls: int, k: int, flops: float) -> tuple[flo
     return statistics.median(rates), statistics.median(fracs), peaks
 
 
+def sac_case(buf: ReplayBuffer, rng: np.random.Generator, key: jax.Array, k: int):
+    """Plain SAC (omega = 0, no il stream): ``(step, flops)``; ``step()`` makes ``k`` updates,
+    ``flops()`` is XLA's count for one update (compiles it, so it is only called when needed)."""
+    cfg = SACConfig()
+    fields = ("obs", "action", "reward", "next_obs", "done")
+    state = {"s": init_sac(key, OBS, ACT, cfg, use_il=False)}
+
+    def step():
+        b = buf.sample_stacked(rng, k, cfg.batch_size)
+        state["s"], m = sac_update_many(state["s"], {f: b[f] for f in fields}, cfg)
+        return m
+
+    def flops() -> float:
+        one = {f: v for f, v in buf.sample(rng, cfg.batch_size).items() if f in fields}
+        return flops_of(sac_update.__wrapped__, state["s"], one, config=cfg)
+
+    return step, flops
+
+
+def cosil_case(
+    buf: ReplayBuffer, demos: Demonstrations, rng: np.random.Generator, key: jax.Array, k: int
+):
+    """CoSIL: 4 critics + actor + SAIL critic with gradient penalty; as :func:`sac_case`."""
+    cfg, sail_cfg = SACConfig(omega=0.1), SailConfig()
+    st = {
+        "s": init_sac(key, OBS, ACT, cfg, use_il=True),
+        "t": init_sail(jax.random.PRNGKey(1), FEAT, sail_cfg),
+    }
+
+    def step():
+        b = buf.sample_stacked(rng, k, cfg.batch_size)
+        e = demos.sample(rng, sail_cfg.batch_size, k=k)
+        st["s"], st["t"], m = cosil_update_many(st["s"], st["t"], b, e, cfg, sail_cfg)
+        return m
+
+    def flops() -> float:
+        one = buf.sample(rng, cfg.batch_size)
+        ex = demos.sample(rng, sail_cfg.batch_size)
+        fn = cosil_update.__wrapped__
+        return flops_of(fn, st["s"], st["t"], one, ex, sac_config=cfg, sail_config=sail_cfg)
+
+    return step, flops
+
+
+def make_demos(rng: np.random.Generator) -> Demonstrations:
+    return Demonstrations([rng.normal(size=(1000, FEAT)) for _ in range(10)], np.arange(10.0))
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--k", type=int, default=50, help="updates per compiled call")
@@ -85,50 +133,16 @@ def main() -> None:
     k = args.k
     rng = np.random.default_rng(0)
     buf = make_buffer(rng, args.buffer)
-    demos = Demonstrations([rng.normal(size=(1000, FEAT)) for _ in range(10)], np.arange(10.0))
+    demos = make_demos(rng)
     key = jax.random.PRNGKey(0)
     load_before = os.getloadavg()[0]
     peak = matmul_peak()
 
-    # ---- plain SAC (omega = 0, no il stream)
-    sac_cfg = SACConfig()
-    sac_fields = ("obs", "action", "reward", "next_obs", "done")
-    state = {"s": init_sac(key, OBS, ACT, sac_cfg, use_il=False)}
-    one = {f: v for f, v in buf.sample(rng, sac_cfg.batch_size).items() if f in sac_fields}
-    sac_flops = flops_of(sac_update.__wrapped__, state["s"], one, config=sac_cfg)
-
-    def sac_step():
-        b = buf.sample_stacked(rng, k, sac_cfg.batch_size)
-        state["s"], m = sac_update_many(state["s"], {f: b[f] for f in sac_fields}, sac_cfg)
-        return m
-
+    sac_step, sac_flops_fn = sac_case(buf, rng, key, k)
+    sac_flops = sac_flops_fn()
     sac_rate, sac_frac, p1 = time_loop(sac_step, args.repeats, args.calls, k, sac_flops)
-
-    # ---- CoSIL: 4 critics + actor + SAIL critic with gradient penalty
-    cos_cfg = SACConfig(omega=0.1)
-    sail_cfg = SailConfig()
-    st = {
-        "s": init_sac(key, OBS, ACT, cos_cfg, use_il=True),
-        "t": init_sail(jax.random.PRNGKey(1), FEAT, sail_cfg),
-    }
-    one = buf.sample(rng, cos_cfg.batch_size)
-    ex = demos.sample(rng, sail_cfg.batch_size)
-    cos_flops = flops_of(
-        cosil_update.__wrapped__,
-        st["s"],
-        st["t"],
-        one,
-        ex,
-        sac_config=cos_cfg,
-        sail_config=sail_cfg,
-    )
-
-    def cos_step():
-        b = buf.sample_stacked(rng, k, cos_cfg.batch_size)
-        e = demos.sample(rng, sail_cfg.batch_size, k=k)
-        st["s"], st["t"], m = cosil_update_many(st["s"], st["t"], b, e, cos_cfg, sail_cfg)
-        return m
-
+    cos_step, cos_flops_fn = cosil_case(buf, demos, rng, key, k)
+    cos_flops = cos_flops_fn()
     cos_rate, cos_frac, p2 = time_loop(cos_step, args.repeats, args.calls, k, cos_flops)
     peak_after = matmul_peak()
 
@@ -151,7 +165,7 @@ def main() -> None:
                 "k": k,
                 "load_avg_1m_before": load_before,
                 "load_avg_1m_after": os.getloadavg()[0],
-                "device": str(jax.devices()[0]),
+                **device_info(),
                 "sac": entry(sac_rate, sac_flops, sac_frac),
                 "cosil": entry(cos_rate, cos_flops, cos_frac),
             }

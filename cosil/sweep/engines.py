@@ -1,8 +1,9 @@
 """Where a sweep's jobs run: one fresh Python process per job (:func:`cosil.sweep.spawn.spawn`),
 on this machine or as Ray tasks.
 
-``LocalEngine`` keeps at most ``parallel`` such children; ``RayEngine`` submits each job as a
-Ray task with declared ``num_cpus``/``num_gpus`` that launches the child on the node Ray chose.
+``LocalEngine`` keeps at most ``parallel`` such children, which share this machine's GPU;
+``RayEngine`` submits each job as a Ray task with declared ``num_cpus``/``num_gpus`` that
+launches the child on the node Ray chose.
 The sweep directory must therefore be on a file system every node sees.
 """
 
@@ -41,7 +42,7 @@ class LocalEngine:
         return len(self.running)
 
     def submit(self, job: Job) -> None:
-        self.running[job.name] = spawn(job)
+        self.running[job.name] = spawn(job, workers=self.parallel)  # K runs share the GPU
 
     def wait(self, timeout: float) -> list[tuple[Job, Outcome]]:
         """Jobs finished within ``timeout`` seconds (possibly none)."""

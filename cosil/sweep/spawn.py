@@ -7,6 +7,8 @@
   to the child, so they are free again the moment it exits, however it exits;
 - gets SIGTERM if the process that launched it dies (``PR_SET_PDEATHSIG``), so an orphan
   checkpoints and stops instead of racing a resumed copy of itself;
+- shares the GPU: the local engine's K workers each get a bit under 1/K of its memory, allocated
+  on demand (:func:`child_env`);
 - writes its output to the job's log file in the sweep directory;
 - runs :func:`cosil.sweep.worker.worker_main`.
 """
@@ -29,7 +31,7 @@ from typing import Any
 
 from cosil.sweep.jobs import STOP_GRACE_S, Job, Outcome
 
-__all__ = ["Running", "acquire_cores", "child_env", "execute_job", "spawn"]
+__all__ = ["Running", "acquire_cores", "child_env", "execute_job", "gpu_share", "spawn"]
 
 # Run by the child with ``python -c`` so that it executes before ``import cosil`` pulls in
 # numpy, MuJoCo and JAX (whose thread pools take the affinity mask at creation).
@@ -81,8 +83,21 @@ def acquire_cores(n: int) -> tuple[list[int], list[int]]:
     return [], []
 
 
-def child_env(job: Job, cores: list[int]) -> dict[str, str]:
-    """The environment of a job's process: thread limits, pinning, platform."""
+def gpu_share(env: dict[str, str], fraction: float) -> None:
+    """Let ``fraction`` of each visible GPU's memory go to this process, allocated on demand:
+    JAX would otherwise preallocate 75% of it, and a second run on the GPU would fail."""
+    env.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+    env.setdefault("XLA_PYTHON_CLIENT_MEM_FRACTION", f"{fraction:.3f}")
+
+
+def child_env(job: Job, cores: list[int], workers: int | None = None) -> dict[str, str]:
+    """The environment of a job's process: thread limits, pinning, platform.
+
+    ``workers``: the local engine's worker count K. Its K runs share this machine's GPU(s),
+    if JAX finds one, each with a bit under 1/K of the memory (headroom for CUDA's own use);
+    ``CUDA_VISIBLE_DEVICES`` is left as it is. Without it (a Ray task), the job's declared
+    ``gpus`` decide: 0 hides the GPUs, a fraction is that share of one. Variables the user
+    set win."""
     env = dict(os.environ)
     threads = str(job.cpus)
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -91,11 +106,13 @@ def child_env(job: Job, cores: list[int]) -> dict[str, str]:
     env["COSIL_SWEEP_PARENT"] = str(os.getpid())
     if cores:
         env["COSIL_SWEEP_CPUS"] = ",".join(map(str, cores))
-    if job.gpus == 0:
+    if workers is not None:
+        gpu_share(env, 0.9 / max(1, workers))
+    elif job.gpus == 0:
         # A CPU job must not grab a GPU that happens to be visible (JAX would take 75% of it).
         env.setdefault("JAX_PLATFORMS", "cpu")
     elif job.gpus < 1:
-        env.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")  # GPU shared between runs
+        gpu_share(env, 0.9 * job.gpus)  # GPU shared between runs
     return env
 
 
@@ -128,8 +145,9 @@ class Running:
                 self.proc.send_signal(signal.SIGTERM)
 
 
-def spawn(job: Job) -> Running:
-    """Launch the job's process (see the module docstring); returns at once."""
+def spawn(job: Job, workers: int | None = None) -> Running:
+    """Launch the job's process (see the module docstring); returns at once. ``workers``: see
+    :func:`child_env`."""
     cores, fds = acquire_cores(job.cpus)
     Path(job.log_path).parent.mkdir(parents=True, exist_ok=True)
     log = open(job.log_path, "ab")  # noqa: SIM115 - closed by Running.outcome
@@ -140,7 +158,7 @@ def spawn(job: Job) -> Running:
         log.flush()
         proc = subprocess.Popen(
             [sys.executable, "-c", _BOOT, json.dumps(job.to_dict())],
-            env=child_env(job, cores),
+            env=child_env(job, cores, workers),
             stdin=subprocess.DEVNULL,
             stdout=log,
             stderr=subprocess.STDOUT,
