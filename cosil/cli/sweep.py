@@ -81,7 +81,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         type=float,
         default=0.0,
         metavar="G",
-        help="GPUs per run (ray; may be a fraction; default 0: CPU only)",
+        help="ray: GPUs per run (may be a fraction; default 0: CPU only); local: not used, "
+        "the K workers share this machine's GPU if JAX sees one",
     )
     p.add_argument(
         "--retries",
