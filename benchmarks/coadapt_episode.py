@@ -1,5 +1,6 @@
 """Seconds per 1000-step HalfCheetah training episode (one update per step) for ``coadapt``
-and ``cosil``, broken down into physics, policy, updates and SAIL, plus one paper-size PSO
+and ``cosil``, broken down into physics, the compiled step (the transition into C, the
+updates, the next action; SAIL's share of it) and the first action, plus one paper-size PSO
 design step. Prints one JSON object on its last line:
 
 ``{"coadapt": {"episode_s": ..., "breakdown": {...}}, "cosil": {...}, "cost_ratio": ...,
@@ -58,8 +59,8 @@ def setup(method: str, pso: bool = True, **overrides) -> CoDesignRun:
     n = 2000  # enough transitions in C for every batch
     fields = run.C.arrays
     rows = {k: rng.normal(size=(n, *a.shape[1:])).astype(np.float32) for k, a in fields.items()}
-    run.C.add_batch(rows)
-    run.P.add_batch(rows)
+    run.C.add_rows(rows, n)
+    run.P.add_rows(rows, n)
     return run
 
 
@@ -84,7 +85,8 @@ def episode_seconds(run: CoDesignRun, repeats: int) -> tuple[float, dict[str, fl
     env_step = run.env.step
     run.env.step = timer.wrap("physics", env_step)
     learner.act = timer.wrap("policy", learner.act)
-    learner.individual_updates = timer.wrap("updates", learner.individual_updates)
+    # One compiled call per env step: the transition into C, the updates, the next action.
+    online.individual_step = timer.wrap("step", online.individual_step)
     totals, parts = [], []
     for i in range(repeats + 1):
         timer.seconds.clear()
@@ -97,7 +99,7 @@ def episode_seconds(run: CoDesignRun, repeats: int) -> tuple[float, dict[str, fl
         if i:  # the first episode compiles
             totals.append(time.perf_counter() - start)
             parts.append(dict(timer.seconds))
-        run.C.ptr = run.C.size = 2000  # keep C's size (and cost) fixed
+        run.C.truncate(2000)  # keep C's size (and cost) fixed
     median = int(np.argsort(totals)[len(totals) // 2])
     breakdown = {k: round(v, 3) for k, v in parts[median].items()}
     breakdown["other"] = round(totals[median] - sum(parts[median].values()), 3)
@@ -111,8 +113,9 @@ def sail_share(run: CoDesignRun, updates_s: float) -> float:
 
     learner, rng, n = run.learner, np.random.default_rng(0), run.config.schedule.max_episode_steps
     b = learner.sail.batch_size
-    idx = run.C.sample_indices(rng, (n, b))
-    agent = transitions(run.C.arrays["feat"][idx], run.C.arrays["next_feat"][idx])
+    idx = rng.integers(0, len(run.C), size=(n, b))
+    feat, next_feat = np.asarray(run.C.arrays["feat"]), np.asarray(run.C.arrays["next_feat"])
+    agent = transitions(feat[idx], next_feat[idx])
     expert = run.D.sample(rng, b, n)
     expert = transitions(expert["feat"], expert["next_feat"])
     key = jax.random.PRNGKey(0)
@@ -130,7 +133,7 @@ def flop_ratio(cosil_run: CoDesignRun, coadapt_run: CoDesignRun) -> float:
         return float(fn.lower(*args).compile().cost_analysis()["flops"])
 
     rng = np.random.default_rng(0)
-    b = coadapt_run.C.sample_stacked(rng, 1, 256)
+    b = {k: np.asarray(a[:256])[None] for k, a in coadapt_run.C.arrays.items()}
     sac = flops(sac_update_many, coadapt_run.individual.agent, b, coadapt_run.learner.sac)
     c = cosil_run
     experts = c.D.sample(rng, c.learner.sail.batch_size, 1)
@@ -158,7 +161,7 @@ def main() -> None:
         runs[method] = run = setup(method, not args.no_pso)
         seconds, breakdown = episode_seconds(run, args.repeats)
         if run.learner.use_il:
-            breakdown["sail"] = round(sail_share(run, breakdown["updates"]), 3)
+            breakdown["sail"] = round(sail_share(run, breakdown["step"]), 3)
         out[method] = {"episode_s": round(seconds, 3), "breakdown": breakdown}
         print(method, out[method], flush=True)
     out["cost_ratio"] = round(out["cosil"]["episode_s"] / out["coadapt"]["episode_s"], 3)
@@ -166,7 +169,7 @@ def main() -> None:
     if not args.no_pso:
         run = runs["cosil"]
         run.progress.episode = 32
-        run.start_obs[:32] = run.C.arrays["obs"][:32]
+        run.start_obs[:32] = np.asarray(run.C.arrays["obs"][:32])
         run.optimise_design()  # compile
         start = time.perf_counter()
         run.optimise_design()

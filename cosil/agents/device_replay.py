@@ -126,8 +126,12 @@ class DeviceReplay:
         self.advance(min(n, self.capacity))
 
     def clear(self) -> None:
-        self.buf = self.buf.replace(ptr=jnp.int32(0), size=jnp.int32(0))
-        self.ptr = self.size = 0
+        self.truncate(0)
+
+    def truncate(self, n: int) -> None:
+        """Keep the first ``n`` rows (of a buffer that never wrapped)."""
+        self.buf = self.buf.replace(ptr=jnp.int32(n), size=jnp.int32(n))
+        self.ptr = self.size = int(n)
 
     def rows(self, start: int = 0, stop: int | None = None) -> dict[str, np.ndarray]:
         """Host copies of rows ``[start, stop)`` in storage order (for checkpoints)."""

@@ -66,7 +66,7 @@ def train_episode(
     all-designs buffer, sampled when ``individual_p_fraction`` > 0 (None: C only)."""
     schedule, settings = learner.config.schedule, learner.step_settings()
     keys = np.asarray(jax.random.split(key, schedule.max_episode_steps + 1))  # on the host
-    mix = P if (P is not None and len(P) > 0 and len(settings.counts) > 1) else None
+    mix = P if (P is not None and P is not C and len(P) > 0 and len(settings.counts) > 1) else None
     device_demos = learner.demos_on_device(demos) if imitate else None
     pending: list[np.ndarray | None] = [None]
     steps = [0]
