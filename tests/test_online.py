@@ -67,3 +67,36 @@ def test_done_is_zero_at_a_time_limit_cut():
             assert ep.length == steps and not ep.unstable
             check_rows(ep, rows)
             np.testing.assert_array_equal(rows["done"], np.zeros(steps, np.float32))
+
+
+def test_each_env_step_is_one_compiled_call(monkeypatch) -> None:
+    """Store, update and next action in one dispatch a step; only an episode's first action
+    is a call of its own (issue: launches and syncs bound the loop on a GPU)."""
+    import cosil.coadapt.online as online_module
+
+    config = make_config("halfcheetah", "coadapt", "smoke", random_steps=0)
+    env, learner = make_env(config), learner_for(config)
+    env.reset(seed=0, options={"design": env.default_design})
+    agent = OnlineAgent(learner.init_agent(jax.random.PRNGKey(0)), None)
+    dims = env.observation_space.shape[0], env.action_space.shape[0], env.feature_dim
+    C = transition_buffer(1000, *dims)
+    calls = {"step": 0, "act": 0}
+    real_step, real_act = online_module.individual_step, learner.act
+
+    def counted_step(*args, **kwargs):
+        calls["step"] += 1
+        return real_step(*args, **kwargs)
+
+    def counted_act(*args, **kwargs):
+        calls["act"] += 1
+        return real_act(*args, **kwargs)
+
+    monkeypatch.setattr(online_module, "individual_step", counted_step)
+    monkeypatch.setattr(learner, "act", counted_act)
+    rng = np.random.default_rng(0)
+    for i in range(2):
+        ep = train_episode(
+            env, learner, agent, C, None, None, rng, jax.random.PRNGKey(i), imitate=False
+        )
+        assert calls == {"step": ep.length * (i + 1), "act": i + 1}
+    assert agent.updates > 0 and len(C) == 2 * ep.length

@@ -1,0 +1,77 @@
+"""Replay on the device: ring writes inside compiled calls, sampling only from rows held."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from cosil.agents.device_replay import (
+    DeviceReplay,
+    add_row,
+    add_rows,
+    empty_buffer,
+    mixed_counts,
+    sample,
+    sample_mixed,
+)
+
+SHAPES = {"obs": (3,), "reward": ()}
+
+
+def rows(start: int, n: int) -> dict[str, np.ndarray]:
+    i = np.arange(start, start + n, dtype=np.float32)
+    return {"obs": np.stack([i, i + 0.5, -i], 1), "reward": i}
+
+
+def test_add_row_is_a_ring_inside_jit() -> None:
+    buf = empty_buffer(4, SHAPES)
+    step = jax.jit(add_row)
+    for i in range(6):
+        buf = step(buf, {k: v[0] for k, v in rows(i, 1).items()})
+    assert int(buf.ptr) == 2 and int(buf.size) == 4
+    np.testing.assert_array_equal(np.asarray(buf.arrays["reward"]), [4, 5, 2, 3])
+
+
+def test_add_rows_ignores_rows_past_n_and_wraps() -> None:
+    buf = empty_buffer(5, SHAPES)
+    buf = add_rows(buf, rows(0, 4), jnp.int32(3))  # the 4th row is padding
+    buf = add_rows(buf, rows(10, 4), jnp.int32(4))  # wraps: 3, 4, then 0, 1
+    np.testing.assert_array_equal(np.asarray(buf.arrays["reward"]), [12, 13, 2, 10, 11])
+    assert (int(buf.ptr), int(buf.size)) == (2, 5)
+    assert add_rows._cache_size() == 1  # one compiled shape for every count
+
+
+def test_samples_come_only_from_the_rows_held() -> None:
+    replay = DeviceReplay(100, SHAPES)
+    replay.add_rows(rows(0, 7), 7)
+    batch = jax.jit(sample, static_argnums=2)(replay.buf, jax.random.PRNGKey(0), (50, 8))
+    values = np.asarray(batch["reward"])
+    assert values.shape == (50, 8) and set(np.unique(values)) == set(range(7))
+    np.testing.assert_array_equal(np.asarray(batch["obs"])[..., 0], values)  # rows stay whole
+
+
+def test_mixed_batches_take_their_counts_from_each_buffer() -> None:
+    a, b = DeviceReplay(10, SHAPES), DeviceReplay(10, SHAPES)
+    a.add_rows(rows(0, 5), 5)
+    b.add_rows(rows(100, 5), 5)
+    counts = mixed_counts(256, [0.9, 0.1])
+    assert counts == (230, 26)
+    batch = sample_mixed([a.buf, b.buf], counts, jax.random.PRNGKey(1), 3)
+    r = np.asarray(batch["reward"])
+    assert r.shape == (3, 256)
+    assert (r[:, :230] < 100).all() and (r[:, 230:] >= 100).all()
+
+
+def test_rows_and_load_round_trip_for_checkpoints() -> None:
+    replay = DeviceReplay(6, SHAPES)
+    replay.add_rows(rows(0, 8), 8)  # wrapped: storage holds rows 6, 7, 2, 3, 4, 5
+    saved = replay.rows()
+    other = DeviceReplay(6, SHAPES)
+    other.load(saved, replay.ptr, replay.size, np.arange(6))
+    for k in SHAPES:
+        np.testing.assert_array_equal(np.asarray(other.arrays[k]), np.asarray(replay.arrays[k]))
+    assert (other.ptr, other.size, int(other.buf.ptr)) == (2, 6, 2)
+    with pytest.raises(ValueError, match="capacity"):
+        DeviceReplay(0, SHAPES)
