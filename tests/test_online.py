@@ -28,7 +28,7 @@ def episodes(robot: str, max_steps: int, n: int, seed: int = 0):
     rng = np.random.default_rng(seed)
     dims = env.observation_space.shape[0], env.action_space.shape[0], env.feature_dim
     for i in range(n):
-        current = transition_buffer(max_steps, *dims)
+        current = transition_buffer(max_steps, *dims, max_steps)
         ep = train_episode(
             env, learner, online, current, current, None, rng, jax.random.PRNGKey(i), imitate=False
         )
@@ -79,7 +79,7 @@ def test_each_env_step_is_one_compiled_call(monkeypatch) -> None:
     env.reset(seed=0, options={"design": env.default_design})
     agent = OnlineAgent(learner.init_agent(jax.random.PRNGKey(0)), None)
     dims = env.observation_space.shape[0], env.action_space.shape[0], env.feature_dim
-    C = transition_buffer(1000, *dims)
+    C = transition_buffer(1000, *dims, config.schedule.max_episode_steps)
     calls = {"step": 0, "act": 0}
     real_step, real_act = online_module.individual_step, learner.act
 

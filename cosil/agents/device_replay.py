@@ -75,6 +75,21 @@ def sample(buf: DeviceBuffer, key: jax.Array, shape: tuple[int, ...]) -> dict[st
     return {k: a[idx] for k, a in buf.arrays.items()}
 
 
+def sample_union(
+    big: DeviceBuffer, stage: DeviceBuffer, key: jax.Array, shape: tuple[int, ...]
+) -> dict[str, jax.Array]:
+    """Rows drawn uniformly from ``big`` and ``stage`` together, as if one buffer (``big``
+    holds the older rows, ``stage`` the newest; neither has wrapped)."""
+    i = jax.random.randint(key, shape, 0, jnp.maximum(big.size + stage.size, 1))
+    in_big = i < big.size
+    i_big, i_stage = jnp.where(in_big, i, 0), jnp.where(in_big, 0, i - big.size)
+    out = {}
+    for k, a in big.arrays.items():
+        mask = in_big.reshape(in_big.shape + (1,) * (a.ndim - 1))
+        out[k] = jnp.where(mask, a[i_big], stage.arrays[k][i_stage])
+    return out
+
+
 def sample_mixed(
     bufs: Sequence[DeviceBuffer],
     counts: Sequence[int],
@@ -95,14 +110,23 @@ def mixed_counts(batch_size: int, fractions: Sequence[float]) -> tuple[int, ...]
 
 
 class DeviceReplay:
-    """The training loop's handle on a :class:`DeviceBuffer`, with host mirrors of its pointer
-    and size; ``len()`` never waits for the device."""
+    """The training loop's handle on a buffer on the device, with host mirrors of its size.
 
-    def __init__(self, capacity: int, shapes: Mapping[str, Sequence[int]]) -> None:
+    With ``stage_rows`` the newest rows go to a small staging buffer (written every env step
+    inside the compiled step) that ``flush`` appends to the main ring once per episode: a
+    computation that both reads a large buffer and updates it in place makes XLA copy it
+    (megabytes a step); one that only reads it does not. Samples cover both, as one buffer.
+    """
+
+    def __init__(
+        self, capacity: int, shapes: Mapping[str, Sequence[int]], stage_rows: int = 0
+    ) -> None:
         self.shapes = {k: tuple(s) for k, s in shapes.items()}
         self.buf = empty_buffer(capacity, self.shapes)
+        self.stage = empty_buffer(stage_rows, self.shapes) if stage_rows else None
         self.ptr = 0
         self.size = 0
+        self.staged = 0
 
     @property
     def capacity(self) -> int:
@@ -110,18 +134,31 @@ class DeviceReplay:
 
     @property
     def arrays(self) -> dict[str, jax.Array]:
+        """The main ring's columns (call ``flush`` first for the newest rows)."""
         return self.buf.arrays
 
     def __len__(self) -> int:
-        return self.size
+        return self.size + self.staged
 
     def advance(self, n: int) -> None:
-        """Mirror ``n`` rows written on the device (by a compiled step)."""
+        """Mirror ``n`` rows written on the device into the main ring."""
         self.ptr = (self.ptr + n) % self.capacity
         self.size = min(self.size + n, self.capacity)
 
+    def staged_one(self) -> None:
+        """Mirror one row written into the staging buffer (by a compiled step)."""
+        self.staged += 1
+
+    def flush(self) -> None:
+        """Append the staged rows to the main ring (one compiled call)."""
+        if self.stage is None or not self.staged:
+            return
+        self.add_rows(self.stage.arrays, self.staged)
+        self.stage = self.stage.replace(ptr=jnp.int32(0), size=jnp.int32(0))
+        self.staged = 0
+
     def add_rows(self, rows: Mapping[str, jax.Array], n: int) -> None:
-        """Append the first ``n`` rows of ``rows`` (device or host arrays)."""
+        """Append the first ``n`` rows of ``rows`` (device or host arrays) to the main ring."""
         self.buf = add_rows(self.buf, dict(rows), jnp.int32(n))
         self.advance(min(n, self.capacity))
 
@@ -129,12 +166,15 @@ class DeviceReplay:
         self.truncate(0)
 
     def truncate(self, n: int) -> None:
-        """Keep the first ``n`` rows (of a buffer that never wrapped)."""
+        """Keep the first ``n`` rows of the main ring (which never wrapped); drop staged rows."""
         self.buf = self.buf.replace(ptr=jnp.int32(n), size=jnp.int32(n))
         self.ptr = self.size = int(n)
+        if self.stage is not None:
+            self.stage = self.stage.replace(ptr=jnp.int32(0), size=jnp.int32(0))
+        self.staged = 0
 
     def rows(self, start: int = 0, stop: int | None = None) -> dict[str, np.ndarray]:
-        """Host copies of rows ``[start, stop)`` in storage order (for checkpoints)."""
+        """Host copies of the main ring's rows ``[start, stop)`` in storage order."""
         stop = self.size if stop is None else stop
         return {k: np.asarray(a[start:stop]) for k, a in self.buf.arrays.items()}
 

@@ -35,7 +35,7 @@ def train_expert(
     online = OnlineAgent(agent=learner.init_expert(init_key), sail=None)
     capacity = min(episodes * steps, config.schedule.buffer_capacity)
     dims = env.observation_space.shape[0], env.action_space.shape[0], env.feature_dim
-    buffer = transition_buffer(max(capacity, config.sac.batch_size), *dims)
+    buffer = transition_buffer(max(capacity, config.sac.batch_size), *dims, steps)
     returns = []
     for episode in range(episodes):
         key, episode_key = jax.random.split(key)

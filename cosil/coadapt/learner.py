@@ -25,9 +25,14 @@ import numpy as np
 
 import cosil
 from cosil.agents import SACConfig, SACState, act, init_sac, policy_mean_q, sac_update_many
-from cosil.agents.device_replay import DeviceBuffer, DeviceReplay, add_row, mixed_counts
+from cosil.agents.device_replay import (
+    DeviceBuffer,
+    DeviceReplay,
+    add_row,
+    mixed_counts,
+    sample_union,
+)
 from cosil.agents.device_replay import sample as sample_rows
-from cosil.agents.device_replay import sample_mixed as sample_rows_mixed
 from cosil.coadapt.config import CoDesignConfig
 from cosil.imitation import Demonstrations, SailConfig, SailState, init_sail, sail_update_many
 from cosil.imitation.cosil_update import cosil_update_many
@@ -46,11 +51,12 @@ class StepSettings:
     counts: tuple[int, ...]  # batch rows from C (and P)
 
 
-@partial(jax.jit, static_argnames=("s", "update", "imitate", "act_next"), donate_argnums=(0, 1, 2))
+@partial(jax.jit, static_argnames=("s", "update", "imitate", "act_next"), donate_argnums=(0, 1, 3))
 def individual_step(
     agent: SACState,
     sail: SailState | None,
     C: DeviceBuffer,
+    stage: DeviceBuffer,
     P: DeviceBuffer | None,
     demos: DeviceDemos | None,
     row: dict,
@@ -61,21 +67,27 @@ def individual_step(
     act_next: bool,
 ) -> tuple[SACState, SailState | None, DeviceBuffer, jax.Array | None, dict]:
     """One env step of the individual agent in one compiled call (Algorithm 1, lines 6-11):
-    the transition joins C; ``update``: k updates on batches sampled from C (and P) on the
-    device; ``act_next``: the action for ``row["next_obs"]`` from the updated policy."""
-    C = add_row(C, row)
+    the transition joins C (its staging part, ``stage``); ``update``: k updates on batches
+    sampled on the device from all of C (and P); ``act_next``: the action for
+    ``row["next_obs"]`` from the updated policy. Returns the new ``stage``; C is only read."""
+    stage = add_row(stage, row)
     k_batch, k_expert, k_act = jax.random.split(key, 3)
     metrics: dict = {}
     if update:
-        bufs, counts = ((C,), (s.sac.batch_size,)) if P is None else ((C, P), s.counts)
-        batches = sample_rows_mixed(bufs, counts, k_batch, s.k)
+        if P is None:
+            batches = sample_union(C, stage, k_batch, (s.k, s.sac.batch_size))
+        else:
+            k_c, k_p = jax.random.split(k_batch)
+            own = sample_union(C, stage, k_c, (s.k, s.counts[0]))
+            rest = sample_rows(P, k_p, (s.k, s.counts[1]))
+            batches = {f: jnp.concatenate([own[f], rest[f]], axis=1) for f in own}
         if imitate:
             experts = sample_demos(demos, k_expert, (s.k, s.sail.batch_size))
             agent, sail, metrics = cosil_update_many(agent, sail, batches, experts, s.sac, s.sail)
         else:
             agent, metrics = sac_update_many(agent, batches, s.sac_rl_only)
     action = act(agent, row["next_obs"], k_act, s.sac) if act_next else None
-    return agent, sail, C, action, metrics
+    return agent, sail, stage, action, metrics
 
 
 @partial(jax.jit, static_argnames=("sac_config", "sail_config", "k", "imitate"), donate_argnums=0)

@@ -121,7 +121,10 @@ class CoDesignRun:
         dims = (obs_dim, act_dim, self.feat_dim)
         schedule = config.schedule
         per_design = schedule.episodes_per_design * schedule.max_episode_steps
-        self.C = transition_buffer(max(per_design, config.sac.batch_size), *dims)  # this design's
+        # this design's transitions (an episode staged at a time; see DeviceReplay)
+        self.C = transition_buffer(
+            max(per_design, config.sac.batch_size), *dims, schedule.max_episode_steps
+        )
         self.P = transition_buffer(schedule.buffer_capacity, *dims)  # all designs' transitions
         self.p_rows = 0  # rows ever added to P (it is a ring buffer)
         total_episodes = self.total_designs * schedule.episodes_per_design

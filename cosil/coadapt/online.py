@@ -18,9 +18,12 @@ from cosil.imitation import Demonstrations, SailState
 TRANSITION_FIELDS = ("obs", "action", "reward", "next_obs", "done", "feat", "next_feat")
 
 
-def transition_buffer(capacity: int, obs_dim: int, act_dim: int, feat_dim: int) -> DeviceReplay:
-    """A replay buffer of transitions with their marker features, on the device."""
-    return DeviceReplay(capacity, transition_shapes(obs_dim, act_dim, feat_dim))
+def transition_buffer(
+    capacity: int, obs_dim: int, act_dim: int, feat_dim: int, stage_rows: int = 0
+) -> DeviceReplay:
+    """A replay buffer of transitions with their marker features, on the device;
+    ``stage_rows``: an episode's worth, for a buffer the training step writes (C)."""
+    return DeviceReplay(capacity, transition_shapes(obs_dim, act_dim, feat_dim), stage_rows)
 
 
 def transition_shapes(obs_dim: int, act_dim: int, feat_dim: int) -> dict[str, tuple[int, ...]]:
@@ -89,16 +92,20 @@ def train_episode(
             update = len(C) + 1 >= learner.sac.batch_size
         last = terminated or steps[0] == schedule.max_episode_steps
         act_next = not last and online.steps >= schedule.random_steps
-        online.agent, online.sail, C.buf, action, _ = individual_step(
-            online.agent, online.sail, C.buf, mix.buf if mix else None, device_demos,
+        online.agent, online.sail, C.stage, action, _ = individual_step(
+            online.agent, online.sail, C.buf, C.stage, mix.buf if mix else None, device_demos,
             row, keys[steps[0] - 1], settings, update, imitate and update, act_next,
         )  # fmt: skip
-        C.advance(1)
+        C.staged_one()
         if update:
             online.updates += settings.k
         pending[0] = np.asarray(action, np.float64) if act_next else None
 
-    return run_episode(env, choose, schedule.max_episode_steps, on_transition)
+    if C.stage is None or C.stage.capacity < schedule.max_episode_steps:
+        raise ValueError("train_episode needs C with an episode's worth of staging rows")
+    episode = run_episode(env, choose, schedule.max_episode_steps, on_transition)
+    C.flush()  # the episode's rows join C's main ring: one call an episode
+    return episode
 
 
 def pack_row(obs, action, reward, next_obs, terminated, feat, next_feat) -> dict:
