@@ -58,10 +58,11 @@ def add_rows(buf: DeviceBuffer, rows: Mapping[str, jax.Array], n: jax.Array) -> 
     so one compiled shape serves every count)."""
     m = next(iter(rows.values())).shape[0]
     i = jnp.arange(m)
-    # Rows past n go to an out-of-range index and are dropped by the scatter.
-    idx = jnp.where(i < n, (buf.ptr + i) % buf.capacity, buf.capacity)
+    # Rows past n, and rows a longer batch would overwrite anyway, go to an out-of-range
+    # index and are dropped by the scatter (keeping each index written once).
+    keep = (i < n) & (i >= n - buf.capacity)
+    idx = jnp.where(keep, (buf.ptr + i) % buf.capacity, buf.capacity)
     arrays = {k: a.at[idx].set(rows[k].astype(a.dtype), mode="drop") for k, a in buf.arrays.items()}
-    n = jnp.minimum(n, buf.capacity)
     return buf.replace(
         arrays=arrays,
         ptr=(buf.ptr + n) % buf.capacity,
@@ -160,7 +161,7 @@ class DeviceReplay:
     def add_rows(self, rows: Mapping[str, jax.Array], n: int) -> None:
         """Append the first ``n`` rows of ``rows`` (device or host arrays) to the main ring."""
         self.buf = add_rows(self.buf, dict(rows), jnp.int32(n))
-        self.advance(min(n, self.capacity))
+        self.advance(n)
 
     def clear(self) -> None:
         self.truncate(0)
