@@ -50,6 +50,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="run size: paper, quick or smoke",
     )
     p.add_argument("--out", required=True, help="sweep directory (created; reused to continue)")
+    _engine_arguments(p)
+    config_flags(p)
+    p.set_defaults(run=run)
+    return p
+
+
+def _engine_arguments(p: argparse.ArgumentParser) -> None:
+    """Where and how the runs execute: engine, parallelism, resources, retries."""
     p.add_argument(
         "--engine",
         default="local",
@@ -95,9 +103,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         action="store_true",
         help="print each run's state and what would be done; start nothing",
     )
-    config_flags(p)
-    p.set_defaults(run=run)
-    return p
 
 
 def spec_from_args(args: argparse.Namespace) -> SweepSpec:

@@ -12,14 +12,9 @@ The digest sits at the end so it is computed while streaming and also catches tr
 header damage, not only payload damage. ``arrays`` entries are ``{"dtype": numpy dtype.str,
 "shape": [...], "offset": int, "nbytes": int}``; offsets are from the start of the file.
 
-Tree nodes (JSON objects with a type tag ``"t"``): ``dict`` (keys kept in order, str or int),
-``list``, ``tuple``, ``namedtuple`` (optax optimiser states only: see below), ``none``,
-``bool``, ``int`` (arbitrary size: numpy Generator states hold 128-bit ints), ``float`` (stored
-as ``float.hex`` so it is bit exact, inf/nan included), ``str``, ``bytes``, ``nd`` (numpy
-array), ``np`` (numpy scalar), ``jax`` (JAX array, restored as a JAX array) and ``jaxkey``
-(new-style typed PRNG key, stored as its key data plus the impl name). Legacy uint32 PRNG keys
-are plain uint32 arrays. Objects without a faithful representation (object arrays, structured
-dtypes, functions, arbitrary classes) raise ``TypeError`` naming their path in the tree.
+``tree`` is the skeleton of :mod:`cosil.runs.tree` (its node types are listed there). Objects
+without a faithful representation (object arrays, structured dtypes, functions, arbitrary
+classes) raise ``TypeError`` naming their path in the tree.
 
 Data is data: reading a file never imports a module or calls anything the file names. A
 ``namedtuple`` node is rebuilt only when its class is in a fixed allow-list (optax's public
@@ -32,7 +27,6 @@ whose digest is intact, raises ``CheckpointError`` naming the file.
 from __future__ import annotations
 
 import contextlib
-import functools
 import hashlib
 import json
 import os
@@ -46,6 +40,7 @@ from typing import Any, BinaryIO
 import numpy as np
 
 from cosil.runs.atomic import TMP_SUFFIX, RunDirError, atomic_write, describe_os_error
+from cosil.runs.tree import MalformedTree, decode_tree, encode_tree
 
 __all__ = [
     "CheckpointError",
@@ -66,185 +61,6 @@ _BLOCK = 1 << 22
 
 class CheckpointError(ValueError):
     """A checkpoint file is corrupt, truncated or not a checkpoint."""
-
-
-# ---------------------------------------------------------------------------------------------
-# Encoding a tree into a JSON skeleton plus a list of arrays.
-
-
-def _is_jax_array(x: Any) -> bool:
-    return (
-        type(x).__module__.startswith(("jax", "jaxlib"))
-        and hasattr(x, "dtype")
-        and hasattr(x, "shape")
-    )
-
-
-def _check_dtype(dtype: np.dtype, where: str) -> None:
-    if dtype.hasobject or dtype.fields is not None:
-        raise TypeError(
-            f"{where}: arrays of dtype {dtype} cannot be checkpointed "
-            "(object and structured dtypes have no faithful raw form)"
-        )
-
-
-class _Encoder:
-    def __init__(self) -> None:
-        self.arrays: list[np.ndarray] = []
-
-    def _array(self, a: np.ndarray, where: str) -> int:
-        _check_dtype(a.dtype, where)
-        self.arrays.append(np.ascontiguousarray(a).reshape(a.shape))
-        return len(self.arrays) - 1
-
-    def encode(self, x: Any, where: str) -> dict[str, Any]:
-        # bool before int: bool is a subclass of int.
-        if x is None:
-            return {"t": "none"}
-        if isinstance(x, bool):
-            return {"t": "bool", "v": x}
-        if isinstance(x, int) and not isinstance(x, np.generic):
-            return {"t": "int", "v": int(x)}
-        if isinstance(x, float) and not isinstance(x, np.generic):
-            return {"t": "float", "v": float(x).hex()}
-        if isinstance(x, str):
-            return {"t": "str", "v": x}
-        if isinstance(x, bytes | bytearray):
-            return {"t": "bytes", "i": self._array(np.frombuffer(bytes(x), np.uint8), where)}
-        if isinstance(x, np.ndarray):
-            return {"t": "nd", "i": self._array(x, where)}
-        if isinstance(x, np.generic):
-            return {"t": "np", "i": self._array(np.asarray(x), where)}
-        if _is_jax_array(x):
-            return self._jax(x, where)
-        if isinstance(x, dict):
-            keys, values = [], []
-            for k, v in x.items():
-                if isinstance(k, bool) or not isinstance(k, str | int):
-                    raise TypeError(f"{where}: dict key {k!r} must be str or int")
-                keys.append(k)
-                values.append(self.encode(v, f"{where}[{k!r}]"))
-            return {"t": "dict", "k": keys, "v": values}
-        if isinstance(x, tuple) and hasattr(x, "_fields"):
-            cls = type(x)
-            return {
-                "t": "namedtuple",
-                "cls": f"{cls.__module__}:{cls.__qualname__}",
-                "f": list(x._fields),
-                "v": [self.encode(v, f"{where}.{f}") for f, v in zip(x._fields, x, strict=True)],
-            }
-        if isinstance(x, tuple | list):
-            tag = "tuple" if isinstance(x, tuple) else "list"
-            if type(x) not in (tuple, list):
-                raise TypeError(f"{where}: {type(x).__name__} (a {tag} subclass) is not supported")
-            return {"t": tag, "v": [self.encode(v, f"{where}[{i}]") for i, v in enumerate(x)]}
-        raise TypeError(
-            f"{where}: cannot checkpoint a value of type {type(x).__qualname__}; "
-            "use dicts, lists, tuples, scalars, strings and numpy/JAX arrays"
-        )
-
-    def _jax(self, x: Any, where: str) -> dict[str, Any]:
-        import jax
-
-        if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
-            impl = str(jax.random.key_impl(x))
-            data = np.asarray(jax.random.key_data(x))
-            return {"t": "jaxkey", "impl": impl, "i": self._array(data, where)}
-        return {"t": "jax", "i": self._array(np.asarray(x), where)}
-
-
-@functools.cache
-def _allowed_namedtuples() -> dict[str, type]:
-    """The namedtuple classes a checkpoint may hold: optax's public optimiser states.
-
-    Decoding never imports or looks up a name written in the file: a ``namedtuple`` node is
-    rebuilt only if its class is in this fixed table (built from modules cosil imports anyway).
-    """
-    import optax
-
-    table = {}
-    for obj in vars(optax).values():
-        if isinstance(obj, type) and issubclass(obj, tuple) and hasattr(obj, "_fields"):
-            table[f"{obj.__module__}:{obj.__qualname__}"] = obj
-    return table
-
-
-def _namedtuple_class(spec: Any, fields: Any) -> type:
-    cls = _allowed_namedtuples().get(spec) if isinstance(spec, str) else None
-    if cls is None or list(cls._fields) != fields:
-        raise _Malformed(
-            f"namedtuple class {spec!r} is not one cosil restores "
-            "(allowed: optax's optimiser states with their own fields)"
-        )
-    return cls
-
-
-class _Malformed(Exception):
-    """A tree node that is not what ``_Encoder`` writes (raised as CheckpointError)."""
-
-
-_SCALARS = {"bool": bool, "int": int, "str": str}
-
-
-def _array_at(node: dict[str, Any], arrays: list[np.ndarray]) -> np.ndarray:
-    i = node.get("i")
-    if not isinstance(i, int) or isinstance(i, bool) or not 0 <= i < len(arrays):
-        raise _Malformed(f"array index {i!r} out of range (the file has {len(arrays)} arrays)")
-    return arrays[i]
-
-
-def _decode(node: Any, arrays: list[np.ndarray]) -> Any:
-    if not isinstance(node, dict) or not isinstance(node.get("t"), str):
-        raise _Malformed(f"tree node {str(node)[:60]!r} is not a tagged object")
-    t = node["t"]
-    if t == "none":
-        return None
-    if t in _SCALARS:
-        v = node.get("v")
-        if type(v) is not _SCALARS[t]:
-            raise _Malformed(f"a {t} node holds {type(v).__name__}")
-        return v
-    if t == "float":
-        return float.fromhex(str(node.get("v")))
-    if t == "bytes":
-        return _array_at(node, arrays).tobytes()
-    if t == "nd":
-        return _array_at(node, arrays)
-    if t == "np":
-        return _array_at(node, arrays)[()]
-    if t in ("dict", "list", "tuple", "namedtuple"):
-        return _decode_container(node, arrays)
-    if t == "jax":
-        import jax
-
-        return jax.device_put(_array_at(node, arrays))
-    if t == "jaxkey":
-        import jax
-
-        return jax.random.wrap_key_data(_array_at(node, arrays), impl=str(node.get("impl")))
-    raise _Malformed(f"unknown node type {t!r}")
-
-
-def _decode_container(node: dict[str, Any], arrays: list[np.ndarray]) -> Any:
-    t, values = node["t"], node.get("v")
-    if not isinstance(values, list):
-        raise _Malformed(f"a {t} node has no list of values")
-    items = [_decode(v, arrays) for v in values]
-    if t == "list":
-        return items
-    if t == "tuple":
-        return tuple(items)
-    if t == "dict":
-        keys = node.get("k")
-        if not isinstance(keys, list) or len(keys) != len(items):
-            raise _Malformed("a dict node's keys do not match its values")
-        if any(isinstance(k, bool) or not isinstance(k, str | int) for k in keys):
-            raise _Malformed("a dict key is neither str nor int")
-        return dict(zip(keys, items, strict=True))
-    cls = _namedtuple_class(node.get("cls"), node.get("f"))
-    if len(items) != len(cls._fields):
-        raise _Malformed(f"{node.get('cls')!r} has {len(items)} values")
-    return cls(*items)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -273,13 +89,12 @@ def _as_bytes_view(a: np.ndarray) -> np.ndarray:
 
 
 def _build_header(tree: Any, meta: dict[str, Any] | None) -> tuple[bytes, list[np.ndarray]]:
-    enc = _Encoder()
-    skeleton = enc.encode(tree, "tree")
+    skeleton, arrays = encode_tree(tree)
     entries = []
     # Offsets depend on the header length, which depends on the offsets: lay out the payload
     # relative to a header slot reserved with generous padding and fix it up once.
     rel = 0
-    for a in enc.arrays:
+    for a in arrays:
         entries.append(
             {"dtype": a.dtype.str, "shape": list(a.shape), "offset": rel, "nbytes": int(a.nbytes)}
         )
@@ -298,7 +113,7 @@ def _build_header(tree: Any, meta: dict[str, Any] | None) -> tuple[bytes, list[n
     if len(header) > start - len(MAGIC) - 8:  # cannot happen: 24 spare bytes per offset
         raise RuntimeError("checkpoint header outgrew its reserved slot")
     header += b" " * (start - len(MAGIC) - 8 - len(header))  # JSON allows trailing spaces
-    return header, enc.arrays
+    return header, arrays
 
 
 def save_tree(
@@ -424,7 +239,7 @@ def load_tree(
         )
     try:
         arrays = _arrays(header.get("arrays"), buf, size)
-        tree = _decode(header.get("tree"), arrays)
+        tree = decode_tree(header.get("tree"), arrays)
     except Exception as exc:  # noqa: BLE001 - any malformed content is the file's fault
         raise CheckpointError(f"{path} holds a malformed tree: {exc}") from None
     return (tree, header.get("meta")) if with_meta else tree
@@ -433,17 +248,17 @@ def load_tree(
 def _arrays(entries: Any, buf: np.ndarray, size: int) -> list[np.ndarray]:
     """Views into ``buf`` for the header's array entries, each checked against the file."""
     if not isinstance(entries, list):
-        raise _Malformed("the header has no list of arrays")
+        raise MalformedTree("the header has no list of arrays")
     arrays = []
     for e in entries:
         dtype = np.dtype(str(e["dtype"]))
         if dtype.hasobject or dtype.fields is not None or dtype.itemsize == 0:
-            raise _Malformed(f"array dtype {dtype} is not allowed (plain numeric dtypes only)")
+            raise MalformedTree(f"array dtype {dtype} is not allowed (plain numeric dtypes only)")
         off, n, shape = e["offset"], e["nbytes"], tuple(e["shape"])
         if not all(type(v) is int and v >= 0 for v in (off, n, *shape)):
-            raise _Malformed(f"array entry {str(e)[:80]} has a non-integer or negative field")
+            raise MalformedTree(f"array entry {str(e)[:80]} has a non-integer or negative field")
         if off + n > size - _DIGEST_LEN or n != int(np.prod(shape)) * dtype.itemsize:
-            raise _Malformed(f"array entry {str(e)[:80]} does not fit the file")
+            raise MalformedTree(f"array entry {str(e)[:80]} does not fit the file")
         arrays.append(buf[off : off + n].view(dtype).reshape(shape))
     return arrays
 
