@@ -53,7 +53,8 @@ def setup(method: str, pso: bool = True, **overrides) -> CoDesignRun:
     run = CoDesignRun(config, Hooks(log=lambda _m: None))
     if run.learner.use_il:  # stand-in demonstrations: the cost does not depend on their content
         rng = np.random.default_rng(0)
-        episodes = [rng.normal(size=(1001, run.feat_dim)).astype(np.float32) for _ in range(10)]
+        shape = (config.schedule.max_episode_steps + 1, run.feat_dim)
+        episodes = [rng.normal(size=shape).astype(np.float32) for _ in range(10)]
         run.D = Demonstrations(episodes, rng.normal(size=10).tolist())
     rng = np.random.default_rng(1)
     n = 2000  # enough transitions in C for every batch

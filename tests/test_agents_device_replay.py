@@ -75,3 +75,15 @@ def test_rows_and_load_round_trip_for_checkpoints() -> None:
     assert (other.ptr, other.size, int(other.buf.ptr)) == (2, 6, 2)
     with pytest.raises(ValueError, match="capacity"):
         DeviceReplay(0, SHAPES)
+
+
+def test_a_packed_row_unpacks_to_its_columns_inside_jit() -> None:
+    from cosil.agents.device_replay import pack_row, unpack_row
+
+    buf = empty_buffer(3, {"obs": (2, 2), "reward": (), "z": (3,)})
+    row = {"z": [7.0, 8.0, 9.0], "obs": [[1.0, 2.0], [3.0, 4.0]], "reward": 5.0}
+    vec = pack_row(row)
+    assert vec.shape == (8,) and vec.dtype == np.float32
+    back = jax.jit(unpack_row)(vec, buf)
+    for k, v in row.items():
+        np.testing.assert_array_equal(np.asarray(back[k]), np.asarray(v, np.float32))

@@ -39,6 +39,23 @@ def empty_buffer(capacity: int, shapes: Mapping[str, Sequence[int]]) -> DeviceBu
     return DeviceBuffer(arrays, jnp.int32(0), jnp.int32(0), int(capacity))
 
 
+def pack_row(row: Mapping[str, object]) -> np.ndarray:
+    """One row as a single float32 vector (columns in sorted order): one host-to-device copy
+    per env step instead of one per column."""
+    return np.concatenate([np.ravel(np.asarray(row[k], np.float32)) for k in sorted(row)])
+
+
+def unpack_row(vec: jax.Array, like: DeviceBuffer) -> dict[str, jax.Array]:
+    """The columns of a :func:`pack_row` vector, shaped as ``like``'s (call inside jit)."""
+    out, i = {}, 0
+    for k in sorted(like.arrays):
+        shape = like.arrays[k].shape[1:]
+        n = int(np.prod(shape, dtype=int))
+        out[k] = vec[i : i + n].reshape(shape)
+        i += n
+    return out
+
+
 def add_row(buf: DeviceBuffer, row: Mapping[str, jax.Array]) -> DeviceBuffer:
     """``buf`` with one more row at its pointer (pure; call inside jit)."""
     arrays = {

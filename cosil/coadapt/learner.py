@@ -31,6 +31,7 @@ from cosil.agents.device_replay import (
     add_row,
     mixed_counts,
     sample_union,
+    unpack_row,
 )
 from cosil.agents.device_replay import sample as sample_rows
 from cosil.coadapt.config import CoDesignConfig
@@ -59,7 +60,7 @@ def individual_step(
     stage: DeviceBuffer,
     P: DeviceBuffer | None,
     demos: DeviceDemos | None,
-    row: dict,
+    row: jax.Array,
     key: jax.Array,
     s: StepSettings,
     update: bool,
@@ -69,7 +70,9 @@ def individual_step(
     """One env step of the individual agent in one compiled call (Algorithm 1, lines 6-11):
     the transition joins C (its staging part, ``stage``); ``update``: k updates on batches
     sampled on the device from all of C (and P); ``act_next``: the action for
-    ``row["next_obs"]`` from the updated policy. Returns the new ``stage``; C is only read."""
+    ``row["next_obs"]`` from the updated policy. ``row``: the transition as one vector
+    (:func:`~cosil.agents.device_replay.pack_row`). Returns the new ``stage``; C is only read."""
+    row = unpack_row(row, stage)
     stage = add_row(stage, row)
     k_batch, k_expert, k_act = jax.random.split(key, 3)
     metrics: dict = {}
@@ -210,7 +213,10 @@ class Learner:
     def demos_on_device(self, demos: Demonstrations | None) -> DeviceDemos | None:
         if demos is None:
             return None
-        return demos.on_device(len(demos) * self.config.schedule.max_episode_steps)
+        # One fixed shape for every D of the run: episodes have at most max_episode_steps
+        # transitions (longer stand-ins, e.g. in benchmarks, get a larger shape).
+        longest = max(len(e) - 1 for e in demos.episodes)
+        return demos.on_device(len(demos) * max(self.config.schedule.max_episode_steps, longest))
 
     def population_updates(
         self,

@@ -8,7 +8,7 @@ import jax
 import numpy as np
 
 from cosil.agents import SACState
-from cosil.agents.device_replay import DeviceReplay
+from cosil.agents.device_replay import DeviceReplay, pack_row
 from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.learner import Learner, individual_step
 from cosil.coadapt.rollout import Episode, run_episode
@@ -82,7 +82,7 @@ def train_episode(
         return pending[0]
 
     def on_transition(obs, action, reward, next_obs, terminated, feat, next_feat) -> None:
-        row = pack_row(obs, action, reward, next_obs, terminated, feat, next_feat)
+        row = pack_transition(obs, action, reward, next_obs, terminated, feat, next_feat)
         online.steps += 1
         online.since_update += 1
         steps[0] += 1
@@ -108,10 +108,10 @@ def train_episode(
     return episode
 
 
-def pack_row(obs, action, reward, next_obs, terminated, feat, next_feat) -> dict:
-    """One transition as float32 host arrays (moved to the device with the step call)."""
+def pack_transition(obs, action, reward, next_obs, terminated, feat, next_feat) -> np.ndarray:
+    """One transition as one float32 vector (one copy to the device with the step call)."""
     values = (obs, action, reward, next_obs, float(terminated), feat, next_feat)
-    return {f: np.asarray(v, np.float32) for f, v in zip(TRANSITION_FIELDS, values, strict=True)}
+    return pack_row(dict(zip(TRANSITION_FIELDS, values, strict=True)))
 
 
 def policy_episode(env: CoDesignEnv, learner: Learner, agent: SACState, max_steps: int) -> Episode:
