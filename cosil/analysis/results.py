@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cosil.coadapt.score import design_score
+from cosil.runs.metrics import EPISODE_FIELDS
 
 __all__ = [
     "DesignRecord",
@@ -169,15 +170,7 @@ def _start_time(path: Path) -> float | None:
         return None
 
 
-_NEEDED = (
-    "design_id",
-    "episode",
-    "env_return",
-    "il_return",
-    "episode_length",
-    "unstable",
-    "wall_time",
-)
+_NEEDED = EPISODE_FIELDS
 
 
 def _read_metrics(path: Path) -> dict[str, NDArray]:

@@ -25,6 +25,7 @@ __all__ = [
     "atomic_write_json",
     "atomic_write_text",
     "describe_os_error",
+    "ensure_dir",
     "fsync_dir",
     "open_nofollow",
     "TMP_SUFFIX",
@@ -66,6 +67,16 @@ def describe_os_error(exc: OSError) -> str:
 
 def _error(action: str, path: Path, exc: OSError) -> RunDirError:
     return RunDirError(f"cannot {action} {path}: {describe_os_error(exc)}", path, exc.errno)
+
+
+def ensure_dir(directory: str | os.PathLike[str]) -> Path:
+    """``directory`` (and its parents) created if missing, or a RunDirError saying why not."""
+    directory = Path(directory)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _error("create", directory, exc) from exc
+    return directory
 
 
 def open_nofollow(path: str | os.PathLike[str], flags: int, mode: int = 0o644) -> int:

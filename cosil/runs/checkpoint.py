@@ -39,7 +39,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from cosil.runs.atomic import TMP_SUFFIX, RunDirError, atomic_write, describe_os_error
+from cosil.runs.atomic import TMP_SUFFIX, RunDirError, atomic_write, describe_os_error, ensure_dir
 from cosil.runs.tree import MalformedTree, decode_tree, encode_tree
 
 __all__ = [
@@ -294,15 +294,7 @@ class CheckpointManager:
         if not isinstance(keep, int) or keep < 1:
             raise ValueError(f"keep = {keep!r}; allowed: an int >= 1")
         self.keep = keep
-        self.directory = Path(run_dir) / subdir
-        try:
-            self.directory.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise RunDirError(
-                f"cannot create {self.directory}: {describe_os_error(exc)}",
-                self.directory,
-                exc.errno,
-            ) from exc
+        self.directory = ensure_dir(Path(run_dir) / subdir)
         # Temp files of a write interrupted by a crash are never trusted; reclaim their space.
         for stale in self.directory.glob(f".ckpt-*{TMP_SUFFIX}"):
             with contextlib.suppress(OSError):

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from cosil.runs.atomic import RunDirError, describe_os_error
+from cosil.runs.atomic import ensure_dir
 from cosil.runs.checkpoint import CheckpointError, load_tree, save_tree, verify
 
 __all__ = ["ChunkedArrayStore"]
@@ -50,16 +50,8 @@ class ChunkedArrayStore:
         *,
         prefix: str = "chunk",
     ) -> None:
-        self.directory = Path(directory)
+        self.directory = ensure_dir(directory)
         self.prefix = prefix
-        try:
-            self.directory.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise RunDirError(
-                f"cannot create {self.directory}: {describe_os_error(exc)}",
-                self.directory,
-                exc.errno,
-            ) from exc
         self._chunks: list[dict[str, Any]] = []
         self._columns: dict[str, tuple[np.dtype, tuple[int, ...]]] | None = None
         self._n_rows = 0
