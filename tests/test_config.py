@@ -128,3 +128,15 @@ def test_flags_parse_every_kind_and_leave_unset_fields_alone():
     assert c.sac.grad_clip_norm is None and c.sail.betas == (0.4, 0.8)
     with pytest.raises(SystemExit):
         parse("--pso-boundary", "wrap")
+
+
+def test_omega_opt_follows_an_overridden_omega_unless_given() -> None:
+    from cosil.coadapt.presets import make_config
+
+    assert make_config("walker", "cosil").design.omega_opt == 0.2  # the robot's default
+    followed = make_config("walker", "cosil", omega=0.35)
+    assert (followed.sac.omega, followed.design.omega_opt) == (0.35, 0.35)
+    both = make_config("walker", "cosil", omega=0.35, omega_opt=0.05)
+    assert (both.sac.omega, both.design.omega_opt) == (0.35, 0.05)
+    alone = make_config("walker", "cosil", omega_opt=0.05)
+    assert (alone.sac.omega, alone.design.omega_opt) == (0.2, 0.05)

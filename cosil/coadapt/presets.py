@@ -95,7 +95,10 @@ def make_config(
     seed: int = 0,
     **overrides: Any,
 ) -> CoDesignConfig:
-    """The config of ``robot`` x ``method`` x ``preset``, with ``overrides`` applied last."""
+    """The config of ``robot`` x ``method`` x ``preset``, with ``overrides`` applied last.
+
+    ``omega_opt`` follows an overridden ``omega`` unless it is given too, so that Eq. 13 and
+    Eq. 14 weigh the imitation stream alike (the paper uses one omega for both)."""
     if robot not in ROBOT_PRESETS:
         raise ValueError(f"robot = {robot!r} is not allowed; choose one of {sorted(ROBOT_PRESETS)}")
     if method not in METHODS:
@@ -108,6 +111,8 @@ def make_config(
     values |= SIZE_PRESETS[preset]
     values |= SIZE_ROBOT_PRESETS.get((preset, robot), {})
     values |= overrides
+    if "omega" in overrides and "omega_opt" not in overrides:
+        values["omega_opt"] = overrides["omega"]
     return CoDesignConfig.from_dict(values)
 
 
