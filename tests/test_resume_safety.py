@@ -157,3 +157,22 @@ def test_a_truncated_expert_is_reported_set_aside_and_rebuilt(tmp_path) -> None:
         prepare_shared(config, log=lambda _m: None)
     np.testing.assert_array_equal(np.load(path)["returns"], good)  # rebuilt identically
     assert list(path.parent.glob(f"{path.name}.bad-*"))
+
+
+def test_a_bootstrap_larger_than_the_buffer_is_adopted(tmp_path) -> None:
+    """The bootstrap wrote more rows than P holds: the run takes over its chunk files."""
+    config = smoke(tmp_path / "c", bootstrap_designs=3, episodes_per_design=1, buffer_capacity=50)
+    train(config, tmp_path / "run", interactive=False)
+    assert RunDir(tmp_path / "run").status == "completed"
+    rows = (tmp_path / "run" / "metrics.csv").read_text().splitlines()
+    assert len(rows) == 1 + 3 + config.schedule.designs
+
+
+def test_restart_with_designs_records_the_extension(finished, tmp_path) -> None:
+    run = tmp_path / "run"
+    shutil.copytree(finished, run, ignore=shutil.ignore_patterns(".lock"))
+    designs = json.loads((run / "config.json").read_text())["designs"]
+    assert cli_main(["resume", str(run), "--restart", "--designs", str(designs - 1)]) == 2
+    assert cli_main(["resume", str(run), "--restart", "--designs", str(designs + 1)]) == 0
+    assert json.loads((run / "config.json").read_text())["designs"] == designs + 1
+    assert cli_main(["resume", str(run)]) == 0  # config.json and checkpoints agree

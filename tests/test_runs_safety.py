@@ -152,3 +152,39 @@ def test_a_manifest_cannot_point_outside_its_directory(tmp_path) -> None:
     }
     with pytest.raises(ValueError, match="not a chunk name"):
         ChunkedArrayStore(tmp_path / "P", manifest)
+
+
+def test_a_hard_linked_copy_of_a_run_is_refused_and_the_original_untouched(tmp_path) -> None:
+    """``cp -al`` snapshots share inodes: appending to the copy would write the original."""
+    original = RunDir.create(tmp_path / "run", CONFIG)
+    EpisodeLog(original.metrics_path).close()
+    original.release()
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for p in original.path.iterdir():
+        if p.is_file():
+            os.link(p, copy / p.name)
+    before = original.metrics_path.read_bytes()
+    with pytest.raises(RunDirError, match="hard link"):
+        EpisodeLog(copy / "metrics.csv")
+    assert original.metrics_path.read_bytes() == before
+
+
+def test_a_failed_writer_open_releases_its_lock(tmp_path) -> None:
+    run = RunDir.create(tmp_path / "run", CONFIG)
+    run.release()
+    (run.path / ".write-test").mkdir()  # makes the writability probe fail
+    with pytest.raises(RunDirError):
+        RunDir.open(run.path, writer=True)
+    (run.path / ".write-test").rmdir()
+    RunDir.open(run.path, writer=True).release()  # not locked by the failed attempt
+
+
+def test_a_fifo_under_a_checkpoint_name_is_skipped_not_waited_on(tmp_path) -> None:
+    from cosil.runs.checkpoint import CheckpointManager
+
+    manager = CheckpointManager(tmp_path)
+    manager.save(1, {"step": 1})
+    os.mkfifo(manager.path_for(2))  # a newer "checkpoint" that would block open() forever
+    with pytest.warns(RuntimeWarning, match="not a regular file"):
+        assert manager.load_latest() == (1, {"step": 1})

@@ -13,6 +13,7 @@ import contextlib
 import errno
 import json
 import os
+import stat
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -81,10 +82,11 @@ def ensure_dir(directory: str | os.PathLike[str]) -> Path:
 
 def open_nofollow(path: str | os.PathLike[str], flags: int, mode: int = 0o644) -> int:
     """``os.open`` that refuses a symbolic link at ``path`` (a planted ``log.txt -> ~/.bashrc``
-    must not be written through); returns the file descriptor."""
+    must not be written through), and anything but a regular file of one name (a FIFO, a hard
+    link shared with another run); returns the file descriptor."""
     path = Path(path)
     try:
-        return os.open(path, flags | os.O_NOFOLLOW | os.O_CLOEXEC, mode)
+        fd = os.open(path, flags | os.O_NOFOLLOW | os.O_CLOEXEC | os.O_NONBLOCK, mode)
     except OSError as exc:
         if exc.errno == errno.ELOOP or path.is_symlink():
             raise RunDirError(
@@ -94,6 +96,17 @@ def open_nofollow(path: str | os.PathLike[str], flags: int, mode: int = 0o644) -
                 exc.errno,
             ) from exc
         raise _error("open", path, exc) from exc
+    info = os.fstat(fd)
+    if not stat.S_ISREG(info.st_mode) or info.st_nlink > 1:
+        os.close(fd)
+        what = "not a regular file" if not stat.S_ISREG(info.st_mode) else "a hard link"
+        raise RunDirError(
+            f"{path} is {what} ({info.st_nlink} names); cosil writes only files of its own "
+            "(copy the run without links, e.g. cp -r, not cp -al)",
+            path,
+        )
+    os.set_blocking(fd, True)
+    return fd
 
 
 def fsync_dir(directory: str | os.PathLike[str]) -> None:

@@ -31,6 +31,7 @@ import hashlib
 import json
 import os
 import re
+import stat
 import struct
 import warnings
 from collections.abc import Callable, Iterator
@@ -39,7 +40,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from cosil.runs.atomic import TMP_SUFFIX, RunDirError, atomic_write, describe_os_error, ensure_dir
+from cosil.runs.atomic import TMP_SUFFIX, atomic_write, describe_os_error, ensure_dir
 from cosil.runs.tree import MalformedTree, decode_tree, encode_tree
 
 __all__ = [
@@ -168,12 +169,19 @@ def _read_header(f: BinaryIO, path: Path) -> tuple[dict[str, Any], int]:
 
 
 def _open(path: Path) -> BinaryIO:
+    """``path`` opened for reading: a regular file, never through a link, never blocking
+    (a FIFO planted under a checkpoint's name would hang ``open``)."""
     try:
-        return open(path, "rb")  # noqa: SIM115 - closed by callers' with-blocks
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
     except FileNotFoundError:
         raise
     except OSError as exc:
-        raise RunDirError(f"cannot read {path}: {describe_os_error(exc)}", path, exc.errno) from exc
+        raise CheckpointError(f"cannot read {path}: {describe_os_error(exc)}") from exc
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise CheckpointError(f"{path} is not a regular file")
+    os.set_blocking(fd, True)
+    return os.fdopen(fd, "rb")
 
 
 def _file_digest(f: BinaryIO, size: int) -> tuple[bytes, bytes]:
@@ -223,7 +231,12 @@ def load_tree(
     path = Path(path)
     with _open(path) as f:
         header, size = _read_header(f, path)
-        buf = np.empty(size, np.uint8)
+        if size > _expected_size(header, f.tell(), path) + _ALIGN + _DIGEST_LEN:
+            raise CheckpointError(f"{path} is larger than the arrays its header lists")
+        try:
+            buf = np.empty(size, np.uint8)
+        except MemoryError:
+            raise CheckpointError(f"{path} ({size} bytes) does not fit in memory") from None
         f.seek(0)
         got = f.readinto(memoryview(buf))
     if got != size:
@@ -243,6 +256,18 @@ def load_tree(
     except Exception as exc:  # noqa: BLE001 - any malformed content is the file's fault
         raise CheckpointError(f"{path} holds a malformed tree: {exc}") from None
     return (tree, header.get("meta")) if with_meta else tree
+
+
+def _expected_size(header: dict[str, Any], header_end: int, path: Path) -> int:
+    """Where the header or its last array ends (the digest follows): bounds what is read."""
+    entries = header.get("arrays")
+    ends = [header_end]
+    for e in entries if isinstance(entries, list) else []:
+        off, n = (e.get("offset"), e.get("nbytes")) if isinstance(e, dict) else (None, None)
+        if type(off) is not int or type(n) is not int:
+            raise CheckpointError(f"{path} holds a malformed array entry: {str(e)[:80]}")
+        ends.append(off + n)
+    return max(ends)
 
 
 def _arrays(entries: Any, buf: np.ndarray, size: int) -> list[np.ndarray]:

@@ -74,10 +74,14 @@ def train(config: CoDesignConfig, out: str | Path, interactive: bool | None = No
     preflight(config)
     run_dir = RunDir.create(out, config.to_dict())
     try:
-        bootstrap = prepare_bootstrap(config)
-        session = Session(run_dir, config, interactive)
-        if bootstrap is not None:
-            session.adopt_bootstrap(*bootstrap)
+        try:
+            bootstrap = prepare_bootstrap(config)
+            session = Session(run_dir, config, interactive)
+            if bootstrap is not None:
+                session.adopt_bootstrap(*bootstrap)
+        except BaseException as exc:  # execute() marks its own failures
+            run_dir.set_status("failed", f"{type(exc).__name__}: {exc}")
+            raise
         session.execute()
         return session
     finally:
@@ -105,15 +109,16 @@ def resume(
         config = _config_of(run_dir, designs)
         preflight(config)
         session = Session(run_dir, config, interactive)
+        _check_designs(run_dir, designs)
         checkpoint, rejected = None, []
         if not restart:
             checkpoint, rejected = usable_checkpoint(run_dir.path, session.run.P.capacity)
         if checkpoint is None:
             _start_over(session, rejected, restart)
         else:
-            _check_config(run_dir, checkpoint, designs)
+            _check_config(run_dir, checkpoint)
             session.restore(checkpoint)
-            _extend(run_dir, session, designs)
+        _extend(run_dir, session, designs)
         run_dir.record_resume(from_step=session.run.progress.episode)
         session.execute()
         return session
@@ -136,6 +141,10 @@ def _config_of(run_dir: RunDir, designs: int | None) -> CoDesignConfig:
         raise ValueError(f"{run_dir.config_path}: {exc}") from None
 
 
+class NoUsableCheckpoint(RunDirError):
+    """Checkpoints exist but none can be continued from (resume refuses; see --restart)."""
+
+
 def _start_over(session: Session, rejected: list, restart: bool) -> None:
     """No usable checkpoint: start afresh if none was ever written or the user asked;
     refuse if checkpoints exist but none is usable (they are evidence to look at)."""
@@ -149,7 +158,7 @@ def _start_over(session: Session, rejected: list, restart: bool) -> None:
         session.logger.error(reason)
         close_run_logger(session.logger)
         run_dir.set_status("failed", "no usable checkpoint")
-        raise RunDirError(reason, run_dir.path)
+        raise NoUsableCheckpoint(reason, run_dir.path)
     if rows:  # asked for, or killed before its first checkpoint: nothing could continue them
         why = "as asked" if restart else "(no checkpoint was written yet)"
         session.logger.warning(f"starting from episode 0 {why}: {rows} episode rows dropped")
@@ -170,9 +179,21 @@ def config_diff(saved: dict[str, Any], current: dict[str, Any]) -> list[str]:
     ]
 
 
-def _check_config(run_dir: RunDir, checkpoint: Checkpoint, designs: int | None) -> None:
+def _check_designs(run_dir: RunDir, designs: int | None) -> None:
+    current = run_dir.config.get("designs")
+    if designs is not None and isinstance(current, int) and designs < current:
+        raise ValueError(
+            f"designs = {designs} is not allowed: the run already has designs = {current}; "
+            "--designs only extends a run"
+        )
+
+
+def _check_config(run_dir: RunDir, checkpoint: Checkpoint) -> None:
     current = json.loads(json.dumps(run_dir.config))
-    saved = dict(checkpoint.meta["config"])
+    saved = checkpoint.meta["config"]
+    if not isinstance(saved, dict):
+        raise ValueError(f"checkpoint {checkpoint.path.name} holds no config record")
+    saved = dict(saved)
     extensions = [e.get("designs") for e in run_dir.meta.get("extensions", [])]
     extended = bool(extensions) and current.get("designs") == extensions[-1]
     if extended and isinstance(saved.get("designs"), int) and saved["designs"] <= extensions[-1]:
@@ -183,11 +204,6 @@ def _check_config(run_dir: RunDir, checkpoint: Checkpoint, designs: int | None) 
             f"{run_dir.config_path} differs from the config of checkpoint {checkpoint.path.name}"
             f" ({'; '.join(diff)}); restore config.json, or start a new run with the new "
             f"settings (extending a run: cosil resume {run_dir.path} --designs N)"
-        )
-    if designs is not None and designs < int(current["designs"]):
-        raise ValueError(
-            f"designs = {designs} is not allowed: the run already has designs = "
-            f"{current['designs']}; --designs only extends a run"
         )
 
 
@@ -225,24 +241,34 @@ def prepare_bootstrap(config: CoDesignConfig) -> tuple[Path, Checkpoint] | None:
                 train(want, path, interactive=False)
             try:
                 return path, _finished_bootstrap(path, want)
-            except (RunDirError, ValueError) as exc:
+            except UnusableEntry as exc:  # not a lock held elsewhere, nor a full disk
                 set_aside(path, str(exc), log)
-    raise RunDirError(f"the shared bootstrap {path} could not be built", path)
+                last = exc
+    raise RunDirError(f"the shared bootstrap {path} could not be built: {last}", path)
+
+
+class UnusableEntry(ValueError):
+    """A cache entry that can never be used (wrong settings, no usable checkpoint)."""
 
 
 def _finished_bootstrap(path: Path, want: CoDesignConfig) -> Checkpoint:
-    run_dir = RunDir.open(path)
     try:
+        run_dir = RunDir.open(path)
         have = CoDesignConfig.from_dict(run_dir.config)
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"its config.json is unusable: {exc}") from None
+    except (OSError, ValueError, RunDirError) as exc:
+        raise UnusableEntry(f"its config.json is unusable: {exc}") from None
     if key_values(have, "bootstrap") != key_values(want, "bootstrap"):
-        raise ValueError("its config does not match its key")
+        raise UnusableEntry("its config does not match its key")
     if run_dir.status != "completed":
-        resume(path, interactive=False)
+        try:
+            resume(path, interactive=False)
+        except NoUsableCheckpoint as exc:
+            raise UnusableEntry(str(exc)) from None
+        if run_dir.status != "completed":  # stopped (a signal): the run stops with it
+            raise RunDirError(f"the shared bootstrap {path} was stopped; run again to go on", path)
     checkpoint, rejected = usable_checkpoint(path, want.schedule.buffer_capacity)
-    if checkpoint is None:
-        raise ValueError(f"no usable checkpoint ({rejected})")
+    if checkpoint is None or not checkpoint.state["progress"]["done"]:
+        raise UnusableEntry(f"no usable final checkpoint ({rejected})")
     return checkpoint
 
 

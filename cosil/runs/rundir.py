@@ -218,18 +218,20 @@ class RunDir:
                 f"cannot create run directory {path}: {describe_os_error(exc)}", path, exc.errno
             ) from exc
         lock = WriterLock(path)  # two creators of one path: the second stops here
-        if any(p.name != LOCK_NAME for p in path.iterdir()):
-            lock.release()
-            raise _not_empty(path)
-        _check_writable(path)
-        run = cls(path, lock)
-        for d in (run.tb_dir, run.checkpoints_dir, run.buffers_dir):
-            d.mkdir(exist_ok=True)
-        atomic_write_json(run.config_path, dict(config))
-        atomic_write_json(
-            run.meta_path, {**collect_meta(), "resumes": [], **dict(extra_meta or {})}
-        )
-        run.set_status("running")
+        try:
+            if any(p.name != LOCK_NAME for p in path.iterdir()):
+                raise _not_empty(path)
+            _check_writable(path)
+            run = cls(path, lock)
+            for d in (run.tb_dir, run.checkpoints_dir, run.buffers_dir):
+                d.mkdir(exist_ok=True)
+            atomic_write_json(run.config_path, dict(config))
+            meta = {**collect_meta(), "resumes": [], **dict(extra_meta or {})}
+            atomic_write_json(run.meta_path, meta)
+            run.set_status("running")
+        except BaseException:
+            lock.release()  # a failed creation holds nothing
+            raise
         return run
 
     @classmethod
@@ -247,9 +249,13 @@ class RunDir:
         if not writer:
             return cls(path)
         run = cls(path, WriterLock(path))
-        _check_writable(path)
-        for d in (run.tb_dir, run.checkpoints_dir, run.buffers_dir):
-            d.mkdir(exist_ok=True)
+        try:
+            _check_writable(path)
+            for d in (run.tb_dir, run.checkpoints_dir, run.buffers_dir):
+                d.mkdir(exist_ok=True)
+        except BaseException:
+            run.release()
+            raise
         return run
 
     def release(self) -> None:

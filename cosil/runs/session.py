@@ -174,11 +174,17 @@ class Session:
 
     def adopt_bootstrap(self, path: Path, checkpoint: Checkpoint) -> None:
         """Start from the shared bootstrap run at ``path`` (verified by the caller)."""
-        meta = checkpoint.meta
-        store = ChunkedArrayStore(path / "buffers" / "P", meta["p_manifest"])
-        n = meta["p_manifest"]["n_rows"]
+        meta, manifest = checkpoint.meta, checkpoint.meta["p_manifest"]
+        store = ChunkedArrayStore(path / "buffers" / "P", manifest)
+        n = manifest["n_rows"]
         keep = min(n, self.run.P.capacity)
         restore_run(self.run, checkpoint.state, store.load(n, start=n - keep), bootstrap=True)
+        # This run's P store starts as the bootstrap's (all its rows, even those P's ring no
+        # longer holds): its chunk files, copied.
+        own = self.run_dir.buffers_dir / "P"
+        for chunk in manifest["chunks"]:
+            shutil.copyfile(path / "buffers" / "P" / chunk["file"], own / chunk["file"])
+        self.p_store = ChunkedArrayStore(own, manifest)
         with open(path / "metrics.csv", newline="") as f:
             for row in list(csv.DictReader(f))[: meta["metrics_rows"]]:
                 self.episodes.append(row)

@@ -20,6 +20,8 @@ from cosil.imitation import Demonstrations
 def run_state(run: CoDesignRun) -> dict[str, Any]:
     """Everything needed to continue exactly from this episode boundary, except the rows
     of P (the caller stores those incrementally; see ``p_rows``)."""
+    if run.C.staged:
+        raise RuntimeError("run_state is taken at episode boundaries, after C's rows are flushed")
     p = run.progress
     demos = None
     if run.D is not None:
@@ -33,7 +35,7 @@ def run_state(run: CoDesignRun) -> dict[str, Any]:
         "rng": run.rng.bit_generator.state,
         "env_rng": run.env.np_random.bit_generator.state,
         "design": np.asarray(run.design),
-        "current": run.C.rows(0, len(run.C)),
+        "current": run.C.rows(0, len(run.C)),  # at an episode boundary: nothing is staged
         "p_rows": run.p_rows,
         "start_obs": run.start_obs[: p.episode],
         "demos": demos,
