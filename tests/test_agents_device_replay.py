@@ -14,7 +14,7 @@ from cosil.agents.device_replay import (
     empty_buffer,
     mixed_counts,
     sample,
-    sample_mixed,
+    sample_own_and_all,
 )
 
 SHAPES = {"obs": (3,), "reward": ()}
@@ -58,7 +58,8 @@ def test_mixed_batches_take_their_counts_from_each_buffer() -> None:
     b.add_rows(rows(100, 5), 5)
     counts = mixed_counts(256, [0.9, 0.1])
     assert counts == (230, 26)
-    batch = sample_mixed([a.buf, b.buf], counts, jax.random.PRNGKey(1), 3)
+    stage = empty_buffer(4, SHAPES)  # C's staged rows: none yet
+    batch = sample_own_and_all(a.buf, stage, b.buf, counts, jax.random.PRNGKey(1), 3)
     r = np.asarray(batch["reward"])
     assert r.shape == (3, 256)
     assert (r[:, :230] < 100).all() and (r[:, 230:] >= 100).all()
@@ -87,3 +88,21 @@ def test_a_packed_row_unpacks_to_its_columns_inside_jit() -> None:
     back = jax.jit(unpack_row)(vec, buf)
     for k, v in row.items():
         np.testing.assert_array_equal(np.asarray(back[k]), np.asarray(v, np.float32))
+
+
+def test_union_samples_cover_the_ring_and_the_staged_rows_as_one_buffer() -> None:
+    from cosil.agents.device_replay import sample_union
+
+    replay = DeviceReplay(10, SHAPES, stage_rows=4)
+    replay.add_rows(rows(0, 5), 5)
+    for r in range(100, 103):
+        replay.stage = jax.jit(add_row)(replay.stage, {k: v[0] for k, v in rows(r, 1).items()})
+        replay.staged_one()
+    assert len(replay) == 8
+    batch = sample_union(replay.buf, replay.stage, jax.random.PRNGKey(2), (4000,))
+    values, counts = np.unique(np.asarray(batch["reward"]), return_counts=True)
+    assert set(values) == {0, 1, 2, 3, 4, 100, 101, 102}
+    assert counts.min() > 4000 / 8 * 0.8  # uniform over the 8 rows held
+    replay.flush()
+    assert (len(replay), replay.staged, replay.size) == (8, 0, 8)
+    np.testing.assert_array_equal(np.asarray(replay.arrays["reward"])[5:8], [100, 101, 102])

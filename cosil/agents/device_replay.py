@@ -108,16 +108,20 @@ def sample_union(
     return out
 
 
-def sample_mixed(
-    bufs: Sequence[DeviceBuffer],
-    counts: Sequence[int],
+def sample_own_and_all(
+    C: DeviceBuffer,
+    stage: DeviceBuffer,
+    P: DeviceBuffer,
+    counts: tuple[int, int],
     key: jax.Array,
     k: int,
 ) -> dict[str, jax.Array]:
-    """K batches with ``counts[i]`` rows from ``bufs[i]`` each, concatenated per batch."""
-    keys = jax.random.split(key, len(bufs))
-    parts = [sample(b, kk, (k, c)) for b, c, kk in zip(bufs, counts, keys, strict=True) if c > 0]
-    return {f: jnp.concatenate([p[f] for p in parts], axis=1) for f in parts[0]}
+    """K batches of ``counts[0]`` rows from C (with its staged rows) and ``counts[1]`` from
+    P, concatenated per batch (the Co-Adaptation code's 90/10 mix)."""
+    k_c, k_p = jax.random.split(key)
+    own = sample_union(C, stage, k_c, (k, counts[0]))
+    rest = sample(P, k_p, (k, counts[1]))
+    return {f: jnp.concatenate([own[f], rest[f]], axis=1) for f in own}
 
 
 def mixed_counts(batch_size: int, fractions: Sequence[float]) -> tuple[int, ...]:

@@ -16,6 +16,7 @@ SAC.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, replace
 from functools import partial
 
@@ -30,6 +31,7 @@ from cosil.agents.device_replay import (
     DeviceReplay,
     add_row,
     mixed_counts,
+    sample_own_and_all,
     sample_union,
     unpack_row,
 )
@@ -80,10 +82,7 @@ def individual_step(
         if P is None:
             batches = sample_union(C, stage, k_batch, (s.k, s.sac.batch_size))
         else:
-            k_c, k_p = jax.random.split(k_batch)
-            own = sample_union(C, stage, k_c, (s.k, s.counts[0]))
-            rest = sample_rows(P, k_p, (s.k, s.counts[1]))
-            batches = {f: jnp.concatenate([own[f], rest[f]], axis=1) for f in own}
+            batches = sample_own_and_all(C, stage, P, s.counts, k_batch, s.k)
         if imitate:
             experts = sample_demos(demos, k_expert, (s.k, s.sail.batch_size))
             agent, sail, metrics = cosil_update_many(agent, sail, batches, experts, s.sac, s.sail)
@@ -202,6 +201,7 @@ class Learner:
         return np.asarray(action, dtype=np.float64)
 
     # ----------------------------------------------------------------------- updates
+    @functools.cached_property
     def step_settings(self) -> StepSettings:
         schedule = self.config.schedule
         p = schedule.individual_p_fraction

@@ -67,7 +67,9 @@ def train_episode(
     ``update_every`` steps once C holds a batch (batches sampled on the device), and returns
     the next action. Random actions for the run's first ``random_steps`` steps. ``P``: the
     all-designs buffer, sampled when ``individual_p_fraction`` > 0 (None: C only)."""
-    schedule, settings = learner.config.schedule, learner.step_settings()
+    schedule, settings = learner.config.schedule, learner.step_settings
+    if C.stage is None or C.stage.capacity < schedule.max_episode_steps:
+        raise ValueError("train_episode needs C with an episode's worth of staging rows")
     keys = np.asarray(jax.random.split(key, schedule.max_episode_steps + 1))  # on the host
     mix = P if (P is not None and P is not C and len(P) > 0 and len(settings.counts) > 1) else None
     device_demos = learner.demos_on_device(demos) if imitate else None
@@ -101,8 +103,6 @@ def train_episode(
             online.updates += settings.k
         pending[0] = np.asarray(action, np.float64) if act_next else None
 
-    if C.stage is None or C.stage.capacity < schedule.max_episode_steps:
-        raise ValueError("train_episode needs C with an episode's worth of staging rows")
     episode = run_episode(env, choose, schedule.max_episode_steps, on_transition)
     C.flush()  # the episode's rows join C's main ring: one call an episode
     return episode

@@ -20,7 +20,7 @@ from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.loop import CoDesignRun, DesignRecord, EpisodeRecord, Hooks
 from cosil.runs.atomic import RunDirError
 from cosil.runs.cache import cached_expert
-from cosil.runs.checkpoint import CheckpointError, CheckpointManager, read_meta
+from cosil.runs.checkpoint import CheckpointError, CheckpointManager
 from cosil.runs.chunks import ChunkedArrayStore
 from cosil.runs.metrics import DesignLog, EpisodeLog, TBWriter
 from cosil.runs.policy_io import save_policy
@@ -46,22 +46,25 @@ def usable_checkpoint(run_path: Path, p_capacity: int) -> tuple[Checkpoint | Non
     ``p_capacity`` rows, what a restore reads) are intact; and ``(path, why)`` of each one
     rejected on the way."""
     manager = CheckpointManager(run_path)
+    accepted: dict[str, Any] = {}
 
     def chunks_intact(step: int, tree: Any, meta: dict[str, Any]) -> None:
+        needed = ("p_manifest", "metrics_rows", "design_rows", "config")
+        missing = [k for k in needed if not isinstance(meta, dict) or k not in meta]
+        if missing:
+            raise CheckpointError(f"its record lacks {missing}")
         try:
             store = ChunkedArrayStore(run_path / "buffers" / "P", meta["p_manifest"])
-            for key in ("metrics_rows", "design_rows", "config"):
-                meta[key]  # noqa: B018 - a missing record is a damaged checkpoint
         except (KeyError, TypeError, ValueError) as exc:
-            raise CheckpointError(f"its record is incomplete ({exc!r})") from None
+            raise CheckpointError(f"its buffer manifest is damaged ({exc!r})") from None
         store.verify(start=max(0, store.n_rows - p_capacity))
+        accepted["meta"] = meta
 
     latest = manager.load_latest(accept=chunks_intact)
     if latest is None:
         return None, manager.rejected
     step, state = latest
-    path = manager.path_for(step)
-    return Checkpoint(path, step, state, read_meta(path)), manager.rejected
+    return Checkpoint(manager.path_for(step), step, state, accepted["meta"]), manager.rejected
 
 
 class Session:
