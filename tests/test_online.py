@@ -100,3 +100,23 @@ def test_each_env_step_is_one_compiled_call(monkeypatch) -> None:
         )
         assert calls == {"step": ep.length * (i + 1), "act": i + 1}
     assert agent.updates > 0 and len(C) == 2 * ep.length
+
+
+def test_individual_batches_can_mix_in_P() -> None:
+    """``individual_p_fraction`` > 0 (the Co-Adaptation code's 90/10): C and P both sampled."""
+    config = make_config("halfcheetah", "coadapt", "smoke", random_steps=0,
+                         individual_p_fraction=0.5)  # fmt: skip
+    env, learner = make_env(config), learner_for(config)
+    env.reset(seed=0, options={"design": env.default_design})
+    agent = OnlineAgent(learner.init_agent(jax.random.PRNGKey(0)), None)
+    dims = env.observation_space.shape[0], env.action_space.shape[0], env.feature_dim
+    C = transition_buffer(1000, *dims, config.schedule.max_episode_steps)
+    P = transition_buffer(1000, *dims)
+    rng = np.random.default_rng(0)
+    P.add_rows({k: rng.normal(size=(100, *a.shape[1:])) for k, a in P.arrays.items()}, 100)
+    before = jax.tree_util.tree_map(np.asarray, agent.agent.critic)
+    train_episode(env, learner, agent, C, P, None, rng, jax.random.PRNGKey(1), imitate=False)
+    assert learner.step_settings.counts == (8, 8) and agent.updates > 0
+    after = jax.tree_util.tree_map(np.asarray, agent.agent.critic)
+    pairs = zip(jax.tree_util.tree_leaves(before), jax.tree_util.tree_leaves(after), strict=True)
+    assert not all(np.array_equal(a, b) for a, b in pairs)

@@ -176,3 +176,17 @@ def test_restart_with_designs_records_the_extension(finished, tmp_path) -> None:
     assert cli_main(["resume", str(run), "--restart", "--designs", str(designs + 1)]) == 0
     assert json.loads((run / "config.json").read_text())["designs"] == designs + 1
     assert cli_main(["resume", str(run)]) == 0  # config.json and checkpoints agree
+
+
+def test_a_link_planted_in_a_shared_bootstrap_is_not_copied(tmp_path) -> None:
+    config = smoke(tmp_path / "c")
+    path = prepare_bootstrap(config)[0]
+    secret = tmp_path / "secret"
+    secret.write_text("private key")
+    policy = sorted((path / "policies").glob("design-*.cosil"))[0]
+    policy.unlink()
+    policy.symlink_to(secret)
+    with pytest.raises(Exception, match="not a plain file"):
+        train(config, tmp_path / "run", interactive=False)
+    copied = tmp_path / "run" / "policies" / policy.name
+    assert not copied.exists() and RunDir(tmp_path / "run").status == "failed"

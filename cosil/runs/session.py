@@ -186,7 +186,7 @@ class Session:
         # longer holds): its chunk files, copied.
         own = self.run_dir.buffers_dir / "P"
         for chunk in manifest["chunks"]:
-            shutil.copyfile(path / "buffers" / "P" / chunk["file"], own / chunk["file"])
+            _copy_plain(path / "buffers" / "P" / chunk["file"], own / chunk["file"])
         self.p_store = ChunkedArrayStore(own, manifest)
         with open(path / "metrics.csv", newline="") as f:
             for row in list(csv.DictReader(f))[: meta["metrics_rows"]]:
@@ -199,7 +199,7 @@ class Session:
             self.design_log.append(*values, **record)
         (self.run_dir.path / "policies").mkdir(exist_ok=True)
         for policy in sorted((path / "policies").glob("design-*.cosil")):
-            shutil.copyfile(policy, self.run_dir.path / "policies" / policy.name)
+            _copy_plain(policy, self.run_dir.path / "policies" / policy.name)
         self.logger.info(f"bootstrap designs from the shared run {path}")
         self.save_checkpoint()
 
@@ -234,3 +234,10 @@ class Session:
             self.run_dir.set_status("running", "stopped; continue with cosil resume")
         close_run_logger(self.logger)
         return designs
+
+
+def _copy_plain(src: Path, dst: Path) -> None:
+    """Copy a file of a shared cache entry, refusing a link (it could point anywhere)."""
+    if src.is_symlink() or not src.is_file():
+        raise RunDirError(f"{src} is not a plain file; the shared cache entry is unusable", src)
+    shutil.copyfile(src, dst)
