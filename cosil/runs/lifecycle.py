@@ -38,7 +38,7 @@ from cosil.runs.cache import (
 )
 from cosil.runs.checkpoint import CheckpointManager
 from cosil.runs.rundir import RunDir
-from cosil.runs.runlog import close_run_logger
+from cosil.runs.runlog import close_run_logger, setup_run_logger
 from cosil.runs.session import Checkpoint, Session, usable_checkpoint
 
 
@@ -85,6 +85,7 @@ def train(config: CoDesignConfig, out: str | Path, interactive: bool | None = No
         session.execute()
         return session
     finally:
+        close_run_logger()  # also when it failed before execute() closed it
         run_dir.release()
 
 
@@ -123,6 +124,7 @@ def resume(
         session.execute()
         return session
     finally:
+        close_run_logger()  # also when it refused or failed before execute() closed it
         run_dir.release()
 
 
@@ -166,6 +168,8 @@ def _start_over(session: Session, rejected: list, restart: bool) -> None:
     session.design_log.truncate_to(0)
     bootstrap = prepare_bootstrap(session.config)
     if bootstrap is not None:
+        # The bootstrap ran as a run of its own, with the logger: point it back at this run.
+        session.logger = setup_run_logger(run_dir.log_path)
         session.adopt_bootstrap(*bootstrap)
 
 
