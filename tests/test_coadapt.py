@@ -168,7 +168,8 @@ def test_optimised_design_beats_random_designs_on_the_surrogate(cache):
     run = smoke("halfcheetah", "cosil", cache, pso_particles=200, pso_iterations=60)
     run.run()
     objective = run.surrogate()
-    design, phase, info = run.optimise_design(objective)
+    design, phase, info, split = run.optimise_design(objective)
+    assert split is None  # a given objective is not split
     assert phase == "optimised"
     space = run.env.design_space
     random_designs = np.random.default_rng(0).uniform(space.low, space.high, (1000, space.shape[0]))

@@ -69,8 +69,9 @@ def test_all_positions_inside_box_and_outside_optimum_lands_on_boundary(boundary
         assert res.best_design[2] == pytest.approx(0.5, abs=1e-3)
     else:
         # Wrapping sends overshooting particles to the far side, so a boundary optimum is only
-        # approached from inside (why "clip" is the default); it still improves on the start.
+        # approached from inside: no parameter sits exactly on its bound.
         assert res.history[-1] > res.history[0]
+        assert res.best_design[0] < 1.0 and res.best_design[1] > -1.0
 
 
 def test_same_key_same_result_different_key_different_trajectory():

@@ -61,6 +61,8 @@ def assert_same_results(a: Path, b: Path) -> None:
     assert len(metrics_a) == len(metrics_b)
     strip = [[line.rsplit(",", 1)[0]] for line in metrics_a]  # all but the wall time
     assert strip == [[line.rsplit(",", 1)[0]] for line in metrics_b]
+    # the learning diagnostics continue exactly too (no wall time in them)
+    assert (a / "diagnostics.csv").read_text() == (b / "diagnostics.csv").read_text()
 
 
 def metric_rows(run_dir: Path) -> int:
@@ -314,3 +316,41 @@ def test_sigkill_inside_a_checkpoint_write_then_resume(reference, tmp_path):
     verify(src)  # the temporary file was complete: only the rename was missing
     resume_and_compare(reference, run_dir)
     assert not src.exists()
+
+
+def test_diagnostics_and_surrogate_terms_are_written_per_episode_and_design(reference):
+    """diagnostics.csv: a row per episode; the imitation stream reported only where the run
+    imitated; D's returns as the run's demonstrations; each optimised design's Eq. 14 terms
+    add up to the value the optimiser found."""
+    import csv
+
+    from cosil.coadapt.diagnostics import DIAGNOSTIC_FIELDS
+
+    with open(reference / "diagnostics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert tuple(rows[0].keys()) == DIAGNOSTIC_FIELDS
+    assert len(rows) == metric_rows(reference)
+    cfg = config(reference.parent)
+    bootstrap_rows = cfg.schedule.bootstrap_designs * cfg.schedule.episodes_per_design
+    trained = [r for r in rows if float(r["online_updates"] or 0) > 0]
+    assert trained and all(r["online_q_rl"] and r["online_alpha"] for r in trained)
+    assert all(not r["online_q_il"] for r in rows[:bootstrap_rows])  # plain SAC there
+    imitating = [r for r in rows[bootstrap_rows:] if float(r["online_updates"] or 0) > 0]
+    assert imitating and all(r["online_q_il"] and r["online_sail_gp"] for r in imitating)
+    assert all(r["pop_q_il"] for r in rows[bootstrap_rows:])
+    state = load_state(reference)
+    last = rows[-1]
+    assert float(last["demo_return_mean"]) == pytest.approx(np.mean(state["demos"]["returns"]))
+    assert float(last["demo_return_min"]) <= float(last["demo_return_max"])
+    assert float(last["demo_replaced_total"]) == state["demo_replacements"]
+    designs = [json.loads(line) for line in (reference / "designs.jsonl").read_text().splitlines()]
+    optimised = [d for d in designs if d["phase"] == "optimised"]
+    assert optimised
+    for d in optimised:
+        split = d["surrogate"]
+        assert split["omega_opt"] == cfg.design.omega_opt
+        total = split["rl_term"] + split["il_term"]
+        assert total == pytest.approx(d["optimiser"]["value"], rel=1e-3, abs=1e-3)
+        assert split["rl_term_swarm_std"] >= 0 and split["il_term_swarm_std"] >= 0
+    expert = json.loads((reference / "expert.json").read_text())
+    assert len(expert["training_returns"]) == cfg.imitation.expert_episodes

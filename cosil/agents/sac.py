@@ -395,11 +395,17 @@ def sac_step(state: SACState, batch: Batch, config: SACConfig) -> tuple[SACState
         step=state.step + 1,
     )
     metrics = {"policy_loss": p_loss, "entropy": -jnp.mean(logp), "alpha": alpha}
+    raw = {"rl": batch["reward"], "il": batch.get("il_reward")}
     for i, s in enumerate(streams):
         metrics[f"critic_loss_{s}"] = c_losses[i]
         metrics[f"q_{s}"] = q_means[i]
-        metrics[f"reward_{s}"] = jnp.mean(rewards[s])
+        metrics[f"reward_{s}"], metrics[f"reward_{s}_std"] = _mean_std(rewards[s])
+        metrics[f"raw_reward_{s}"], metrics[f"raw_reward_{s}_std"] = _mean_std(raw[s])
     return new_state, metrics
+
+
+def _mean_std(x: jax.Array) -> tuple[jax.Array, jax.Array]:
+    return jnp.mean(x), jnp.std(x)
 
 
 def policy_prior_loss(policy_action: jax.Array, prior_action: jax.Array) -> jax.Array:

@@ -179,6 +179,12 @@ class CoDesignConfig:
         "paper", "preset the defaults came from (paper, quick, smoke)",
         expert=False, bootstrap=False,
     )  # fmt: skip
+    reward_scale: Literal["paper", "authors"] = _f(
+        "paper",
+        "reward scale preset the defaults came from: paper (z-score, alpha 0.2) or authors "
+        "(10 (z + 1), alpha 0.05); the fields it sets (alpha, reward_norm_*) are what count",
+        expert=False, bootstrap=False,
+    )  # fmt: skip
     schedule: ScheduleConfig = _group(ScheduleConfig, prefix="")
     imitation: ImitationConfig = _group(ImitationConfig, prefix="")
     sac: SACConfig = _group(lambda: SACConfig(omega=0.1), prefix="", expert=True, bootstrap=True)

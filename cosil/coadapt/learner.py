@@ -37,6 +37,7 @@ from cosil.agents.device_replay import (
 )
 from cosil.agents.device_replay import sample as sample_rows
 from cosil.coadapt.config import CoDesignConfig
+from cosil.coadapt.diagnostics import accumulate
 from cosil.imitation import Demonstrations, SailConfig, SailState, init_sail, sail_update_many
 from cosil.imitation.cosil_update import cosil_update_many
 from cosil.imitation.demos import DeviceDemos, sample_demos
@@ -54,7 +55,9 @@ class StepSettings:
     counts: tuple[int, ...]  # batch rows from C (and P)
 
 
-@partial(jax.jit, static_argnames=("s", "update", "imitate", "act_next"), donate_argnums=(0, 1, 3))
+@partial(
+    jax.jit, static_argnames=("s", "update", "imitate", "act_next"), donate_argnums=(0, 1, 3, 8)
+)
 def individual_step(
     agent: SACState,
     sail: SailState | None,
@@ -64,20 +67,22 @@ def individual_step(
     demos: DeviceDemos | None,
     row: jax.Array,
     key: jax.Array,
+    diag: jax.Array,
     s: StepSettings,
     update: bool,
     imitate: bool,
     act_next: bool,
-) -> tuple[SACState, SailState | None, DeviceBuffer, jax.Array | None, dict]:
+) -> tuple[SACState, SailState | None, DeviceBuffer, jax.Array | None, jax.Array]:
     """One env step of the individual agent in one compiled call (Algorithm 1, lines 6-11):
     the transition joins C (its staging part, ``stage``); ``update``: k updates on batches
-    sampled on the device from all of C (and P); ``act_next``: the action for
+    sampled on the device from all of C (and P), their metrics added into ``diag``
+    (:func:`~cosil.coadapt.diagnostics.accumulate`); ``act_next``: the action for
     ``row["next_obs"]`` from the updated policy. ``row``: the transition as one vector
-    (:func:`~cosil.agents.device_replay.pack_row`). Returns the new ``stage``; C is only read."""
+    (:func:`~cosil.agents.device_replay.pack_row`). Returns the new ``stage`` and ``diag``;
+    C is only read."""
     row = unpack_row(row, stage)
     stage = add_row(stage, row)
     k_batch, k_expert, k_act = jax.random.split(key, 3)
-    metrics: dict = {}
     if update:
         if P is None:
             batches = sample_union(C, stage, k_batch, (s.k, s.sac.batch_size))
@@ -88,8 +93,9 @@ def individual_step(
             agent, sail, metrics = cosil_update_many(agent, sail, batches, experts, s.sac, s.sail)
         else:
             agent, metrics = sac_update_many(agent, batches, s.sac_rl_only)
+        diag = accumulate(diag, metrics)
     action = act(agent, row["next_obs"], k_act, s.sac) if act_next else None
-    return agent, sail, stage, action, metrics
+    return agent, sail, stage, action, diag
 
 
 @partial(jax.jit, static_argnames=("sac_config", "sail_config", "k", "imitate"), donate_argnums=0)

@@ -29,13 +29,14 @@ from jax.tree_util import Partial
 
 import cosil
 from cosil.coadapt.config import CoDesignConfig
+from cosil.coadapt.diagnostics import PRETRAIN_KEYS, UPDATE_KEYS, demo_stats, last_values
 from cosil.coadapt.expert import train_expert
 from cosil.coadapt.learner import Learner, PopulationQ, make_env
 from cosil.coadapt.online import OnlineAgent, train_episode, transition_buffer
 from cosil.coadapt.score import design_score
 from cosil.design import uses_random_design
 from cosil.design.registry import optimiser_from_config
-from cosil.design.surrogate import design_objective
+from cosil.design.surrogate import design_objective, surrogate_terms
 from cosil.imitation import Demonstrations
 
 
@@ -50,6 +51,8 @@ class EpisodeRecord:
     episode_length: int
     unstable: bool
     wall_time: float
+    #: the episode's learning diagnostics (:data:`~cosil.coadapt.diagnostics.DIAGNOSTIC_FIELDS`)
+    diagnostics: dict[str, float | None] = field(default_factory=dict)
 
 
 @dataclass
@@ -64,6 +67,8 @@ class DesignRecord:
     env_returns: list[float]
     optimiser: dict | None
     wall_time: float
+    #: Eq. (14) at the design split into its two terms, over the final swarm too
+    surrogate: dict | None = None
 
 
 @dataclass
@@ -91,6 +96,7 @@ class Progress:
     phase: str = "bootstrap"
     optimiser: dict | None = None
     design_returns: list[float] = field(default_factory=list)
+    surrogate: dict | None = None
     #: whether the current design was opened (population trained, design chosen)
     opened: bool = True
     done: bool = False
@@ -131,6 +137,8 @@ class CoDesignRun:
         self.start_obs = np.zeros((total_episodes, obs_dim), np.float32)  # R0
         self.D: Demonstrations | None = None  # the demonstrations (Sec. 3.6)
         self.demo_replacements = 0  # demonstrations replaced by own episodes so far
+        # the last population updates' and SAIL pre-training's metrics (diagnostics)
+        self.design_diagnostics: dict[str, float | None] = {}
         self.expert: dict | None = None
         self.recent: deque = deque(maxlen=config.imitation.demo_candidates)
         self.progress = Progress(phase="bootstrap" if schedule.bootstrap_designs else "random")
@@ -209,8 +217,12 @@ class CoDesignRun:
         p.episode += 1
         p.design_episode += 1
         self.recent.append((episode.features, episode.env_return))
-        if self._demo_update_due():
-            self._update_demos()
+        replaced = self._update_demos() if self._demo_update_due() else 0
+        record.diagnostics = (
+            episode.diagnostics
+            | self.design_diagnostics
+            | demo_stats(self.D.returns if self.D else None, replaced, self.demo_replacements)
+        )
         if self.hooks.episode:
             self.hooks.episode(record)
 
@@ -243,6 +255,7 @@ class CoDesignRun:
             env_returns=list(p.design_returns),
             optimiser=p.optimiser,
             wall_time=time.time(),
+            surrogate=p.surrogate,
         )
         self.P.add_rows(self.C.arrays, len(self.C))  # on the device
         self.p_rows += len(self.C)
@@ -273,36 +286,39 @@ class CoDesignRun:
         can be shared between runs)."""
         config, p = self.config, self.progress
         imitate = self.learner.use_il and p.design_id >= config.schedule.bootstrap_designs
+        self.design_diagnostics = {}
         if imitate:
             if config.imitation.update_demos:
                 self._update_demos()
-            self.individual.sail, _ = self.learner.sail_pretrain(
+            self.individual.sail, m = self.learner.sail_pretrain(
                 self.individual.sail, self.D, self.rng, self.P
             )
+            self.design_diagnostics |= last_values(m, PRETRAIN_KEYS, "pretrain_")
         n_pop = config.schedule.pop_updates or self.individual.updates
         if n_pop > 0 and len(self.P) >= config.sac.batch_size:
-            self.population, _ = self.learner.population_updates(
+            self.population, m = self.learner.population_updates(
                 self.population, self.individual.sail, self.D, self.rng, n_pop,
                 self.P, imitate=imitate,
             )  # fmt: skip
+            self.design_diagnostics |= last_values(m, UPDATE_KEYS, "pop_")
         self.key, k_individual = jax.random.split(self.key)
         self.individual.agent = self.learner.copy_agent(self.population, k_individual)
         self.individual.updates = 0
         self.individual.since_update = 0
         self.recent.clear()
-        self.design, p.phase, p.optimiser = self._next_design()
+        self.design, p.phase, p.optimiser, p.surrogate = self._next_design()
         self.env.set_design(self.design)
         p.opened = True
 
     # ----------------------------------------------------------------------- Eq. (14)
-    def _next_design(self) -> tuple[np.ndarray, str, dict | None]:
+    def _next_design(self) -> tuple[np.ndarray, str, dict | None, dict | None]:
         config, p = self.config, self.progress
         low, high = self.env.design_space.low, self.env.design_space.high
         optimised_index = p.design_id - config.schedule.bootstrap_designs
         alternate = config.design.alternate_random
         if optimised_index < 0 or uses_random_design(optimised_index, alternate):
             phase = "bootstrap" if optimised_index < 0 else "random"
-            return low + self.rng.random(self.design_dim) * (high - low), phase, None
+            return low + self.rng.random(self.design_dim) * (high - low), phase, None, None
         return self.optimise_design()
 
     def surrogate(self) -> Any:
@@ -320,14 +336,15 @@ class CoDesignRun:
             q_fn, start_obs, (obs_dim - self.design_dim, obs_dim), settings.omega_opt
         )
 
-    def optimise_design(self, objective: Any = None) -> tuple[np.ndarray, str, dict]:
-        """Line 21: the design maximising ``objective`` (default: a fresh Eq. 14 surrogate)."""
+    def optimise_design(self, objective: Any = None) -> tuple[np.ndarray, str, dict, dict | None]:
+        """Line 21: the design maximising ``objective`` (default: a fresh Eq. 14 surrogate);
+        with the default, also Eq. 14 at the design split into its terms (else None)."""
         settings = self.config.design
         optimiser = optimiser_from_config(settings.chosen)
         key = jax.random.PRNGKey(int(self.rng.integers(0, 2**31 - 1)))
-        objective = self.surrogate() if objective is None else objective
+        eq14 = self.surrogate() if objective is None else None
         low, high = self.env.design_space.low, self.env.design_space.high
-        result = optimiser.optimise(objective, low, high, key)
+        result = optimiser.optimise(eq14 if objective is None else objective, low, high, key)
         summary = {
             "name": settings.optimiser,
             "value": float(result.best_value),
@@ -335,4 +352,22 @@ class CoDesignRun:
             "seconds": float(result.wall_s),
         }
         # The optimisers work in float32: clip so a design on a bound stays inside it.
-        return np.clip(np.asarray(result.best_design, np.float64), low, high), "optimised", summary
+        design = np.clip(np.asarray(result.best_design, np.float64), low, high)
+        split = None if eq14 is None else surrogate_split(eq14, design, result.final_positions)
+        return design, "optimised", summary, split
+
+
+def surrogate_split(objective: Any, design: np.ndarray, swarm: np.ndarray | None) -> dict:
+    """Which stream chose the design: Eq. 14's (1 - omega_opt) Q_RL and omega_opt Q_IL at
+    ``design``, and their spread (std) over the optimiser's final population."""
+    at = surrogate_terms(objective, design[None])
+    split = {
+        "omega_opt": float(objective.func.omega_opt),
+        "rl_term": float(at["rl_term"][0]),
+        "il_term": float(at["il_term"][0]),
+    }
+    if swarm is not None:
+        terms = surrogate_terms(objective, swarm)
+        split["rl_term_swarm_std"] = float(np.std(terms["rl_term"]))
+        split["il_term_swarm_std"] = float(np.std(terms["il_term"]))
+    return split

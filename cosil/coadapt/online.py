@@ -9,6 +9,7 @@ import numpy as np
 
 from cosil.agents import SACState
 from cosil.agents.device_replay import DeviceReplay, pack_row
+from cosil.coadapt import diagnostics
 from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.learner import Learner, individual_step
 from cosil.coadapt.rollout import Episode, run_episode
@@ -66,7 +67,8 @@ def train_episode(
     that stores the transition in C, makes ``update_every x updates_per_step`` updates every
     ``update_every`` steps once C holds a batch (batches sampled on the device), and returns
     the next action. Random actions for the run's first ``random_steps`` steps. ``P``: the
-    all-designs buffer, sampled when ``individual_p_fraction`` > 0 (None: C only)."""
+    all-designs buffer, sampled when ``individual_p_fraction`` > 0 (None: C only). The
+    episode's ``diagnostics`` are the means of its update metrics (one device read)."""
     schedule, settings = learner.config.schedule, learner.step_settings
     if C.stage is None or C.stage.capacity < schedule.max_episode_steps:
         raise ValueError("train_episode needs C with an episode's worth of staging rows")
@@ -94,17 +96,20 @@ def train_episode(
             update = len(C) + 1 >= learner.sac.batch_size
         last = terminated or steps[0] == schedule.max_episode_steps
         act_next = not last and online.steps >= schedule.random_steps
-        online.agent, online.sail, C.stage, action, _ = individual_step(
+        online.agent, online.sail, C.stage, action, diag[0] = individual_step(
             online.agent, online.sail, C.buf, C.stage, mix.buf if mix else None, device_demos,
-            row, keys[steps[0] - 1], settings, update, imitate and update, act_next,
+            row, keys[steps[0] - 1], diag[0], settings, update, imitate and update, act_next,
         )  # fmt: skip
         C.staged_one()
         if update:
             online.updates += settings.k
+            updates[0] += settings.k
         pending[0] = np.asarray(action, np.float64) if act_next else None
 
+    diag, updates = [diagnostics.zeros()], [0]
     episode = run_episode(env, choose, schedule.max_episode_steps, on_transition)
     C.flush()  # the episode's rows join C's main ring: one call an episode
+    episode.diagnostics = {"online_updates": float(updates[0])} | diagnostics.episode_means(diag[0])
     return episode
 
 

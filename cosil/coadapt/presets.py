@@ -46,7 +46,7 @@ SIZE_PRESETS: dict[str, dict[str, Any]] = {
         "designs": 3,
         "bootstrap_designs": 2,
         "episodes_per_design": 5,
-        "expert_episodes": 8,
+        "expert_episodes": 30,  # HalfCheetah: training return ~3700, demonstrations ~4000+
         "demo_update_every": 3,
         "demo_candidates": 3,
         "sail_pretrain_updates": 1000,
@@ -81,6 +81,16 @@ SIZE_PRESETS: dict[str, dict[str, Any]] = {
     },
 }
 
+#: The reward scale against the entropy bonus (issue 13): the paper's plain z-score with
+#: alpha 0.2 (Sec. 3.4, Table 3), or the authors' code, ``10 (z + 1)`` with alpha 0.05, which
+#: weighs the reward about 40 x more against the entropy and rewards survival (z + 1 > 0).
+REWARD_SCALE_PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {"alpha": 0.2, "reward_norm_scale": 1.0, "reward_norm_shift": 0.0},
+    "authors": {"alpha": 0.05, "reward_norm_scale": 10.0, "reward_norm_shift": 1.0},
+}
+
+DEFAULT_REWARD_SCALE = "paper"
+
 #: Per-robot adjustments of a size preset (long episodes shortened where the size demands).
 SIZE_ROBOT_PRESETS: dict[tuple[str, str], dict[str, Any]] = {
     ("quick", "humanoid"): {"max_episode_steps": 300},
@@ -95,7 +105,8 @@ def make_config(
     seed: int = 0,
     **overrides: Any,
 ) -> CoDesignConfig:
-    """The config of ``robot`` x ``method`` x ``preset``, with ``overrides`` applied last.
+    """The config of ``robot`` x ``method`` x ``preset``, with ``overrides`` applied last;
+    ``overrides["reward_scale"]`` picks the reward-scale preset (applied before the others).
 
     ``omega_opt`` follows an overridden ``omega`` unless it is given too, so that Eq. 13 and
     Eq. 14 weigh the imitation stream alike (the paper uses one omega for both)."""
@@ -110,6 +121,12 @@ def make_config(
     values |= METHOD_PRESETS[method]
     values |= SIZE_PRESETS[preset]
     values |= SIZE_ROBOT_PRESETS.get((preset, robot), {})
+    scale = overrides.get("reward_scale", DEFAULT_REWARD_SCALE)
+    if scale not in REWARD_SCALE_PRESETS:
+        raise ValueError(
+            f"reward_scale = {scale!r} is not allowed; choose one of {list(REWARD_SCALE_PRESETS)}"
+        )
+    values |= {"reward_scale": scale} | REWARD_SCALE_PRESETS[scale]
     values |= overrides
     if "omega" in overrides and "omega_opt" not in overrides:
         values["omega_opt"] = overrides["omega"]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -24,6 +24,8 @@ class Episode:
     env_return: float
     length: int
     unstable: bool
+    #: what the episode's updates did (:mod:`cosil.coadapt.diagnostics`), when it trained
+    diagnostics: dict[str, float | None] = field(default_factory=dict)
 
 
 def run_episode(

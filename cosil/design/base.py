@@ -34,6 +34,8 @@ class OptimiserResult:
         wall_s: wall-clock seconds of the run, including any JIT compilation it triggered.
         positions: optional per-iteration populations ``[iterations, n, d]`` (PSO with
             ``record_positions=True``); ``None`` otherwise.
+        final_positions: the last population ``[n, d]`` where the optimiser has one (PSO's
+            final swarm); ``None`` otherwise.
     """
 
     best_design: np.ndarray
@@ -42,6 +44,7 @@ class OptimiserResult:
     history: np.ndarray
     wall_s: float
     positions: np.ndarray | None = None
+    final_positions: np.ndarray | None = None
 
 
 @runtime_checkable

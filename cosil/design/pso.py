@@ -8,14 +8,14 @@ with personal bests ``pbest`` and the swarm's best ``gbest``, here *maximising* 
 The whole run is one ``jax.lax.scan`` inside one compiled function, with one objective call on
 all particles per iteration (the authors' code evaluated one particle at a time).
 
-Deliberate differences from pyswarms, each a config field:
+Differences from pyswarms, each a config field:
 
-* ``boundary="clip"`` (pyswarms' ``"nearest"``) by default instead of pyswarms' ``"periodic"``:
-  wrapping sends a particle that overshoots an upper bound to the *lower* end of the box, so an
-  optimum on the boundary (long legs at the bound are common for locomotion) can only be
-  approached from inside. Clipping makes boundary optima exactly representable and keeps the
-  swarm where the objective pulled it. ``"periodic"`` is available for comparison.
-  Velocities are left unmodified on clipping, as pyswarms does.
+* ``boundary="periodic"`` as pyswarms (the authors' setting): a particle that overshoots a bound
+  re-enters from the far side. With ``"clip"`` (pyswarms' ``"nearest"``) every particle pushed
+  out lands exactly on the bound; since the critic extrapolates outside the designs it has seen,
+  the swarm then collapses onto one corner of the box, design after design (measured in
+  ``docs/results/``), where the paper's designs keep changing. Velocities are left unmodified
+  at a bound, as pyswarms does.
 * Initial velocities are ``U(-s, s) * (upper - lower)`` with ``s = velocity_init`` (default 0.1)
   instead of pyswarms' ``U[0, 1)`` in absolute units: the latter depends on the units of the
   design (a HalfCheetah box is ~0.2 wide, so it moves every particle several box widths in one
@@ -74,8 +74,8 @@ class PSOConfig:
         metadata={"help": "PSO initial velocities: U(-s, s) times the box width, s = this"},
     )
     boundary: Literal["clip", "periodic"] = field(
-        default="clip",
-        metadata={"help": "PSO bounds: clip to the nearest bound, or periodic (pyswarms)"},
+        default="periodic",
+        metadata={"help": "PSO bounds: periodic (pyswarms, the authors') or clip to the bound"},
     )
     record_positions: bool = field(
         default=False,
@@ -106,7 +106,8 @@ def _apply_boundary(x: jax.Array, lower: jax.Array, upper: jax.Array, mode: str)
 def _pso_run(
     objective: Partial, lower: jax.Array, upper: jax.Array, key: jax.Array, config: PSOConfig
 ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array | None]:
-    """The whole PSO run; returns (best design, best value, history, positions or None)."""
+    """The whole PSO run; returns (best design, best value, history, positions or None,
+    final swarm)."""
     n, d = config.n_particles, lower.shape[0]
     span = upper - lower
     state, u = rng.uniform(rng.philox_state(key), (2, n, d))
@@ -132,10 +133,12 @@ def _pso_run(
         return (state, x, v, pbest, pbest_f, gbest, gbest_f), out
 
     init = (state, x, v, x, f, x[g_idx], f[g_idx])
-    (*_, gbest, gbest_f), (hist, xs) = jax.lax.scan(step, init, None, length=config.iterations)
+    (_, x_end, *_, gbest, gbest_f), (hist, xs) = jax.lax.scan(
+        step, init, None, length=config.iterations
+    )
     history = jnp.concatenate([f[g_idx][None], hist])
     positions = jnp.concatenate([x[None], xs]) if config.record_positions else None
-    return gbest, gbest_f, history, positions
+    return gbest, gbest_f, history, positions, x_end
 
 
 # One compiled function per (config, objective function, shapes); a Partial objective's bound
@@ -178,10 +181,10 @@ class PSO:
         lo, hi = validate_bounds(lower, upper)
         fn = as_partial(objective)
         t0 = time.perf_counter()
-        best, best_f, hist, pos = _pso_run_jit(
+        best, best_f, hist, pos, swarm = _pso_run_jit(
             fn, jnp.asarray(lo), jnp.asarray(hi), key, config=self.config
         )
-        best, best_f, hist = jax.device_get((best, best_f, hist))
+        best, best_f, hist, swarm = jax.device_get((best, best_f, hist, swarm))
         pos = None if pos is None else np.asarray(pos)
         wall = time.perf_counter() - t0
         return OptimiserResult(
@@ -191,4 +194,5 @@ class PSO:
             history=np.asarray(hist),
             wall_s=wall,
             positions=pos,
+            final_positions=np.asarray(swarm),
         )

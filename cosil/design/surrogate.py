@@ -130,3 +130,27 @@ def design_objective(
         check_int("chunk", chunk, 1)
     q = q_fn if isinstance(q_fn, Partial) else Partial(q_fn)
     return Partial(_Eq14(start, stop, float(omega_opt), chunk), q, obs)
+
+
+@jax.jit
+def _term_means(objective: Partial, designs: jax.Array) -> tuple[jax.Array, jax.Array | None]:
+    eq14, (q_fn, start_obs) = objective.func, objective.args
+    n, m = designs.shape[0], start_obs.shape[0]
+    obs = replace_design(start_obs, designs, eq14.start, eq14.stop).reshape(n * m, -1)
+    q_rl, q_il = q_fn(obs)
+    rl = jnp.reshape(q_rl, (n, m)).mean(axis=1)
+    return rl, (None if q_il is None else jnp.reshape(q_il, (n, m)).mean(axis=1))
+
+
+def surrogate_terms(objective: Partial, designs: np.ndarray) -> dict[str, np.ndarray]:
+    """Eq. (14)'s two weighted terms for each of ``designs [n, d]``, from an objective built by
+    :func:`design_objective`: ``rl_term = (1 - omega_opt) Q_RL`` and ``il_term = omega_opt
+    Q_IL`` (each the mean over the start states; ``il_term`` is 0 when omega_opt is 0)."""
+    eq14 = objective.func
+    if not isinstance(eq14, _Eq14):
+        raise ValueError("surrogate_terms needs an objective made by design_objective")
+    w = eq14.omega_opt
+    rl, il = jax.device_get(_term_means(objective, jnp.asarray(designs, jnp.float32)))
+    rl_term = (1.0 - w) * np.asarray(rl, np.float64)
+    il_term = w * np.asarray(il, np.float64) if (il is not None and w > 0) else np.zeros_like(rl)
+    return {"rl_term": rl_term, "il_term": il_term}

@@ -12,7 +12,6 @@ from __future__ import annotations
 from functools import partial
 
 import jax
-import jax.numpy as jnp
 
 from cosil.agents.sac import Batch, SACConfig, SACState, sac_step, scan_updates
 from cosil.imitation.sail import (
@@ -69,7 +68,6 @@ def _cosil_step(
         m_sail.update(m_prior)
     sac_state, m_sac = sac_step(sac_state, batch, sac_config)
     m_sac.update(m_sail)
-    m_sac["il_reward_raw"] = jnp.mean(il_reward)
     return (sac_state, sail_state), m_sac
 
 

@@ -10,6 +10,8 @@ Layout::
       status           one word on the first line: running | completed | failed, then a line
                        with the UTC time and an optional detail (written atomically)
       metrics.csv      one row per episode (append-only; see metrics.EpisodeLog)
+      diagnostics.csv  one row per episode: what its updates did (coadapt.diagnostics)
+      expert.json      the expert behind the demonstrations: design, returns (imitation only)
       designs.jsonl    one JSON line per design (append-only; see metrics.DesignLog)
       log.txt          the human log (see runlog)
       tb/              TensorBoard event files
@@ -56,8 +58,8 @@ RUN_STATUSES = ("running", "completed", "failed")
 LOCK_NAME = ".lock"
 #: Entries a run writes; each must be a plain file or directory, never a symbolic link.
 _ENTRIES = (
-    "config.json", "meta.json", "status", "metrics.csv", "designs.jsonl", "log.txt", "tb",
-    "checkpoints", "buffers", "policies", LOCK_NAME,
+    "config.json", "meta.json", "status", "metrics.csv", "diagnostics.csv", "expert.json",
+    "designs.jsonl", "log.txt", "tb", "checkpoints", "buffers", "policies", LOCK_NAME,
 )  # fmt: skip
 _MIN_FREE_BYTES = 1 << 30  # below this a multi-day run will likely fill the disk: warn
 
@@ -296,6 +298,14 @@ class RunDir:
     @property
     def metrics_path(self) -> Path:
         return self.path / "metrics.csv"
+
+    @property
+    def diagnostics_path(self) -> Path:
+        return self.path / "diagnostics.csv"
+
+    @property
+    def expert_path(self) -> Path:
+        return self.path / "expert.json"
 
     @property
     def designs_path(self) -> Path:

@@ -16,9 +16,12 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from cosil.coadapt.config import CoDesignConfig
+from cosil.coadapt.diagnostics import DIAGNOSTIC_FIELDS
 from cosil.coadapt.loop import CoDesignRun, DesignRecord, EpisodeRecord, Hooks
-from cosil.runs.atomic import RunDirError
+from cosil.runs.atomic import RunDirError, atomic_write_json
 from cosil.runs.cache import cached_expert
 from cosil.runs.checkpoint import CheckpointError, CheckpointManager
 from cosil.runs.chunks import ChunkedArrayStore
@@ -78,6 +81,7 @@ class Session:
         self.checkpoints = CheckpointManager(run_dir.path)
         self.p_store = ChunkedArrayStore(run_dir.buffers_dir / "P")
         self.episodes = EpisodeLog(run_dir.metrics_path)
+        self.diagnostics = EpisodeLog(run_dir.diagnostics_path, DIAGNOSTIC_FIELDS)
         self.design_log = DesignLog(run_dir.designs_path)
         self.tb: TBWriter | None = None
         self.progress: RunProgress | None = None
@@ -90,13 +94,30 @@ class Session:
                 design=self._on_design,
                 log=self.logger.info,
                 boundary=self._on_boundary,
-                expert=lambda: cached_expert(config, self.logger.info),
+                expert=self._expert,
             ),
         )
 
+    def _expert(self) -> tuple[Any, dict]:
+        """D^E from the cache (or trained), its description kept beside the run's logs."""
+        demos, info = cached_expert(self.config, self.logger.info)
+        atomic_write_json(self.run_dir.expert_path, info)
+        returns = info.get("training_returns") or [float("nan")]
+        self.logger.info(
+            f"expert: demonstrations mean return {np.mean(info['demo_returns']):.1f} "
+            f"(min {np.min(info['demo_returns']):.1f}); last training return {returns[-1]:.1f}"
+        )
+        return demos, info
+
     # --------------------------------------------------------------------------- hooks
     def _on_episode(self, r: EpisodeRecord) -> None:
-        self.episodes.append(asdict(r))
+        row = asdict(r)
+        diagnostics = row.pop("diagnostics")
+        self.episodes.append(row)
+        self.diagnostics.append(
+            {f: diagnostics.get(f) for f in DIAGNOSTIC_FIELDS}
+            | {"design_id": r.design_id, "episode": r.episode}
+        )
         il = "" if r.il_return is None else f" imitation {r.il_return:.2f}"
         msg = (
             f"design {r.design_id} episode {r.episode}: return {r.env_return:.2f}{il} "
@@ -110,6 +131,10 @@ class Session:
             self.tb.scalars({"episode/length": r.episode_length}, r.episode)
             if r.il_return is not None:
                 self.tb.scalars({"episode/il_return": r.il_return}, r.episode)
+            self.tb.scalars(
+                {f"diagnostics/{k}": v for k, v in diagnostics.items() if v is not None},
+                r.episode,
+            )
 
     def _on_design(self, r: DesignRecord, policy: Any) -> None:
         hidden = self.config.sac.hidden_sizes
@@ -123,6 +148,7 @@ class Session:
             r.optimiser,
             phase=r.phase,
             wall_time=r.wall_time,
+            surrogate=r.surrogate,
         )
         if self.tb is not None:
             self.tb.scalars({"design/score": r.score}, r.design_id)
@@ -148,6 +174,7 @@ class Session:
             "episode": run.progress.episode,
             "design_id": run.progress.design_id,
             "metrics_rows": self.episodes.n_rows,
+            "diagnostics_rows": self.diagnostics.n_rows,
             "design_rows": self.design_log.n_rows,
             "p_manifest": manifest,
             "config": json.loads(json.dumps(self.config.to_dict())),
@@ -172,6 +199,9 @@ class Session:
         keep = min(n, self.run.P.capacity)
         restore_run(self.run, checkpoint.state, self.p_store.load(n, start=n - keep))
         self.episodes.truncate_to(checkpoint.meta["metrics_rows"])
+        # checkpoints from before diagnostics existed count the same rows as metrics.csv
+        rows = checkpoint.meta.get("diagnostics_rows", checkpoint.meta["metrics_rows"])
+        self.diagnostics.truncate_to(min(rows, self.diagnostics.n_rows))
         self.design_log.truncate_to(checkpoint.meta["design_rows"])
         self.logger.info(f"resumed from the checkpoint at episode {checkpoint.step}")
 
@@ -191,6 +221,10 @@ class Session:
         with open(path / "metrics.csv", newline="") as f:
             for row in list(csv.DictReader(f))[: meta["metrics_rows"]]:
                 self.episodes.append(row)
+        if (path / "diagnostics.csv").is_file():
+            with open(path / "diagnostics.csv", newline="") as f:
+                for row in list(csv.DictReader(f))[: meta.get("diagnostics_rows", 0)]:
+                    self.diagnostics.append({k: row.get(k) or None for k in DIAGNOSTIC_FIELDS})
         lines = (path / "designs.jsonl").read_text().splitlines()[: meta["design_rows"]]
         for line in lines:
             record = json.loads(line)
@@ -223,6 +257,7 @@ class Session:
         finally:
             self.tb.close()
             self.episodes.close()
+            self.diagnostics.close()
         if run.progress.done:
             self.run_dir.set_status("completed")
             best = max(designs, key=lambda d: d.score)

@@ -42,6 +42,7 @@ def run_state(run: CoDesignRun) -> dict[str, Any]:
         "expert": run.expert,
         "recent": [[f, r] for f, r in run.recent],
         "demo_replacements": run.demo_replacements,
+        "design_diagnostics": dict(run.design_diagnostics),
         "progress": dataclasses.asdict(p),
         "designs": [dataclasses.asdict(d) for d in run.designs],
     }
@@ -84,6 +85,7 @@ def restore_run(
             run.D = Demonstrations(state["demos"]["episodes"], state["demos"]["returns"])
         run.expert = state["expert"]
         run.demo_replacements = int(state["demo_replacements"])
+        run.design_diagnostics = dict(state.get("design_diagnostics", {}))
     run.recent.clear()
     run.recent.extend((f, r) for f, r in state["recent"])
     run.progress = Progress(**state["progress"])
