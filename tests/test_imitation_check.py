@@ -40,11 +40,11 @@ STEPS = 50  # 2.5 s of simulated time per episode
 EPISODES = 40
 FIRST, LAST = 5, 10  # episodes averaged at the start and at the end
 # A sine per joint (bthigh ... ffoot) at 3 Hz: found by a small random search over phases;
-# about 1 m/s forward from every reset tried.
+# about 1 m/s forward on average (the test checks its demonstrations do move forward).
 GAIT_HZ = 3.0
 GAIT_PHASE = np.array([0.9, 2.7, 3.4, 2.7, 3.8, 3.1])
-# Thresholds, from seeds 0-2 (see the report of issue 13): rise >= 0.44 of the gait-random
-# gap, AUC >= 0.7; the sign-flipped control: rise <= 0.0, AUC <= 0.3.
+# Thresholds from seeds 0-3: rise 0.92, 0.68, 1.04, 0.86 and AUC 0.79, 0.71, 0.75, 0.69; with
+# the imitation reward negated (seeds 0-3): rise -0.10 to -0.28, AUC 0.12 to 0.45.
 MIN_RISE = 0.3
 MIN_AUC = 0.6
 
