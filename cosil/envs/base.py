@@ -29,6 +29,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from cosil.envs.camera import View, frame_reference
 from cosil.envs.simulation import MujocoSimEnv, RenderingUnavailable, lowest_point
 
 __all__ = ["CoDesignEnv", "Marker", "RenderingUnavailable", "SpecKey"]
@@ -104,9 +105,8 @@ class CoDesignEnv(MujocoSimEnv):
     root_z_qpos: ClassVar[int]
     #: True for robots moving in the x-z plane: features use (x, z) only.
     planar: ClassVar[bool] = True
-    #: Free camera distance, elevation and height of the look-at point at the stock design.
-    camera_distance: ClassVar[float] = 4.0
-    camera_elevation: ClassVar[float] = -20.0
+    #: Where the camera sees the robot from (its distance is fitted to the stock design).
+    view: ClassVar[View] = View()
     #: Total mass every design is rescaled to (None: masses follow the geometry).
     total_mass: ClassVar[float | None] = None
 
@@ -144,6 +144,9 @@ class CoDesignEnv(MujocoSimEnv):
         self._compile(stock)
         self._stock_clearance = self._lowest_point()
         self._stock_height = self._standing_height()
+        self._framing = frame_reference(
+            self.model, self._posed(self.init_qpos), self.view, width / height
+        )
         if design is not None:
             self.set_design(design)
         self._needs_reset = False
@@ -383,17 +386,15 @@ class CoDesignEnv(MujocoSimEnv):
         return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
 
     # ---------------------------------------------------------------------------- rendering
-    #: Fixed camera distance multiplier (None: grow with the design's standing height). Set
-    #: it to one value for several designs to picture them at the same scale.
+    #: Multiplier of the robot's fixed camera distance (None: 1). Set it to one value for
+    #: several designs to picture them at the same scale.
     camera_scale: float | None = None
 
     def _camera(self) -> mujoco.MjvCamera:
-        """A camera tracking the torso, backed off in proportion to the robot's size."""
-        cam = mujoco.MjvCamera()
-        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-        cam.trackbodyid = 1
-        scale = self.camera_scale or max(1.0, self.height_scale)
-        cam.distance = self.camera_distance * scale
-        cam.elevation = self.camera_elevation
-        cam.azimuth = 90.0
+        """A camera following the torso at a distance fixed per robot (not per design)."""
+        cam = self._framing.camera(self.data.xpos[1])
+        cam.distance *= self.camera_scale or 1.0
+        if self.render_mode == "human":  # the viewer follows the torso itself, smoothly
+            cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+            cam.trackbodyid = 1
         return cam

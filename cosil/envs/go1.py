@@ -56,6 +56,7 @@ from numpy.typing import NDArray
 
 from cosil.envs import go1_model as g1
 from cosil.envs.base import CoDesignEnv, Marker, SpecKey
+from cosil.envs.camera import View
 
 #: The paper's design box (Appendix F): four calf lengths (m), then the abduction range (rad).
 DESIGN_LOW = (0.04, 0.04, 0.04, 0.04, 0.01)
@@ -141,8 +142,7 @@ class Go1Env(CoDesignEnv):
     marker_kinds = ("foot", "knee")
     root_z_qpos = 2
     planar = False
-    camera_distance = 1.5
-    camera_elevation = -20.0
+    view = View(azimuth=135.0, elevation=-20.0, fill=0.65)
 
     def __init__(
         self,

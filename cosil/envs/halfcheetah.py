@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from cosil.envs.assets import stock_spec
 from cosil.envs.base import CoDesignEnv, Marker, SpecKey
+from cosil.envs.camera import View
 
 # (segment geom/body name, child body or None) per leg, proximal to distal.
 _LEGS = {
@@ -74,8 +75,7 @@ class HalfCheetahEnv(CoDesignEnv):
     marker_kinds = ("foot", "knee")
     root_z_qpos = 1
     planar = True
-    camera_distance = 4.0
-    camera_elevation = -10.0
+    view = View(elevation=-10.0)
     total_mass = 14.0
 
     _tips: ClassVar[dict[str, NDArray[np.float64]]]

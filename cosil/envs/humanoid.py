@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from cosil.envs.assets import stock_spec
 from cosil.envs.base import CoDesignEnv, Marker, SpecKey
+from cosil.envs.camera import View
 
 # Per design parameter and side: (capsule geom, [(element kind, name) moved with its end]).
 _SEGMENTS = {
@@ -99,6 +100,7 @@ class HumanoidEnv(CoDesignEnv):
     marker_kinds = ("foot", "hand", "knee")
     root_z_qpos = 2
     planar = False
+    view = View(azimuth=135.0, elevation=-15.0, fill=0.68)
 
     def __init__(
         self,

@@ -130,6 +130,7 @@ class MujocoSimEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         with self._viewer.lock():
             for name in ("type", "trackbodyid", "distance", "elevation", "azimuth"):
                 setattr(self._viewer.cam, name, getattr(camera, name))
+            self._viewer.cam.lookat[:] = camera.lookat
         self._viewer.sync()
 
     def _close_renderer(self) -> None:

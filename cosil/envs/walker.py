@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from cosil.envs.assets import stock_spec
 from cosil.envs.base import CoDesignEnv, Marker, SpecKey
+from cosil.envs.camera import View
 
 # (thigh body, leg body, foot body) per side; geoms are named "<body>_geom".
 _SIDES = {"right": ("thigh", "leg", "foot"), "left": ("thigh_left", "leg_left", "foot_left")}
@@ -75,8 +76,7 @@ class WalkerEnv(CoDesignEnv):
     marker_kinds = ("foot", "knee")
     root_z_qpos = 1
     planar = True
-    camera_distance = 3.0
-    camera_elevation = -10.0
+    view = View(elevation=-10.0)
 
     def __init__(
         self,
