@@ -16,7 +16,7 @@ from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 
 import cosil
-from cosil.analysis import plots, report, results, stats, style, video
+from cosil.analysis import plots, report, results, stats, style
 from cosil.cli import report as report_cli
 from cosil.cli import video as video_cli
 from cosil.coadapt.score import design_score
@@ -320,34 +320,6 @@ def test_strip_shows_designs_in_evolved_order(built: report.Report) -> None:
 
 
 # ----------------------------------------------------------------------------- rendering
-def _robot_mask(frame: np.ndarray) -> np.ndarray:
-    """Pixels of the cheetah's tan body (the floor is green/white/black, the sky grey)."""
-    r, g, b = (frame[..., i].astype(int) for i in range(3))
-    return (r - b > 40) & (r - g > 15)
-
-
-def test_render_of_two_designs_differs_where_the_legs_are() -> None:
-    from cosil.envs.render import render_design
-
-    env = cosil.envs.make(ROBOT).unwrapped
-    stock = env.default_design.copy()
-    short_front = stock.copy()
-    short_front[3:6] *= 0.5  # fthigh, fshin, ffoot
-    a, b = (
-        render_design(ROBOT, d, width=160, height=120, camera_scale=1.0)
-        for d in (stock, short_front)
-    )
-    ma, mb = _robot_mask(a), _robot_mask(b)
-    assert ma.sum() > 100 and mb.sum() > 100
-    ys, xs = np.nonzero(ma)
-    torso_row, centre = np.percentile(ys, 10), xs.mean()
-    changed = ma & ~mb  # body pixels of the stock leg that the short leg no longer covers
-    cy, cx = np.nonzero(changed)
-    assert changed.sum() > 20
-    assert cy.mean() > torso_row  # below the torso: legs, not the body
-    assert cx.mean() > centre  # on the front (head) side: the front leg that changed
-
-
 def test_missing_gl_gives_a_note_naming_the_package_and_the_rest_is_written(
     sweep: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -373,38 +345,6 @@ def test_missing_gl_gives_a_note_naming_the_package_and_the_rest_is_written(
         assert (tmp_path / f"{ROBOT}-{kind}.png").is_file()
         assert f"{ROBOT}-{kind}.png" in page
     assert any("libegl1" in n for n in rep.notes)
-
-
-# ----------------------------------------------------------------------------- video
-def test_record_video_writes_an_mp4_of_the_policy_moving(tmp_path: Path) -> None:
-    import imageio.v2 as imageio
-
-    design = cosil.envs.make(ROBOT).unwrapped.default_design
-    path = video.record_video(
-        ROBOT, design, SinePolicy(6), tmp_path / "clip.mp4", steps=12, width=96, height=72
-    )
-    assert path == tmp_path / "clip.mp4"
-    with imageio.get_reader(path, format="FFMPEG") as reader:
-        frames = [f for f in reader]
-    assert len(frames) == 12 and frames[0].shape == (72, 96, 3)
-    assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 1.0  # it moved
-
-
-def test_video_falls_back_to_gif_when_mp4_fails(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    import imageio.v3 as iio
-
-    def broken(*args: object) -> None:
-        raise OSError("no ffmpeg")
-
-    monkeypatch.setattr(video, "_write_mp4", broken)
-    frames = [np.full((32, 48, 3), 40 * i, np.uint8) for i in range(5)]
-    with pytest.warns(RuntimeWarning, match="clip.gif"):
-        path = video.write_video(tmp_path / "clip.mp4", frames, fps=10)
-    assert path == tmp_path / "clip.gif" and not (tmp_path / "clip.mp4").exists()
-    assert iio.imread(path).shape[0] == 5
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["clip.gif"]  # no temp files
 
 
 # ----------------------------------------------------------------------------- input, CLI

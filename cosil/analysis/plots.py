@@ -1,4 +1,4 @@
-"""The report's figures (paper Figs. 1, 4, 5, 8-10), one per robot per kind.
+"""The report's figures (paper Figs. 1, 4, 5; Figs. 8-10 are in :mod:`cosil.analysis.strip`).
 
 Every ``plot_*`` function writes one PNG atomically and returns the data it plotted (computed by
 :mod:`cosil.analysis.stats`: plain lists, JSON-able), so tests and ``report.json`` can check the
@@ -18,15 +18,12 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from cosil.analysis import stats
-from cosil.analysis.results import RunData
 from cosil.analysis.stats import RunsByMethod
 from cosil.analysis.style import method_color, method_label
-from cosil.envs.render import common_camera_scale, render_design
 from cosil.runs.atomic import atomic_write
 
 __all__ = [
     "plot_design_parameters",
-    "plot_design_strip",
     "plot_episode_returns",
     "plot_order_scores",
     "plot_sorted_scores",
@@ -219,57 +216,3 @@ def plot_episode_returns(task: str, runs_by_method: RunsByMethod, out_path: Path
     _finish(fig, ax, f"{task}: episode return", "episode", "environment return")
     _save(fig, out_path)
     return data
-
-
-# ----------------------------------------------------------------------------- Figs. 8-10
-def plot_design_strip(
-    robot: str,
-    run: RunData,
-    out_path: Path,
-    *,
-    max_designs: int = 10,
-    tile: tuple[int, int] = (320, 240),
-    columns: int = 5,
-) -> dict[str, Any]:
-    """Figs. 8-10: at most ``max_designs`` of ``run``'s designs, evenly picked in the order
-    they were evolved, rendered at one common camera scale and labelled with index and score.
-
-    Raises ``RenderingUnavailable`` when no GL backend loads. Returns ``{"design_ids",
-    "scores", "camera_scale", ...}``.
-    """
-    picked = [run.designs[i] for i in stats.strip_indices(len(run.designs), max_designs)]
-    if not picked:
-        raise ValueError(f"{run.path}: no finished designs to render")
-    vectors = [np.asarray(d.design, dtype=np.float64) for d in picked]
-    scale = common_camera_scale(robot, vectors)
-    width, height = tile
-    frames = [
-        render_design(robot, v, width=width, height=height, camera_scale=scale) for v in vectors
-    ]
-    cols = min(columns, len(frames))
-    rows_n = -(-len(frames) // cols)
-    # Constrained layout leaves room for each tile's two-line label between the rows.
-    fig = Figure(
-        figsize=(2.4 * cols, (2.4 * height / width + 0.45) * rows_n + 0.4), layout="constrained"
-    )
-    axes = np.atleast_1d(fig.subplots(rows_n, cols, squeeze=False)).ravel()
-    for ax in axes:
-        ax.set_axis_off()
-    for k, (ax, frame, d) in enumerate(zip(axes, frames, picked, strict=False)):
-        ax.imshow(frame)
-        ax.set_title(f"{k + 1}. design {d.design_id}\nscore {d.score:.1f}", fontsize=8)
-    fig.suptitle(
-        f"{robot}: designs evolved by {method_label(run.method)} (seed {run.seed}), "
-        "left to right, row by row",
-        fontsize=10,
-    )
-    _save(fig, out_path)
-    return {
-        "robot": robot,
-        "method": run.method,
-        "seed": run.seed,
-        "run": str(run.path),
-        "design_ids": [d.design_id for d in picked],
-        "scores": [d.score for d in picked],
-        "camera_scale": float(scale),
-    }

@@ -60,6 +60,7 @@ from cosil.analysis.stats import (
     runs_with_designs,
     runs_with_episodes,
 )
+from cosil.analysis.strip import plot_design_strip
 from cosil.analysis.style import method_label, ordered_methods
 from cosil.analysis.video import record_video
 from cosil.envs.base import RenderingUnavailable
@@ -262,7 +263,7 @@ def _strip(
         section.figure(
             f"{method}-strip",
             title,
-            plots.plot_design_strip,
+            plot_design_strip,
             task.robot,
             run,
             max_designs=opts.max_strip_designs,

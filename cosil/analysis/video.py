@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import tempfile
 import warnings
@@ -13,10 +12,28 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Policy", "record_video", "rollout_frames", "write_video"]
+__all__ = [
+    "VIDEO_SIZE",
+    "Policy",
+    "frame_stride",
+    "record_video",
+    "rollout_frames",
+    "write_video",
+]
 
 #: A deterministic policy: observation -> action.
 Policy = Callable[[np.ndarray], np.ndarray]
+
+
+#: Default video frame size: 16:9, large enough to see a limb's length.
+VIDEO_SIZE = (640, 360)
+
+
+def frame_stride(dt: float, target_fps: float = 30.0) -> int:
+    """Env steps between two video frames: round(1 / (target_fps dt)), at least 1, so the clip
+    plays in real time at 1 / (stride dt) frames a second, near ``target_fps`` (HalfCheetah's
+    20 Hz env gives every step at 20 fps; Walker's 125 Hz every 4th step at 31.25 fps)."""
+    return max(1, round(1.0 / (target_fps * dt)))
 
 
 def rollout_frames(
@@ -25,9 +42,9 @@ def rollout_frames(
     policy: Policy,
     *,
     steps: int | None = None,
-    max_fps: float = 30.0,
-    width: int = 320,
-    height: int = 240,
+    target_fps: float = 30.0,
+    width: int = VIDEO_SIZE[0],
+    height: int = VIDEO_SIZE[1],
     seed: int = 0,
     camera_scale: float | None = None,
     shadows: bool = False,
@@ -35,19 +52,18 @@ def rollout_frames(
     """Frames of ``policy`` driving ``robot`` with ``design`` for ``steps`` env steps (default:
     10 s of simulated time), and the real-time frame rate of those frames.
 
-    Every k-th step is rendered, k the smallest that keeps the rate at or under ``max_fps``
-    (Walker and Humanoid step at 125 and 67 Hz: rendering each step would cost 4x more for no
-    visible gain). An episode that ends early (a fall, an instability) restarts from a new
-    reset so the clip keeps its length. Raises ``RenderingUnavailable`` without GL.
+    Every :func:`frame_stride`-th step is rendered (rendering each of Walker's 125 steps a
+    second would cost 4x more for no visible gain), from the robot's fixed camera following the
+    torso. An episode that ends early (a fall, an instability) restarts from a new reset so the
+    clip keeps its length. Raises ``RenderingUnavailable`` without GL.
     """
     import cosil.envs
 
     env = cosil.envs.make(robot, render_mode="rgb_array", width=width, height=height)
     base = env.unwrapped
-    env_fps = 1.0 / float(base.dt)
-    every = max(1, math.ceil(round(env_fps / max_fps, 6)))
+    every = frame_stride(float(base.dt), target_fps)
     if steps is None:
-        steps = round(10.0 * env_fps)
+        steps = round(10.0 / float(base.dt))
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
         env.close()
         raise ValueError(f"steps = {steps!r}; allowed: an integer >= 1")
@@ -68,7 +84,7 @@ def rollout_frames(
                 obs, _ = env.reset(seed=seed + episode, options=options)
     finally:
         env.close()
-    return frames, env_fps / every
+    return frames, 1.0 / (every * float(base.dt))
 
 
 def _render(env, shadows: bool) -> NDArray[np.uint8]:
@@ -171,15 +187,15 @@ def record_video(
     *,
     steps: int | None = None,
     fps: float | None = None,
-    width: int = 320,
-    height: int = 240,
+    width: int = VIDEO_SIZE[0],
+    height: int = VIDEO_SIZE[1],
     seed: int = 0,
     camera_scale: float | None = None,
     shadows: bool = False,
 ) -> Path:
     """Record ``policy`` on ``robot`` with ``design`` for ``steps`` env steps (default: 10 s
     simulated) to ``out_path`` (MP4, GIF fallback); returns the path written. ``fps`` defaults
-    to real time (at most 30 frames a second are rendered)."""
+    to real time (about 30 frames a second are rendered, see :func:`frame_stride`)."""
     frames, real_fps = rollout_frames(
         robot,
         design,

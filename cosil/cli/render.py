@@ -24,6 +24,6 @@ def add_parser(subparsers: Any, robots: list[str]) -> None:
     render.add_argument("robot", choices=robots)
     render.add_argument("--design", type=float, nargs="+", default=None)
     render.add_argument("--out", required=True, help="PNG file to write")
-    render.add_argument("--width", type=pixels, default=480, help="image width (16-8192)")
-    render.add_argument("--height", type=pixels, default=480, help="image height (16-8192)")
+    render.add_argument("--width", type=pixels, default=640, help="image width (16-8192)")
+    render.add_argument("--height", type=pixels, default=360, help="image height (16-8192)")
     render.set_defaults(run=run)

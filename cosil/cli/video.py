@@ -8,6 +8,7 @@ from typing import Any
 
 from cosil.analysis import results
 from cosil.analysis.results import discover_runs, load_run, resolve_design
+from cosil.analysis.video import VIDEO_SIZE
 from cosil.cli.sizes import check_out_file, frame_size
 
 
@@ -55,9 +56,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--design", default="best", help="best, last or a design id (default best)")
     p.add_argument("--out", required=True, help="video file (.mp4; .gif written if MP4 fails)")
     p.add_argument(
-        "--steps", type=int, default=None, help="env steps (default: 10 s of simulated time)"
+        "--steps",
+        type=int,
+        default=None,
+        help="env steps (default: 10 s of simulated time); ~30 of them a second are filmed",
     )
-    p.add_argument("--size", type=frame_size, default=(320, 240), help="frame size WxH")
+    p.add_argument(
+        "--size", type=frame_size, default=VIDEO_SIZE, help="frame size WxH (default 640x360)"
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the env reset")
     p.set_defaults(run=run)
     return p

@@ -15,14 +15,15 @@ def render_design(
     robot: str,
     design: Sequence[float] | NDArray[np.floating] | None = None,
     *,
-    width: int = 480,
-    height: int = 480,
+    width: int = 640,
+    height: int = 360,
     settle_steps: int = 0,
     camera_scale: float | None = None,
 ) -> NDArray[np.uint8]:
     """An RGB frame of ``robot`` with ``design`` in its start pose (after ``settle_steps``
-    zero-action steps, to show it resting on the floor); ``camera_scale`` fixes the camera
-    distance (as a multiple of the stock framing) so that several designs share one scale."""
+    zero-action steps, to show it resting on the floor), from the robot's camera: its distance is
+    fixed per robot (fitted to the default design), so designs rendered alike share one scale;
+    ``camera_scale`` multiplies it (e.g. to fit a design far larger than the default)."""
     env = cosil.envs.make(robot, render_mode="rgb_array", width=width, height=height).unwrapped
     env.camera_scale = camera_scale
     try:
@@ -36,7 +37,8 @@ def render_design(
 
 
 def common_camera_scale(robot: str, designs: Sequence[NDArray[np.floating]]) -> float:
-    """One camera scale that frames the tallest of ``designs``."""
+    """One ``camera_scale`` that backs the camera off enough for the tallest of ``designs``
+    (1 when none stands taller than the default design)."""
     env = cosil.envs.make(robot).unwrapped
     scales = []
     for design in designs:

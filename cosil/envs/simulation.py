@@ -95,6 +95,10 @@ class MujocoSimEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         """The camera frames are rendered from (default: MuJoCo's free camera)."""
         return mujoco.MjvCamera()
 
+    def camera(self) -> mujoco.MjvCamera:
+        """The camera the current state is rendered from."""
+        return self._camera()
+
     @property
     def renderer(self) -> mujoco.Renderer | None:
         """The offscreen renderer of ``"rgb_array"`` frames, once one was rendered."""
