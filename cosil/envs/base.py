@@ -29,7 +29,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from cosil.envs.camera import View, frame_reference
+from cosil.envs.camera import Framing, View, reference
 from cosil.envs.simulation import MujocoSimEnv, RenderingUnavailable, lowest_point
 
 __all__ = ["CoDesignEnv", "Marker", "RenderingUnavailable", "SpecKey"]
@@ -144,9 +144,9 @@ class CoDesignEnv(MujocoSimEnv):
         self._compile(stock)
         self._stock_clearance = self._lowest_point()
         self._stock_height = self._standing_height()
-        self._framing = frame_reference(
-            self.model, self._posed(self.init_qpos), self.view, width / height
-        )
+        # The camera is fitted to the default design (on first use: most envs never render).
+        self._view_ref = reference(self.model, self._posed(self.init_qpos))
+        self._framing: Framing | None = None
         if design is not None:
             self.set_design(design)
         self._needs_reset = False
@@ -392,6 +392,9 @@ class CoDesignEnv(MujocoSimEnv):
 
     def _camera(self) -> mujoco.MjvCamera:
         """A camera following the torso at a distance fixed per robot (not per design)."""
+        if self._framing is None:
+            fovy, aspect = self.model.vis.global_.fovy, self.width / self.height
+            self._framing = self._view_ref.fit(self.view, fovy, aspect)
         cam = self._framing.camera(self.data.xpos[1])
         cam.distance *= self.camera_scale or 1.0
         if self.render_mode == "human":  # the viewer follows the torso itself, smoothly

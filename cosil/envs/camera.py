@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Framing", "View", "frame_reference", "robot_box"]
+__all__ = ["Framing", "Reference", "View", "frame_reference", "reference", "robot_box"]
 
 
 @dataclass(frozen=True)
@@ -72,18 +72,41 @@ def robot_box(
     return (centre - half).min(axis=0), (centre + half).max(axis=0)
 
 
+@dataclass(frozen=True)
+class Reference:
+    """The default design's :func:`robot_box` in the start pose and its torso's position."""
+
+    low: NDArray[np.float64]
+    high: NDArray[np.float64]
+    torso: NDArray[np.float64]
+
+    def fit(self, view: View, fovy: float, aspect: float) -> Framing:
+        """:func:`frame_reference` of this box."""
+        return frame_reference((self.low, self.high), self.torso, view, fovy, aspect)
+
+
+def reference(model: mujoco.MjModel, data: mujoco.MjData) -> Reference:
+    """The :class:`Reference` of the robot posed in ``data`` (kinematics computed)."""
+    return Reference(*robot_box(model, data), data.xpos[1].copy())
+
+
 def frame_reference(
-    model: mujoco.MjModel, data: mujoco.MjData, view: View, aspect: float
+    box: tuple[NDArray[np.float64], NDArray[np.float64]],
+    torso: NDArray[np.float64],
+    view: View,
+    fovy: float,
+    aspect: float,
 ) -> Framing:
-    """The framing that shows the robot posed in ``data`` (its default design) at ``view.fill``
-    of a frame ``aspect`` (width / height) wide, seen from ``view``: the box's corners are
-    projected through the perspective camera, its lowest corner ``view.floor`` above the edge."""
-    low, high = robot_box(model, data)
+    """The framing that shows ``box`` (the default design's :func:`robot_box`, its torso at
+    ``torso``) at ``view.fill`` of a frame ``aspect`` (width / height) wide, seen from ``view``
+    with a vertical field of view ``fovy`` degrees: the box's corners are projected through the
+    perspective camera, its lowest corner ``view.floor`` above the bottom edge."""
+    low, high = box
     corners = np.array(
         [[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])]
     )
     centre = (low + high) / 2
-    tan_half = math.tan(math.radians(model.vis.global_.fovy) / 2)
+    tan_half = math.tan(math.radians(fovy) / 2)
     eye = _Eye(view, tan_half)
     size = float(np.linalg.norm(high - low))
 
@@ -102,7 +125,6 @@ def frame_reference(
         return z, max((y.max() - y.min()) / 2, (x.max() - x.min()) / (2 * aspect))
 
     distance = _bisect(lambda d: view.fill - spans(d)[1], 0.8 * size, 20 * size)
-    torso = data.xpos[1]
     return Framing(
         view=view,
         distance=float(distance),
@@ -132,7 +154,7 @@ class _Eye:
         return (rel @ right) / depth / self.tan_half, (rel @ up) / depth / self.tan_half
 
 
-def _bisect(f: Callable[[float], float], lo: float, hi: float, steps: int = 60) -> float:
+def _bisect(f: Callable[[float], float], lo: float, hi: float, steps: int = 40) -> float:
     """A root of ``f``, increasing from ``f(lo) < 0`` to ``f(hi) > 0``, by bisection."""
     for _ in range(steps):
         mid = (lo + hi) / 2
