@@ -15,7 +15,7 @@ import jinja2
 from cosil.analysis.results import Task
 from cosil.analysis.style import method_label
 
-__all__ = ["fmt_number", "fmt_seconds", "render_page"]
+__all__ = ["fmt_interval", "fmt_number", "fmt_seconds", "render_page"]
 
 
 def fmt_seconds(s: float | None) -> str:
@@ -30,6 +30,17 @@ def fmt_number(v: float | None, fmt: str = ".1f") -> str:
     return "?" if v is None else format(v, fmt)
 
 
+def fmt_interval(est: Mapping[str, Any] | None, fmt: str = ".1f") -> str:
+    """An :mod:`~cosil.analysis.intervals` estimate as ``value [low, high]``; the interval
+    is "n/a" with fewer than two runs, the whole estimate "n/a" without any."""
+    if not est or est.get("value") is None:
+        return "n/a"
+    value = format(est["value"], fmt)
+    if est.get("low") is None or est.get("high") is None:
+        return f"{value} [n/a]"
+    return f"{value} [{format(est['low'], fmt)}, {format(est['high'], fmt)}]"
+
+
 @functools.cache
 def _environment() -> jinja2.Environment:
     env = jinja2.Environment(
@@ -40,7 +51,9 @@ def _environment() -> jinja2.Environment:
         lstrip_blocks=True,
         keep_trailing_newline=True,
     )
-    env.filters.update(seconds=fmt_seconds, number=fmt_number, method_label=method_label)
+    env.filters.update(
+        seconds=fmt_seconds, number=fmt_number, interval=fmt_interval, method_label=method_label
+    )
     return env
 
 

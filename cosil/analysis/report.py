@@ -8,6 +8,9 @@ them by robot and method and writes into ``out``:
 ``<task>-order.png``            Fig. 4: design scores in the order met, against episodes
 ``<task>-design-params.png``    Fig. 5: each design parameter over the run, bounds dashed
 ``<task>-returns.png``          episode return against episodes, design changes marked
+``<task>-intervals.png``        IQM of best / final design scores with 95% CIs, P(X > Coadapt)
+``<task>-design-drop.png``      return change at a design change (paper Fig. 7b), 95% CIs
+``<task>-diagnostics.png``      Q_RL / Q_IL, imitation return, demo set D (``diagnostics.csv``)
 ``<task>-<method>-strip.png``   Figs. 8-10: the designs one run evolved, rendered at one scale
 ``<task>-<method>-best.mp4``    the best design's policy walking (``.gif`` if MP4 fails)
 ``report.json``                 every plotted number, the table and the notes
@@ -16,6 +19,11 @@ them by robot and method and writes into ``out``:
 
 ``<task>`` is the robot, or ``robot-E<episodes_per_design>-T<max_episode_steps>`` when runs of
 one robot differ in those (the paper's Humanoid-300 and Humanoid-1000 are separate tasks).
+
+The three statistics figures are also written as ``.svg`` beside the PNG. Their numbers, and
+the design-exploration table, come from :mod:`~cosil.analysis.summary` and
+:mod:`~cosil.analysis.exploration` (``bootstrap_reps`` resamples per 95% interval, seeded by
+``stats_seed``; ``drop_episodes`` episodes each side of a design change).
 
 Scores are recomputed from ``metrics.csv`` with :func:`cosil.coadapt.score.design_score`
 (the run's ``score_top_fraction``) for every design that has a ``designs.jsonl`` record, i.e.
@@ -40,7 +48,10 @@ from typing import Any
 
 import numpy as np
 
-from cosil.analysis import plots
+from cosil.analysis import interval_plots, plots, summary
+from cosil.analysis.diagnostics import has_diagnostics
+from cosil.analysis.exploration import exploration
+from cosil.analysis.intervals import DEFAULT_REPS
 from cosil.analysis.page import render_page
 from cosil.analysis.results import (
     DesignRecord,
@@ -88,6 +99,9 @@ class _Options:
     tile: tuple[int, int]
     video_steps: int | None
     video_size: tuple[int, int]
+    bootstrap_reps: int = DEFAULT_REPS
+    drop_episodes: int = summary.DROP_EPISODES
+    stats_seed: int = 0
 
 
 @dataclasses.dataclass
@@ -129,7 +143,12 @@ class _Section:
             self.data["notes"].append(msg)
             return
         self.files.append(path)
-        self.data["items"].append({"kind": "image", "file": path.name, "title": title})
+        item = {"kind": "image", "file": path.name, "title": title}
+        svg = path.with_suffix(".svg")
+        if svg.is_file():  # the statistics figures are written as SVG too
+            self.files.append(svg)
+            item["svg"] = svg.name
+        self.data["items"].append(item)
 
 
 def build_report(
@@ -144,22 +163,39 @@ def build_report(
     video_steps: int | None = None,
     video_size: tuple[int, int] = (320, 240),
     policy_loader: PolicyLoader | None = None,
+    bootstrap_reps: int = DEFAULT_REPS,
+    drop_episodes: int = summary.DROP_EPISODES,
+    stats_seed: int = 0,
 ) -> Report:
     """Read ``dirs`` (run or sweep directories) and write the report into ``out``.
 
     ``policy_loader(run_dir, design_id) -> policy`` defaults to
-    ``cosil.runs.policy_io.load_policy``. Raises ``ValueError`` for bad input before
-    writing anything.
+    ``cosil.runs.policy_io.load_policy``. ``bootstrap_reps`` (default 2000) is the number of
+    bootstrap resamples per 95% interval, ``stats_seed`` seeds them, ``drop_episodes`` (k,
+    default 5) the episodes each side of a design change. Raises ``ValueError`` for bad input
+    before writing anything.
     """
     if max_strip_designs < 1:
         raise ValueError(f"max_strip_designs = {max_strip_designs!r}; allowed: >= 1")
+    for name, value in (("bootstrap_reps", bootstrap_reps), ("drop_episodes", drop_episodes)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name} = {value!r}; allowed: an integer >= 1")
     runs = [load_run(p) for p in discover_runs(dirs)]
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} exists and is not a directory")
     out.mkdir(parents=True, exist_ok=True)
     opts = _Options(
-        include_bootstrap, strips, videos, max_strip_designs, tile, video_steps, video_size
+        include_bootstrap,
+        strips,
+        videos,
+        max_strip_designs,
+        tile,
+        video_steps,
+        video_size,
+        bootstrap_reps,
+        drop_episodes,
+        stats_seed,
     )
     media = _Media(policy_loader)
     data: dict[str, Any] = {
@@ -199,6 +235,10 @@ def _task_section(task: Task, out: Path, opts: _Options, media: _Media) -> _Sect
     if with_rows:
         title = "Episode return, design changes marked"
         section.figure("returns", title, plots.plot_episode_returns, task.label, with_rows)
+    _statistics(section, task.label, scored, opts, names, bounds)
+    if has_diagnostics(with_rows):
+        title = "Learner diagnostics: Q_RL / Q_IL, imitation return, demonstration set"
+        section.figure("diagnostics", title, interval_plots.plot_diagnostics, task.label, with_rows)
     for method in ordered_methods(list(scored)):
         found = best_design(scored[method])
         assert found is not None  # every run in ``scored`` has a design
@@ -249,6 +289,33 @@ def _score_figures(
         bounds=bounds,
         default=default,
     )
+
+
+def _statistics(
+    section: _Section,
+    label: str,
+    scored: Mapping[str, Sequence[RunData]],
+    opts: _Options,
+    names: list[str] | None,
+    bounds: tuple | None,
+) -> None:
+    """IQM / probability of improvement, the design-change drop and design exploration: each
+    a report.json entry (``score_intervals``, ``design_drop``, ``exploration``), the first two
+    also a figure."""
+    reps, seed = opts.bootstrap_reps, opts.stats_seed
+    intervals = summary.score_intervals(
+        scored, include_bootstrap=opts.include_bootstrap, reps=reps, seed=seed
+    )
+    drop = summary.design_drop(scored, k=opts.drop_episodes, reps=reps, seed=seed)
+    section.data["score_intervals"] = intervals
+    section.data["design_drop"] = drop
+    section.data["exploration"] = exploration(scored, bounds, names)
+    if intervals["methods"]:
+        title = "IQM of design scores across seeds, 95% CIs, probability of improvement"
+        section.figure("intervals", title, interval_plots.plot_score_intervals, label, intervals)
+    if drop["methods"]:
+        title = "Return at a design change (paper Fig. 7b), 95% CIs"
+        section.figure("design-drop", title, interval_plots.plot_design_drop, label, drop)
 
 
 def _strip(

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from cosil.analysis.runfiles import read_diagnostics, read_expert, whole_lines
 from cosil.coadapt.score import design_score
 from cosil.runs.metrics import EPISODE_FIELDS
 
@@ -56,6 +57,8 @@ class DesignRecord:
     end_episode: int  #: episodes run in total when this design finished
     phase: str | None
     wall_time: float | None  #: Unix time when the design finished
+    #: Eq. 14's value split into its RL and IL terms (``designs.jsonl``'s ``surrogate``), if logged
+    surrogate: dict[str, float] | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,6 +78,9 @@ class RunData:
     designs: tuple[DesignRecord, ...]
     start_time: float | None  #: Unix time the run started (meta.json), if known
     notes: tuple[str, ...] = ()
+    #: ``diagnostics.csv``'s columns (NaN = not available), or ``None`` if the run has none
+    diagnostics: dict[str, NDArray[np.float64]] | None = None
+    expert: dict[str, Any] | None = None  #: ``expert.json``, if the run has one
 
     @property
     def robot(self) -> str:
@@ -144,14 +150,6 @@ def _search(path: Path, depth: int) -> list[Path]:
     return out
 
 
-def _whole_lines(path: Path) -> list[str]:
-    """The file's complete lines: a last line without newline is being written (the run is
-    live) or was torn by a crash, and is left out."""
-    text = path.read_text(encoding="utf-8")
-    lines = text.split("\n")
-    return lines[:-1]  # the piece after the last newline is empty or torn
-
-
 def _read_json(path: Path) -> dict[str, Any]:
     try:
         value = json.loads(path.read_text(encoding="utf-8"))
@@ -176,7 +174,7 @@ _NEEDED = EPISODE_FIELDS
 def _read_metrics(path: Path) -> dict[str, NDArray]:
     columns: dict[str, list[str]] = {k: [] for k in _NEEDED}
     if path.is_file():
-        reader = csv.DictReader(_whole_lines(path))
+        reader = csv.DictReader(whole_lines(path))
         missing = [k for k in _NEEDED if k not in (reader.fieldnames or [])]
         if missing:
             raise ValueError(f"{path}: header lacks {missing}; expected {list(_NEEDED)}")
@@ -215,7 +213,7 @@ def _read_design_lines(path: Path) -> list[dict[str, Any]]:
     if not path.is_file():
         return []
     records = []
-    for n, line in enumerate(_whole_lines(path), 1):
+    for n, line in enumerate(whole_lines(path), 1):
         if line.strip():
             try:
                 record = json.loads(line)
@@ -272,7 +270,20 @@ def _join_design(
         end_episode=end,
         phase=rec.get("phase"),
         wall_time=rec.get("wall_time"),
+        surrogate=_surrogate(rec.get("surrogate")),
     )
+
+
+def _surrogate(value: Any) -> dict[str, float] | None:
+    """The record's ``surrogate`` object, its number-valued keys only (unknown keys kept)."""
+    if not isinstance(value, dict):
+        return None
+    kept = {
+        str(k): float(v)
+        for k, v in value.items()
+        if isinstance(v, int | float) and not isinstance(v, bool)
+    }
+    return kept or None
 
 
 def load_run(path: str | Path) -> RunData:
@@ -296,6 +307,8 @@ def load_run(path: str | Path) -> RunData:
             designs.append(design)
     if not designs:
         notes.append("no finished designs yet")
+    diagnostics = read_diagnostics(path / "diagnostics.csv", notes)
+    expert = read_expert(path / "expert.json", notes)
     return RunData(
         path=path,
         config=config,
@@ -303,6 +316,8 @@ def load_run(path: str | Path) -> RunData:
         designs=tuple(designs),
         start_time=_start_time(path),
         notes=tuple(notes),
+        diagnostics=diagnostics,
+        expert=expert,
         **cols,
     )
 

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cosil.analysis.results import DesignRecord, RunData, Task, resolve_design
+from cosil.analysis.runfiles import expert_summary
 from cosil.analysis.style import method_color, ordered_methods
 
 __all__ = [
@@ -25,6 +26,7 @@ __all__ = [
     "best_table",
     "design_dim",
     "design_parameters",
+    "design_row",
     "episode_returns",
     "order_scores",
     "run_row",
@@ -225,6 +227,7 @@ def best_table(task: Task, names: Sequence[str] | None) -> list[dict[str, Any]]:
                 "episodes_total": run.n_episodes,
                 "wall_time_to_best": run.elapsed(d.wall_time) if d.wall_time else None,
                 "wall_time_total": run.elapsed(),
+                "surrogate": d.surrogate,
             }
         )
     return rows
@@ -243,4 +246,19 @@ def run_row(r: RunData) -> dict[str, Any]:
         "unstable": int(r.unstable.sum()),
         "wall_time": r.elapsed(),
         "notes": list(r.notes),
+        **expert_summary(r.expert),
+        "diagnostics": r.diagnostics is not None,
+        "design_rows": [design_row(d) for d in r.designs],
+    }
+
+
+def design_row(d: DesignRecord) -> dict[str, Any]:
+    """One design's line of a run's design table; ``surrogate`` only if the run logged it."""
+    return {
+        "design_id": d.design_id,
+        "phase": d.phase,
+        "score": d.score,
+        "episodes": d.episodes,
+        "design": list(d.design),
+        "surrogate": d.surrogate,
     }

@@ -1,0 +1,96 @@
+"""The learner's diagnostics across seeds: Q values, imitation return, the demonstration set.
+
+Reads what :mod:`~cosil.analysis.runfiles` loaded from each run's ``diagnostics.csv`` (and
+``il_return`` from ``metrics.csv``). Series are aligned by episode index and truncated to the
+shortest seed that has the column; means and stds (ddof 0) skip missing cells (NaN), and a
+position no seed has is ``None`` in the output (``report.json`` holds no NaN).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cosil.analysis.results import RunData
+from cosil.analysis.style import method_color, ordered_methods
+
+__all__ = ["PANELS", "Panel", "diagnostic_series", "has_diagnostics"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Panel:
+    """One panel of the diagnostics figure: its columns, each drawn in its line style."""
+
+    title: str
+    ylabel: str
+    columns: tuple[tuple[str, str], ...]  #: (column, line style)
+
+
+PANELS = (
+    Panel("Q estimates (online updates)", "Q", (("online_q_rl", "-"), ("online_q_il", "--"))),
+    Panel("Imitation return (metrics.csv)", "IL return", (("il_return", "-"),)),
+    Panel(
+        "Demonstration set D (after the episode)",
+        "demo return",
+        (("demo_return_mean", "-"), ("demo_return_min", ":"), ("demo_return_max", ":")),
+    ),
+    Panel("Entropy temperature alpha", "alpha", (("online_alpha", "-"),)),
+    Panel("Policy entropy", "entropy", (("online_entropy", "-"),)),
+)
+_FROM_METRICS = ("il_return",)
+
+
+def has_diagnostics(runs_by_method: Mapping[str, Sequence[RunData]]) -> bool:
+    return any(r.diagnostics is not None for rs in runs_by_method.values() for r in rs)
+
+
+def _column(run: RunData, name: str) -> NDArray[np.float64] | None:
+    """``name`` of ``run`` by episode, or ``None`` where it has no value in it at all."""
+    if name in _FROM_METRICS:
+        if run.diagnostics is None:
+            return None  # the figure is about runs that log diagnostics
+        values = getattr(run, name)[np.argsort(run.episode, kind="stable")]
+    elif run.diagnostics is None or name not in run.diagnostics:
+        return None
+    else:
+        values = run.diagnostics[name]
+    return values if np.isfinite(values).any() else None
+
+
+def _nan_to_none(values: NDArray[np.float64]) -> list[float | None]:
+    return [float(v) if np.isfinite(v) else None for v in values]
+
+
+def _series(runs: Sequence[RunData], name: str) -> dict[str, Any] | None:
+    kept = [(r, v) for r in runs if (v := _column(r, name)) is not None]
+    if not kept:
+        return None
+    n = min(len(v) for _, v in kept)
+    stack = np.array([v[:n] for _, v in kept], dtype=np.float64).reshape(len(kept), n)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN position is None
+        mean, std = np.nanmean(stack, axis=0), np.nanstd(stack, axis=0)
+    return {
+        "seeds": [r.seed for r, _ in kept],
+        "episodes": list(range(1, n + 1)),
+        "mean": _nan_to_none(mean),
+        "std": _nan_to_none(std),
+        "truncated_from": max(len(v) for _, v in kept),
+    }
+
+
+def diagnostic_series(task: str, runs_by_method: Mapping[str, Sequence[RunData]]) -> dict[str, Any]:
+    """Every :data:`PANELS` column per method (``methods[m]["columns"][column]``)."""
+    data: dict[str, Any] = {"task": task, "methods": {}}
+    wanted = [c for p in PANELS for c, _ in p.columns]
+    for method in ordered_methods(list(runs_by_method)):
+        runs = runs_by_method[method]
+        columns = {c: s for c in wanted if (s := _series(runs, c)) is not None}
+        if columns:
+            data["methods"][method] = {"color": method_color(method), "columns": columns}
+    return data

@@ -1,0 +1,161 @@
+"""The report's across-seed statistics figures: IQM with 95% CIs (in the style of rliable's
+interval plots), the design-change drop, and the learner's diagnostics.
+
+Each ``plot_*`` function writes ``out_path`` (PNG) and the same figure as SVG beside it, and
+returns the data it drew (JSON-able), as :mod:`~cosil.analysis.plots` does.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from cosil.analysis import diagnostics
+from cosil.analysis.results import RunData
+from cosil.analysis.style import method_color, method_label
+from cosil.runs.atomic import atomic_write
+
+__all__ = ["plot_design_drop", "plot_diagnostics", "plot_score_intervals"]
+
+_DPI = 110
+
+
+def _save(fig: Figure, path: Path) -> None:
+    """``path`` as PNG and ``path.with_suffix('.svg')`` as SVG, each written atomically."""
+    for target, fmt in ((path, "png"), (path.with_suffix(".svg"), "svg")):
+        buf = io.BytesIO()
+        fig.savefig(buf, format=fmt, dpi=_DPI)
+        atomic_write(target, lambda f, b=buf: f.write(b.getvalue()))
+
+
+def _interval_rows(
+    ax: Any, rows: Sequence[tuple[str, dict[str, Any]]], xlabel: str, title: str
+) -> None:
+    """One horizontal row per (method, estimate): a bar over the CI, a tick at the point.
+    Methods without an interval (one seed) get the tick only and "n/a" beside it."""
+    for y, (method, est) in enumerate(rows):
+        colour = method_color(method)
+        if est["value"] is None:
+            continue
+        if est["low"] is not None:
+            ax.barh(
+                y, est["high"] - est["low"], left=est["low"], height=0.6, color=colour, alpha=0.75
+            )
+        else:
+            ax.annotate(
+                "n/a (1 seed)",
+                (est["value"], y),
+                xytext=(6, 0),
+                fontsize="small",
+                textcoords="offset points",
+                va="center",
+            )
+        ax.vlines(est["value"], y - 0.3, y + 0.3, color="black", linewidth=2)
+    ax.set_yticks(range(len(rows)), [f"{method_label(m)} (n={e['n']})" for m, e in rows])
+    ax.invert_yaxis()
+    ax.set_xlabel(xlabel)
+    ax.set_title(title)
+    ax.grid(True, axis="x", alpha=0.3)
+    for side in ("top", "right", "left"):
+        ax.spines[side].set_visible(False)
+
+
+def plot_score_intervals(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str, Any]:
+    """IQM of the best and the final design score per run, 95% CIs, and P(X > baseline)."""
+    methods = data["methods"]
+    improvement = data["improvement"]
+    panels = 3 if improvement else 2
+    fig = Figure(figsize=(4.2 * panels, 0.6 * len(methods) + 1.8))
+    axes = fig.subplots(1, panels, squeeze=False)[0]
+    for ax, kind in zip(axes, ("best", "final"), strict=False):
+        rows = [(m, e[f"{kind}_iqm"]) for m, e in methods.items()]
+        _interval_rows(ax, rows, f"IQM of the {kind} design score", f"{kind} design")
+    if improvement:
+        rows = [(m, e["best"]) for m, e in improvement.items()]
+        base = method_label(data["baseline"])
+        _interval_rows(
+            axes[2], rows, f"P(method > {base}), best score", "probability of improvement"
+        )
+        axes[2].axvline(0.5, color="grey", linestyle="--", linewidth=1)
+        axes[2].set_xlim(0, 1)
+    fig.suptitle(
+        f"{task}: interquartile mean across seeds, {data['confidence']:.0%} "
+        f"stratified-bootstrap CIs ({data['reps']} resamples)"
+    )
+    fig.tight_layout()
+    _save(fig, out_path)
+    return dict(data)
+
+
+def plot_design_drop(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str, Any]:
+    """Mean return change at a design change (first k on the new design vs last k on the old),
+    as a difference and as a ratio, per method with 95% bootstrap CIs."""
+    fig = Figure(figsize=(9.0, 0.6 * len(data["methods"]) + 1.8))
+    axes = fig.subplots(1, 2)
+    for ax, key, xlabel in (
+        (axes[0], "difference", "return change (new - old)"),
+        (axes[1], "ratio", "return ratio (new / old)"),
+    ):
+        rows = [(m, e[key]) for m, e in data["methods"].items()]
+        _interval_rows(ax, rows, xlabel, key)
+        ax.axvline(1.0 if key == "ratio" else 0.0, color="grey", linestyle="--", linewidth=1)
+    fig.suptitle(
+        f"{task}: return at a design change (k = {data['k']} episodes each side), "
+        f"mean over seeds, {data['confidence']:.0%} CIs"
+    )
+    fig.tight_layout()
+    _save(fig, out_path)
+    return dict(data)
+
+
+def plot_diagnostics(
+    task: str, runs_by_method: Mapping[str, Sequence[RunData]], out_path: Path
+) -> dict[str, Any]:
+    """One panel per :data:`~cosil.analysis.diagnostics.PANELS` entry with data: mean across
+    seeds against episodes, a std band for each panel's first column."""
+    data = diagnostics.diagnostic_series(task, runs_by_method)
+    if not data["methods"]:
+        raise ValueError("no diagnostics.csv column has a value")
+    shown = [
+        p
+        for p in diagnostics.PANELS
+        if any(c in e["columns"] for e in data["methods"].values() for c, _ in p.columns)
+    ]
+    cols = min(3, len(shown))
+    rows_n = -(-len(shown) // cols)
+    fig = Figure(figsize=(4.4 * cols, 3.0 * rows_n + 0.5))
+    axes = fig.subplots(rows_n, cols, squeeze=False).ravel()
+    for ax, panel in zip(axes, shown, strict=False):
+        _diagnostic_panel(ax, panel, data["methods"])
+    for ax in axes[len(shown) :]:
+        ax.set_visible(False)
+    fig.suptitle(f"{task}: learner diagnostics, mean (band: +- std) across seeds")
+    fig.tight_layout()
+    _save(fig, out_path)
+    return data
+
+
+def _diagnostic_panel(ax: Any, panel: diagnostics.Panel, methods: Mapping[str, Any]) -> None:
+    for method, entry in methods.items():
+        colour = method_color(method)
+        for i, (column, style) in enumerate(panel.columns):
+            series = entry["columns"].get(column)
+            if series is None:
+                continue
+            x = np.array(series["episodes"])
+            mean = np.array([np.nan if v is None else v for v in series["mean"]], dtype=float)
+            label = f"{method_label(method)} {column} (n={len(series['seeds'])})"
+            ax.plot(x, mean, color=colour, linestyle=style, linewidth=1, label=label)
+            if i == 0 and len(series["seeds"]) > 1:
+                std = np.array([np.nan if v is None else v for v in series["std"]], dtype=float)
+                ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.2, linewidth=0)
+    ax.set_title(panel.title)
+    ax.set_xlabel("episode")
+    ax.set_ylabel(panel.ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="x-small")

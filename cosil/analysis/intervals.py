@@ -1,0 +1,103 @@
+"""Interval estimates across seeds (Agarwal et al. 2021, "Deep RL at the edge of the
+statistical precipice"), computed with the ``rliable`` package.
+
+Every estimate is a plain dict: the point value, a 95% percentile confidence interval from
+``reps`` stratified-bootstrap resamples of the runs (``low``/``high``) and ``n``, the number of
+runs it rests on. With fewer than two runs a bootstrap interval would only repeat the one value,
+so ``low``/``high`` are ``None`` (shown as "n/a"). Non-finite scores are left out. The
+bootstrap is seeded (``seed``), so a report is reproducible.
+
+rliable is imported on first use: it pulls in pandas, seaborn and arch, which take seconds.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["CONFIDENCE", "DEFAULT_REPS", "iqm", "mean_interval", "probability_of_improvement"]
+
+#: Bootstrap resamples per interval: rliable's examples use 2000-50000; 2000 keeps a report of
+#: a few robots and methods within seconds while the 2.5%/97.5% percentiles settle to ~1%.
+DEFAULT_REPS = 2000
+CONFIDENCE = 0.95
+
+
+def _finite(values: Sequence[float]) -> NDArray[np.float64]:
+    arr = np.asarray(values, dtype=np.float64).ravel()
+    return arr[np.isfinite(arr)]
+
+
+def _check_reps(reps: int) -> None:
+    if not isinstance(reps, int) or reps < 1:
+        raise ValueError(f"bootstrap reps = {reps!r}; allowed: an integer >= 1")
+
+
+def _estimate(
+    scores: Sequence[NDArray[np.float64]], func: Callable[..., float], reps: int, seed: int
+) -> dict[str, Any]:
+    """``func`` of ``scores`` (each runs x 1 task) with its bootstrap interval where every
+    score set has at least two runs."""
+    from rliable import library  # lazy: see the module docstring
+
+    point = float(func(*scores))
+    out: dict[str, Any] = {"value": point, "low": None, "high": None}
+    if min(s.shape[0] for s in scores) < 2:
+        return out
+    data: Any = scores[0] if len(scores) == 1 else list(scores)
+    with warnings.catch_warnings():
+        # arch deprecates the RandomState that rliable passes on; the numbers are unaffected.
+        warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
+        _, ci = library.get_interval_estimates(
+            {"x": data},
+            lambda *x: np.array([func(*x)]),
+            reps=reps,
+            confidence_interval_size=CONFIDENCE,
+            random_state=np.random.RandomState(seed),
+        )
+    out["low"], out["high"] = float(ci["x"][0, 0]), float(ci["x"][1, 0])
+    return out
+
+
+def iqm(values: Sequence[float], *, reps: int = DEFAULT_REPS, seed: int = 0) -> dict[str, Any]:
+    """The interquartile mean (25% trimmed mean) of ``values`` with its 95% CI."""
+    from rliable import metrics
+
+    _check_reps(reps)
+    x = _finite(values)
+    if x.size == 0:
+        return {"value": None, "low": None, "high": None, "n": 0}
+    return {**_estimate([x[:, None]], metrics.aggregate_iqm, reps, seed), "n": int(x.size)}
+
+
+def mean_interval(
+    values: Sequence[float], *, reps: int = DEFAULT_REPS, seed: int = 0
+) -> dict[str, Any]:
+    """The mean of ``values`` with its 95% bootstrap CI."""
+    from rliable import metrics
+
+    _check_reps(reps)
+    x = _finite(values)
+    if x.size == 0:
+        return {"value": None, "low": None, "high": None, "n": 0}
+    return {**_estimate([x[:, None]], metrics.aggregate_mean, reps, seed), "n": int(x.size)}
+
+
+def probability_of_improvement(
+    x: Sequence[float], y: Sequence[float], *, reps: int = DEFAULT_REPS, seed: int = 0
+) -> dict[str, Any]:
+    """P(X > Y) of a run of X over a run of Y (ties count half: the Mann-Whitney U
+    statistic over ``len(x) * len(y)``) with its 95% CI, X's and Y's runs resampled
+    independently."""
+    from rliable import metrics
+
+    _check_reps(reps)
+    a, b = _finite(x), _finite(y)
+    if a.size == 0 or b.size == 0:
+        return {"value": None, "low": None, "high": None, "n": int(a.size), "n_other": int(b.size)}
+    est = _estimate([a[:, None], b[:, None]], metrics.probability_of_improvement, reps, seed)
+    return {**est, "n": int(a.size), "n_other": int(b.size)}

@@ -1,0 +1,140 @@
+"""Reading a run directory's optional files: ``diagnostics.csv`` and ``expert.json``.
+
+Both are newer than the report: an absent file means the run has none (``None``), and any
+column or key the report does not know is kept as it is. ``diagnostics.csv`` holds one row per
+episode (``design_id``, ``episode``, then the learner's diagnostics, see
+:data:`DIAGNOSTIC_COLUMNS`); an empty cell is "not available" and reads as NaN, and so does a
+cell that is not a number (diagnostics must never stop a report; such cells are counted in a
+note). A torn last line of a live run is left out, as for ``metrics.csv``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "DIAGNOSTIC_COLUMNS",
+    "expert_summary",
+    "read_diagnostics",
+    "read_expert",
+    "whole_lines",
+]
+
+#: The columns the training loop writes (any may be missing in older runs).
+DIAGNOSTIC_COLUMNS = (
+    "design_id",
+    "episode",
+    "online_updates",
+    "online_q_rl",
+    "online_q_il",
+    "online_critic_loss_rl",
+    "online_critic_loss_il",
+    "online_policy_loss",
+    "online_entropy",
+    "online_alpha",
+    "online_reward_rl",
+    "online_reward_rl_std",
+    "online_raw_reward_rl",
+    "online_raw_reward_rl_std",
+    "online_reward_il",
+    "online_reward_il_std",
+    "online_raw_reward_il",
+    "online_raw_reward_il_std",
+    "online_sail_w_distance",
+    "online_sail_gp",
+    "pop_q_rl",
+    "pop_q_il",
+    "pop_critic_loss_rl",
+    "pop_critic_loss_il",
+    "pop_policy_loss",
+    "pop_entropy",
+    "pop_alpha",
+    "pop_reward_rl",
+    "pop_reward_rl_std",
+    "pop_raw_reward_rl",
+    "pop_raw_reward_rl_std",
+    "pop_reward_il",
+    "pop_reward_il_std",
+    "pop_raw_reward_il",
+    "pop_raw_reward_il_std",
+    "demo_return_min",
+    "demo_return_mean",
+    "demo_return_max",
+    "demo_replaced",
+    "demo_replaced_total",
+)
+
+
+def whole_lines(path: Path) -> list[str]:
+    """The file's complete lines: a last line without newline is being written (the run is
+    live) or was torn by a crash, and is left out."""
+    text = path.read_text(encoding="utf-8")
+    return text.split("\n")[:-1]  # the piece after the last newline is empty or torn
+
+
+def _cell(value: str | None, bad: list[str]) -> float:
+    if value is None or value.strip() == "":
+        return math.nan
+    try:
+        return float(value)
+    except ValueError:
+        bad.append(value)
+        return math.nan
+
+
+def read_diagnostics(path: Path, notes: list[str]) -> dict[str, NDArray[np.float64]] | None:
+    """``diagnostics.csv``'s columns as float arrays (NaN = not available), rows sorted by
+    episode, or ``None`` when the file is absent or has no header; ``notes`` gets what was off."""
+    if not path.is_file():
+        return None
+    lines = whole_lines(path)
+    reader = csv.DictReader(lines)
+    fields = [f for f in (reader.fieldnames or []) if f]
+    if not fields:
+        return None
+    bad: list[str] = []
+    rows = [[_cell(row.get(f), bad) for f in fields] for row in reader]
+    table = np.array(rows, dtype=np.float64).reshape(len(rows), len(fields))
+    if bad:
+        notes.append(f"diagnostics.csv: {len(bad)} cells not numbers (read as missing)")
+    if "episode" in fields and table.size:
+        table = table[np.argsort(table[:, fields.index("episode")], kind="stable")]
+    return {f: table[:, i] for i, f in enumerate(fields)}
+
+
+def read_expert(path: Path, notes: list[str]) -> dict[str, Any] | None:
+    """``expert.json`` (``design``, ``training_returns``, ``demo_returns``), or ``None``."""
+    if not path.is_file():
+        return None
+    try:
+        value = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        notes.append(f"expert.json unreadable ({exc}); left out")
+        return None
+    if not isinstance(value, dict):
+        notes.append(f"expert.json holds a {type(value).__name__}; left out")
+        return None
+    return value
+
+
+def _numbers(value: Any) -> list[float]:
+    if not isinstance(value, list):
+        return []
+    return [float(v) for v in value if isinstance(v, int | float) and not isinstance(v, bool)]
+
+
+def expert_summary(expert: dict[str, Any] | None) -> dict[str, float | None]:
+    """The expert's mean demonstration return and last training return (``None`` if unknown)."""
+    demos = _numbers((expert or {}).get("demo_returns"))
+    training = _numbers((expert or {}).get("training_returns"))
+    return {
+        "expert_demo_return_mean": float(np.mean(demos)) if demos else None,
+        "expert_last_training_return": training[-1] if training else None,
+    }

@@ -1,0 +1,154 @@
+"""Across-seed summaries a reviewer accepts: IQM with bootstrap CIs, probability of improvement
+over Co-Adaptation, and the return drop at a design change (paper Fig. 7b).
+
+Pure functions of :class:`~cosil.analysis.results.RunData` returning JSON-able dicts (they go
+into ``report.json`` as they are); each estimate is an :mod:`~cosil.analysis.intervals` dict.
+
+* A run's **best** score is its highest design score (bootstrap designs counted unless
+  ``include_bootstrap`` is off), its **final** score the score of its last finished design.
+* The **design-change drop**: for each change from design d to d+1 where d+1 is not a
+  bootstrap design, the mean env return of the first k episodes on d+1 against the mean of
+  the last k on d, as ``difference`` (new - old) and ``ratio`` (new / old; ``None`` where the
+  old mean is <= 0, as a ratio of returns of different sign means nothing). k is
+  ``drop_episodes`` (default :data:`DROP_EPISODES`), lowered to a run's fewest episodes per
+  finished design when it has fewer, and a change with fewer than k episodes on either side is
+  skipped. Each run's changes are averaged, then the runs' averages across seeds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from cosil.analysis import intervals
+from cosil.analysis.results import DesignRecord, RunData
+from cosil.analysis.style import method_color, ordered_methods
+
+__all__ = ["BASELINE", "DROP_EPISODES", "design_drop", "run_design_drop", "score_intervals"]
+
+BASELINE = "coadapt"  #: the method every other is compared with (Co-Adaptation, r_RL only)
+DROP_EPISODES = 5  #: k, episodes each side of a design change
+
+RunsByMethod = Mapping[str, Sequence[RunData]]
+
+
+def _designs(run: RunData, include_bootstrap: bool) -> list[DesignRecord]:
+    return [d for d in run.designs if include_bootstrap or d.phase != "bootstrap"]
+
+
+def score_intervals(
+    runs_by_method: RunsByMethod,
+    *,
+    include_bootstrap: bool = True,
+    reps: int = intervals.DEFAULT_REPS,
+    seed: int = 0,
+    baseline: str = BASELINE,
+) -> dict[str, Any]:
+    """Per method: IQM of the best and of the final design score per run, each with its 95%
+    CI; per method but ``baseline``: P(method > baseline) for both, with its 95% CI."""
+    per_method: dict[str, dict[str, Any]] = {}
+    for method in ordered_methods(list(runs_by_method)):
+        runs = [r for r in runs_by_method[method] if _designs(r, include_bootstrap)]
+        if not runs:
+            continue
+        best = [max(d.score for d in _designs(r, include_bootstrap)) for r in runs]
+        final = [r.designs[-1].score for r in runs]
+        per_method[method] = {
+            "color": method_color(method),
+            "seeds": [r.seed for r in runs],
+            "runs": [str(r.path) for r in runs],
+            "best_per_run": best,
+            "final_per_run": final,
+            "best_iqm": intervals.iqm(best, reps=reps, seed=seed),
+            "final_iqm": intervals.iqm(final, reps=reps, seed=seed),
+        }
+    improvement: dict[str, dict[str, Any]] = {}
+    base = per_method.get(baseline)
+    for method, entry in per_method.items():
+        if base is None or method == baseline:
+            continue
+        improvement[method] = {
+            kind: intervals.probability_of_improvement(
+                entry[f"{kind}_per_run"], base[f"{kind}_per_run"], reps=reps, seed=seed
+            )
+            for kind in ("best", "final")
+        }
+    return {
+        "reps": reps,
+        "confidence": intervals.CONFIDENCE,
+        "seed": seed,
+        "include_bootstrap": include_bootstrap,
+        "baseline": baseline if base is not None else None,
+        "methods": per_method,
+        "improvement": improvement,
+    }
+
+
+def _returns_by_design(run: RunData) -> dict[int, np.ndarray]:
+    order = np.argsort(run.episode, kind="stable")
+    ids, returns = run.design_id[order], run.env_return[order]
+    return {d.design_id: returns[ids == d.design_id] for d in run.designs}
+
+
+def run_design_drop(run: RunData, k: int = DROP_EPISODES) -> dict[str, Any]:
+    """One run's design changes (``changes``) and their means (``None`` without any)."""
+    if k < 1:
+        raise ValueError(f"drop_episodes = {k!r}; allowed: >= 1")
+    returns = _returns_by_design(run)
+    counts = [len(v) for v in returns.values() if len(v)]
+    k_run = min([k, *counts])
+    changes = []
+    for old, new in zip(run.designs, run.designs[1:], strict=False):
+        before, after = returns[old.design_id], returns[new.design_id]
+        if new.phase == "bootstrap" or len(before) < k_run or len(after) < k_run:
+            continue
+        prev, first = float(before[-k_run:].mean()), float(after[:k_run].mean())
+        changes.append(
+            {
+                "from": old.design_id,
+                "to": new.design_id,
+                "prev_mean": prev,
+                "new_mean": first,
+                "difference": first - prev,
+                "ratio": first / prev if prev > 0 else None,
+            }
+        )
+    diffs = [c["difference"] for c in changes]
+    ratios = [c["ratio"] for c in changes if c["ratio"] is not None]
+    return {
+        "run": str(run.path),
+        "seed": run.seed,
+        "k": k_run,
+        "changes": changes,
+        "mean_difference": float(np.mean(diffs)) if diffs else None,
+        "mean_ratio": float(np.mean(ratios)) if ratios else None,
+    }
+
+
+def design_drop(
+    runs_by_method: RunsByMethod,
+    *,
+    k: int = DROP_EPISODES,
+    reps: int = intervals.DEFAULT_REPS,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Per method: each run's :func:`run_design_drop` and the mean over runs of their mean
+    difference and mean ratio, each with its 95% bootstrap CI."""
+    out: dict[str, Any] = {"k": k, "reps": reps, "confidence": intervals.CONFIDENCE, "methods": {}}
+    for method in ordered_methods(list(runs_by_method)):
+        per_run = [run_design_drop(r, k) for r in runs_by_method[method]]
+        per_run = [p for p in per_run if p["changes"]]
+        if not per_run:
+            continue
+        diffs = [p["mean_difference"] for p in per_run]
+        ratios = [p["mean_ratio"] for p in per_run if p["mean_ratio"] is not None]
+        out["methods"][method] = {
+            "color": method_color(method),
+            "per_run": per_run,
+            "n_changes": sum(len(p["changes"]) for p in per_run),
+            "difference": intervals.mean_interval(diffs, reps=reps, seed=seed),
+            "ratio": intervals.mean_interval(ratios, reps=reps, seed=seed),
+        }
+    return out
