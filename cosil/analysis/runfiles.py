@@ -99,14 +99,20 @@ def read_diagnostics(path: Path, notes: list[str]) -> dict[str, NDArray[np.float
     fields = [f for f in (reader.fieldnames or []) if f]
     if not fields:
         return None
-    bad: list[str] = []
-    rows = [[_cell(row.get(f), bad) for f in fields] for row in reader]
-    table = np.array(rows, dtype=np.float64).reshape(len(rows), len(fields))
-    if bad:
-        notes.append(f"diagnostics.csv: {len(bad)} cells not numbers (read as missing)")
-    if "episode" in fields and table.size:
-        table = table[np.argsort(table[:, fields.index("episode")], kind="stable")]
-    return {f: table[:, i] for i, f in enumerate(fields)}
+    rows = list(reader)
+    table: dict[str, NDArray[np.float64]] = {}
+    for f in fields:
+        bad: list[str] = []
+        column = np.array([_cell(row.get(f), bad) for row in rows], dtype=np.float64)
+        if bad and f not in DIAGNOSTIC_COLUMNS:
+            continue  # a newer column that is not numeric: nothing the report can draw
+        if bad:
+            notes.append(f"diagnostics.csv: {f}: {len(bad)} cells not numbers (read as missing)")
+        table[f] = column
+    if "episode" in table:
+        order = np.argsort(table["episode"], kind="stable")
+        table = {f: v[order] for f, v in table.items()}
+    return table
 
 
 def read_expert(path: Path, notes: list[str]) -> dict[str, Any] | None:
