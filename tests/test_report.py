@@ -163,6 +163,7 @@ def test_every_figure_and_the_html_exist_and_are_referenced(built: report.Report
         f"{ROBOT}-order.png",
         f"{ROBOT}-design-params.png",
         f"{ROBOT}-returns.png",
+        *(f"{ROBOT}-{k}.{ext}" for k in ("intervals", "design-drop") for ext in ("png", "svg")),
         *(f"{ROBOT}-{m}-strip.png" for m in METHODS),
         *(f"{ROBOT}-{m}-best.mp4" for m in METHODS),
         "report.json",
@@ -307,7 +308,8 @@ def test_html_escapes_hostile_run_names_and_config_values(tmp_path: Path) -> Non
     rep = report.build_report([run.parent], tmp_path / "out", strips=False, videos=False)
     page = rep.index.read_text()
     assert "<script" not in page
-    assert page.count("&lt;script&gt;alert(1)&lt;/script&gt;") == 2  # run path, preset cell
+    # run path, preset cell, the summary of the run's design table
+    assert page.count("&lt;script&gt;alert(1)&lt;/script&gt;") == 3
     assert "&#39;&gt;&lt;script&gt;" in page  # the quote cannot end an attribute
     assert rep.data["runs"] == [str(run)]  # report.json keeps the raw value
 

@@ -79,7 +79,7 @@ def plot_score_intervals(task: str, data: Mapping[str, Any], out_path: Path) -> 
         rows = [(m, e["best"]) for m, e in improvement.items()]
         base = method_label(data["baseline"])
         _interval_rows(
-            axes[2], rows, f"P(method > {base}), best score", "probability of improvement"
+            axes[2], rows, "P(method > baseline), best score", f"improvement over {base}"
         )
         axes[2].axvline(0.5, color="grey", linestyle="--", linewidth=1)
         axes[2].set_xlim(0, 1)
@@ -104,8 +104,9 @@ def plot_design_drop(task: str, data: Mapping[str, Any], out_path: Path) -> dict
         rows = [(m, e[key]) for m, e in data["methods"].items()]
         _interval_rows(ax, rows, xlabel, key)
         ax.axvline(1.0 if key == "ratio" else 0.0, color="grey", linestyle="--", linewidth=1)
+    ks = sorted({p["k"] for e in data["methods"].values() for p in e["per_run"]})
     fig.suptitle(
-        f"{task}: return at a design change (k = {data['k']} episodes each side), "
+        f"{task}: return at a design change (k = {'/'.join(map(str, ks))} episodes each side), "
         f"mean over seeds, {data['confidence']:.0%} CIs"
     )
     fig.tight_layout()

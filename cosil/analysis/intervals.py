@@ -64,7 +64,8 @@ def _estimate(
 
 
 def iqm(values: Sequence[float], *, reps: int = DEFAULT_REPS, seed: int = 0) -> dict[str, Any]:
-    """The interquartile mean (25% trimmed mean) of ``values`` with its 95% CI."""
+    """The interquartile mean (25% trimmed mean) of ``values`` with its 95% CI. As in rliable,
+    ``floor(n / 4)`` runs are cut from each end, so with fewer than four runs it is the mean."""
     from rliable import metrics
 
     _check_reps(reps)
