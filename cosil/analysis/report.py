@@ -175,11 +175,11 @@ def build_report(
     default 5) the episodes each side of a design change. Raises ``ValueError`` for bad input
     before writing anything.
     """
-    if max_strip_designs < 1:
-        raise ValueError(f"max_strip_designs = {max_strip_designs!r}; allowed: >= 1")
-    for name, value in (("bootstrap_reps", bootstrap_reps), ("drop_episodes", drop_episodes)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"{name} = {value!r}; allowed: an integer >= 1")
+    _check_counts(
+        max_strip_designs=max_strip_designs,
+        bootstrap_reps=bootstrap_reps,
+        drop_episodes=drop_episodes,
+    )
     runs = [load_run(p) for p in discover_runs(dirs)]
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -216,6 +216,12 @@ def build_report(
     atomic_write_text(json_path, json.dumps(data, indent=1, default=_jsonable) + "\n")
     atomic_write_text(index, render_page(data, tasks))
     return Report(out=out, index=index, files=[*files, json_path, index], data=data, notes=notes)
+
+
+def _check_counts(**counts: int) -> None:
+    for name, value in counts.items():
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name} = {value!r}; allowed: an integer >= 1")
 
 
 def _task_section(task: Task, out: Path, opts: _Options, media: _Media) -> _Section:
