@@ -140,3 +140,22 @@ def test_omega_opt_follows_an_overridden_omega_unless_given() -> None:
     assert (both.sac.omega, both.design.omega_opt) == (0.35, 0.05)
     alone = make_config("walker", "cosil", omega_opt=0.05)
     assert (alone.sac.omega, alone.design.omega_opt) == (0.2, 0.05)
+
+
+def test_reward_scale_preset_sets_alpha_and_the_normaliser_and_yields_to_given_fields() -> None:
+    paper = make_config("walker", "cosil", "smoke")
+    assert paper.reward_scale == "paper"
+    assert (paper.sac.alpha, paper.reward_norm.scale, paper.reward_norm.shift) == (0.2, 1.0, 0.0)
+    authors = make_config("walker", "cosil", "smoke", **parse("--reward-scale", "authors"))
+    assert authors.reward_scale == "authors"
+    assert (authors.sac.alpha, authors.reward_norm.scale, authors.reward_norm.shift) == (
+        0.05, 10.0, 1.0,
+    )  # fmt: skip
+    # both streams get the normaliser (Sec. 3.4)
+    assert authors.sac.rl_norm == authors.sac.il_norm == authors.reward_norm
+    # a field given beside the preset wins; the preset's name is kept in config.json
+    mixed = make_config("walker", "cosil", reward_scale="authors", alpha=0.1)
+    assert (mixed.sac.alpha, mixed.reward_norm.scale) == (0.1, 10.0)
+    assert CoDesignConfig.from_dict(json.loads(json.dumps(mixed.to_dict()))) == mixed
+    with pytest.raises(ValueError, match="reward_scale = 'huge' is not allowed"):
+        make_config("walker", "cosil", reward_scale="huge")

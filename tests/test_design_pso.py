@@ -41,7 +41,9 @@ def test_finds_off_centre_sphere_optimum():
 def test_finds_shifted_rosenbrock_optimum(d):
     # The optimum of z = x + shift is z = 1, i.e. x = 1 - shift: (0.6, 0.5, 0.5, 0.5).
     optimum = 1.0 - np.array([0.4, 0.5, 0.5, 0.5])[:d]
-    pso = PSO(PSOConfig(n_particles=100, iterations=400))
+    # Clip bounds: wrapping costs overshooting particles their momentum, and the tolerances
+    # below were set for clipping; periodic is checked on the sphere and the bound test.
+    pso = PSO(PSOConfig(n_particles=100, iterations=400, boundary="clip"))
     res = pso.optimise(neg_rosenbrock, -np.ones(d), 1.5 * np.ones(d), jax.random.key(1))
     # The curved valley is flat along its floor, so 4-d gets a looser design tolerance.
     np.testing.assert_allclose(res.best_design, optimum, atol=0.01 if d == 2 else 0.05)

@@ -18,7 +18,7 @@ from cosil.coadapt.presets import make_config
 from cosil.runs.atomic import TMP_SUFFIX
 from cosil.runs.cache import bootstrap_dir, expert_cache_path
 from cosil.runs.checkpoint import verify
-from cosil.runs.lifecycle import load_state, resume, train
+from cosil.runs.lifecycle import load_state, resume
 
 ROBOT, METHOD = "halfcheetah", "cosil"
 FLAGS = ["--preset", "smoke", "--checkpoint-minutes", "1e-6"]  # a checkpoint every episode
@@ -72,8 +72,11 @@ def metric_rows(run_dir: Path) -> int:
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory) -> Path:
+    # A fresh process, as the runs compared with it: in a process where earlier tests compiled
+    # the same functions, the last bits of a surrogate value can differ, and periodic PSO
+    # amplifies them into another design.
     tmp = tmp_path_factory.mktemp("reference")
-    train(config(tmp), tmp / "run", interactive=False)
+    subprocess.run(cli_train(tmp / "run", tmp / "cache"), check=True, capture_output=True)
     return tmp / "run"
 
 

@@ -7,7 +7,9 @@ import sys
 import time
 from typing import Any
 
+from cosil.analysis.intervals import DEFAULT_REPS
 from cosil.analysis.report import build_report
+from cosil.analysis.summary import DROP_EPISODES
 from cosil.cli.sizes import check_out_dir, frame_size
 from cosil.runs.atomic import RunDirError
 
@@ -26,6 +28,8 @@ def run(args: argparse.Namespace) -> int:
             tile=args.tile,
             video_steps=args.video_steps,
             video_size=args.video_size,
+            bootstrap_reps=args.bootstrap_reps,
+            drop_episodes=args.drop_episodes,
         )
     except RunDirError as exc:
         print(f"cosil: error: {exc}", file=sys.stderr)
@@ -37,6 +41,19 @@ def run(args: argparse.Namespace) -> int:
         f"{time.perf_counter() - start:.1f} s; open {report.index}"
     )
     return 0
+
+
+def _at_least(minimum: int) -> Any:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < minimum:
+            raise argparse.ArgumentTypeError(f"{text!r} is not allowed; an integer >= {minimum}")
+        return value
+
+    return parse
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -63,13 +80,27 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         default=10,
         help="designs per strip, evenly picked (default 10, as the paper)",
     )
-    p.add_argument("--tile", type=frame_size, default=(320, 240), help="strip tile size WxH")
+    p.add_argument("--tile", type=frame_size, default=(640, 360), help="strip tile size WxH")
     p.add_argument(
         "--video-steps",
         type=int,
         default=None,
         help="env steps per video (default: 10 s of simulated time)",
     )
-    p.add_argument("--video-size", type=frame_size, default=(320, 240), help="video size WxH")
+    p.add_argument("--video-size", type=frame_size, default=(640, 360), help="video size WxH")
+    p.add_argument(
+        "--bootstrap-reps",
+        type=_at_least(100),
+        default=DEFAULT_REPS,
+        help=f"bootstrap resamples per 95%% interval (default {DEFAULT_REPS})",
+    )
+    p.add_argument(
+        "--drop-episodes",
+        type=_at_least(1),
+        default=DROP_EPISODES,
+        metavar="K",
+        help=f"episodes each side of a design change in the return drop (Fig. 7b; default "
+        f"{DROP_EPISODES})",
+    )
     p.set_defaults(run=run)
     return p

@@ -166,6 +166,7 @@ def _start_over(session: Session, rejected: list, restart: bool) -> None:
         session.logger.warning(f"starting from episode 0 {why}: {rows} episode rows dropped")
     session.episodes.truncate_to(0)
     session.design_log.truncate_to(0)
+    session.diagnostics.truncate_to(0)
     bootstrap = prepare_bootstrap(session.config)
     if bootstrap is not None:
         # The bootstrap ran as a run of its own, with the logger: point it back at this run.
