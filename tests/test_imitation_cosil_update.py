@@ -58,7 +58,7 @@ def test_cosil_update_trains_all_parts_with_the_updated_rho():
     r = sail_reward(
         t2.params, b["feat"], b["next_feat"], transitions(e["feat"], e["next_feat"]), SAIL_CFG
     )
-    np.testing.assert_allclose(m["il_reward_raw"], np.mean(r), rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(m["raw_reward_il"], np.mean(r), rtol=1e-4, atol=1e-6)
     assert float(s2.norm["il"].count) == B and float(s2.norm["rl"].count) == B
     assert np.isfinite(float(m["sail_gp"])) and np.isfinite(float(m["critic_loss_il"]))
     assert rho(t2.params, transitions(b["feat"], b["next_feat"]), SAIL_CFG).shape == (B,)

@@ -50,16 +50,26 @@ def has_diagnostics(runs_by_method: Mapping[str, Sequence[RunData]]) -> bool:
 
 
 def _column(run: RunData, name: str) -> NDArray[np.float64] | None:
-    """``name`` of ``run`` by episode, or ``None`` where it has no value in it at all."""
+    """``name`` of ``run`` by episode index (NaN where a row is missing), or ``None`` where it
+    has no value at all."""
     if name in _FROM_METRICS:
         if run.diagnostics is None:
             return None  # the figure is about runs that log diagnostics
-        values = getattr(run, name)[np.argsort(run.episode, kind="stable")]
+        episodes, values = run.episode, getattr(run, name)
     elif run.diagnostics is None or name not in run.diagnostics:
         return None
     else:
-        values = run.diagnostics[name]
-    return values if np.isfinite(values).any() else None
+        episodes, values = run.diagnostics.get("episode"), run.diagnostics[name]
+    if episodes is None or len(episodes) != len(values):
+        return None
+    index = np.asarray(episodes, np.float64)
+    ok = np.isfinite(index) & (index >= 0)
+    if not ok.any():
+        return None
+    index = index[ok].astype(np.int64)
+    placed = np.full(int(index.max()) + 1, np.nan)
+    placed[index] = np.asarray(values, np.float64)[ok]
+    return placed if np.isfinite(placed).any() else None
 
 
 def _nan_to_none(values: NDArray[np.float64]) -> list[float | None]:

@@ -60,6 +60,7 @@ def run_exploration(
     opt = [i for i, d in enumerate(run.designs) if d.phase != "bootstrap"]
     u = all_u[opt] if opt else np.zeros((0, low.size))
     hits = (np.abs(u) <= TOLERANCE) | (np.abs(u - (high - low) / span) <= TOLERANCE)
+    hits &= high > low  # a fixed parameter is not "on a bound"
     return {
         "run": str(run.path),
         "seed": run.seed,

@@ -187,17 +187,9 @@ def build_report(
         raise ValueError(f"--out {out} exists and is not a directory")
     out.mkdir(parents=True, exist_ok=True)
     opts = _Options(
-        include_bootstrap,
-        strips,
-        videos,
-        max_strip_designs,
-        tile,
-        video_steps,
-        video_size,
-        bootstrap_reps,
-        drop_episodes,
-        stats_seed,
-    )
+        include_bootstrap, strips, videos, max_strip_designs, tile, video_steps, video_size,
+        bootstrap_reps, drop_episodes, stats_seed,
+    )  # fmt: skip
     media = _Media(policy_loader)
     data: dict[str, Any] = {
         "generated": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),

@@ -281,7 +281,7 @@ def _surrogate(value: Any) -> dict[str, float] | None:
     kept = {
         str(k): float(v)
         for k, v in value.items()
-        if isinstance(v, int | float) and not isinstance(v, bool)
+        if isinstance(v, int | float) and not isinstance(v, bool) and abs(v) < 1e300
     }
     return kept or None
 

@@ -19,6 +19,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from cosil.coadapt.diagnostics import DIAGNOSTIC_FIELDS
+
 __all__ = [
     "DIAGNOSTIC_COLUMNS",
     "expert_summary",
@@ -28,48 +30,7 @@ __all__ = [
 ]
 
 #: The columns the training loop writes (any may be missing in older runs).
-DIAGNOSTIC_COLUMNS = (
-    "design_id",
-    "episode",
-    "online_updates",
-    "online_q_rl",
-    "online_q_il",
-    "online_critic_loss_rl",
-    "online_critic_loss_il",
-    "online_policy_loss",
-    "online_entropy",
-    "online_alpha",
-    "online_reward_rl",
-    "online_reward_rl_std",
-    "online_raw_reward_rl",
-    "online_raw_reward_rl_std",
-    "online_reward_il",
-    "online_reward_il_std",
-    "online_raw_reward_il",
-    "online_raw_reward_il_std",
-    "online_sail_w_distance",
-    "online_sail_gp",
-    "pop_q_rl",
-    "pop_q_il",
-    "pop_critic_loss_rl",
-    "pop_critic_loss_il",
-    "pop_policy_loss",
-    "pop_entropy",
-    "pop_alpha",
-    "pop_reward_rl",
-    "pop_reward_rl_std",
-    "pop_raw_reward_rl",
-    "pop_raw_reward_rl_std",
-    "pop_reward_il",
-    "pop_reward_il_std",
-    "pop_raw_reward_il",
-    "pop_raw_reward_il_std",
-    "demo_return_min",
-    "demo_return_mean",
-    "demo_return_max",
-    "demo_replaced",
-    "demo_replaced_total",
-)
+DIAGNOSTIC_COLUMNS = DIAGNOSTIC_FIELDS
 
 
 def whole_lines(path: Path) -> list[str]:
@@ -94,12 +55,15 @@ def read_diagnostics(path: Path, notes: list[str]) -> dict[str, NDArray[np.float
     episode, or ``None`` when the file is absent or has no header; ``notes`` gets what was off."""
     if not path.is_file():
         return None
-    lines = whole_lines(path)
-    reader = csv.DictReader(lines)
-    fields = [f for f in (reader.fieldnames or []) if f]
+    try:
+        reader = csv.DictReader(whole_lines(path))
+        fields = [f for f in (reader.fieldnames or []) if f]
+        rows = list(reader)
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        notes.append(f"diagnostics.csv unreadable ({exc}); left out")
+        return None
     if not fields:
         return None
-    rows = list(reader)
     table: dict[str, NDArray[np.float64]] = {}
     for f in fields:
         bad: list[str] = []
@@ -121,7 +85,7 @@ def read_expert(path: Path, notes: list[str]) -> dict[str, Any] | None:
         return None
     try:
         value = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         notes.append(f"expert.json unreadable ({exc}); left out")
         return None
     if not isinstance(value, dict):
@@ -133,7 +97,8 @@ def read_expert(path: Path, notes: list[str]) -> dict[str, Any] | None:
 def _numbers(value: Any) -> list[float]:
     if not isinstance(value, list):
         return []
-    return [float(v) for v in value if isinstance(v, int | float) and not isinstance(v, bool)]
+    numbers = [v for v in value if isinstance(v, int | float) and not isinstance(v, bool)]
+    return [float(v) for v in numbers if abs(v) < 1e300]  # a huge int overflows a float
 
 
 def expert_summary(expert: dict[str, Any] | None) -> dict[str, float | None]:

@@ -218,10 +218,13 @@ class CoDesignRun:
         p.design_episode += 1
         self.recent.append((episode.features, episode.env_return))
         replaced = self._update_demos() if self._demo_update_due() else 0
+        # Bootstrap designs are plain SAC and the same for every method (and may be adopted
+        # from a shared run that has no D): no demonstration columns there.
+        demos = None if bootstrap or self.D is None else self.D.returns
         record.diagnostics = (
             episode.diagnostics
             | self.design_diagnostics
-            | demo_stats(self.D.returns if self.D else None, replaced, self.demo_replacements)
+            | demo_stats(demos, replaced, self.demo_replacements)
         )
         if self.hooks.episode:
             self.hooks.episode(record)

@@ -1,7 +1,8 @@
 """Presets: the paper's per-robot settings, the four methods, and run sizes.
 
 A config is built in layers, later ones winning: the paper's defaults for the robot (Appendix C,
-F), the method, the size preset (``paper``, ``quick`` or ``smoke``), then the user's overrides.
+F), the method, the size preset (``paper``, ``quick`` or ``smoke``), the reward-scale preset
+(``paper`` or ``authors``), then the user's overrides.
 """
 
 from __future__ import annotations
@@ -106,7 +107,8 @@ def make_config(
     **overrides: Any,
 ) -> CoDesignConfig:
     """The config of ``robot`` x ``method`` x ``preset``, with ``overrides`` applied last;
-    ``overrides["reward_scale"]`` picks the reward-scale preset (applied before the others).
+    ``overrides["reward_scale"]`` picks the reward-scale preset, whose fields any other
+    override still overrides.
 
     ``omega_opt`` follows an overridden ``omega`` unless it is given too, so that Eq. 13 and
     Eq. 14 weigh the imitation stream alike (the paper uses one omega for both)."""

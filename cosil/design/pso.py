@@ -105,7 +105,7 @@ def _apply_boundary(x: jax.Array, lower: jax.Array, upper: jax.Array, mode: str)
 
 def _pso_run(
     objective: Partial, lower: jax.Array, upper: jax.Array, key: jax.Array, config: PSOConfig
-) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array | None]:
+) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array | None, jax.Array]:
     """The whole PSO run; returns (best design, best value, history, positions or None,
     final swarm)."""
     n, d = config.n_particles, lower.shape[0]
