@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
+from policies import SinePolicy
 
 import cosil
 from cosil.analysis import plots, report, results, stats, style
@@ -83,18 +84,6 @@ def fabricate_run(
             )
     run.set_status("completed")
     return path
-
-
-class SinePolicy:
-    """Open-loop sinusoidal gait: a stand-in for a trained policy."""
-
-    def __init__(self, action_size: int) -> None:
-        self.phase = np.linspace(0, np.pi, action_size)
-        self.t = 0
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        self.t += 1
-        return np.sin(0.6 * self.t + self.phase)
 
 
 def sine_loader(run_dir: Path, design_id: int) -> SinePolicy:

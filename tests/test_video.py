@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
+from policies import SinePolicy
 
 import cosil.envs
 from cosil.analysis import results, strip, video
@@ -17,18 +18,6 @@ from cosil.runs.metrics import DesignLog, EpisodeLog
 from cosil.runs.rundir import RunDir
 
 ROBOTS = ("halfcheetah", "walker", "humanoid", "go1")
-
-
-class SinePolicy:
-    """Open-loop sinusoidal gait: a stand-in for a trained policy."""
-
-    def __init__(self, action_size: int) -> None:
-        self.phase = np.linspace(0, np.pi, action_size)
-        self.t = 0
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        self.t += 1
-        return np.sin(0.6 * self.t + self.phase)
 
 
 def _corners(robot: str) -> list[np.ndarray]:
