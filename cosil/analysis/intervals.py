@@ -66,26 +66,24 @@ def _estimate(
 def iqm(values: Sequence[float], *, reps: int = DEFAULT_REPS, seed: int = 0) -> dict[str, Any]:
     """The interquartile mean (25% trimmed mean) of ``values`` with its 95% CI. As in rliable,
     ``floor(n / 4)`` runs are cut from each end, so with fewer than four runs it is the mean."""
-    from rliable import metrics
-
-    _check_reps(reps)
-    x = _finite(values)
-    if x.size == 0:
-        return {"value": None, "low": None, "high": None, "n": 0}
-    return {**_estimate([x[:, None]], metrics.aggregate_iqm, reps, seed), "n": int(x.size)}
+    return _aggregate(values, "aggregate_iqm", reps, seed)
 
 
 def mean_interval(
     values: Sequence[float], *, reps: int = DEFAULT_REPS, seed: int = 0
 ) -> dict[str, Any]:
     """The mean of ``values`` with its 95% bootstrap CI."""
+    return _aggregate(values, "aggregate_mean", reps, seed)
+
+
+def _aggregate(values: Sequence[float], name: str, reps: int, seed: int) -> dict[str, Any]:
     from rliable import metrics
 
     _check_reps(reps)
     x = _finite(values)
     if x.size == 0:
         return {"value": None, "low": None, "high": None, "n": 0}
-    return {**_estimate([x[:, None]], metrics.aggregate_mean, reps, seed), "n": int(x.size)}
+    return {**_estimate([x[:, None]], getattr(metrics, name), reps, seed), "n": int(x.size)}
 
 
 def probability_of_improvement(

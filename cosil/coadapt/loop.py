@@ -363,14 +363,15 @@ class CoDesignRun:
 def surrogate_split(objective: Any, design: np.ndarray, swarm: np.ndarray | None) -> dict:
     """Which stream chose the design: Eq. 14's (1 - omega_opt) Q_RL and omega_opt Q_IL at
     ``design``, and their spread (std) over the optimiser's final population."""
-    at = surrogate_terms(objective, design[None])
+    # one evaluation of the chosen design and the final swarm together
+    designs = design[None] if swarm is None else np.concatenate([design[None], swarm])
+    terms = surrogate_terms(objective, designs)
     split = {
         "omega_opt": float(objective.func.omega_opt),
-        "rl_term": float(at["rl_term"][0]),
-        "il_term": float(at["il_term"][0]),
+        "rl_term": float(terms["rl_term"][0]),
+        "il_term": float(terms["il_term"][0]),
     }
     if swarm is not None:
-        terms = surrogate_terms(objective, swarm)
-        split["rl_term_swarm_std"] = float(np.std(terms["rl_term"]))
-        split["il_term_swarm_std"] = float(np.std(terms["il_term"]))
+        split["rl_term_swarm_std"] = float(np.std(terms["rl_term"][1:]))
+        split["il_term_swarm_std"] = float(np.std(terms["il_term"][1:]))
     return split
