@@ -9,4 +9,4 @@ if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
 
 from cosil import envs as envs  # noqa: E402  (registers the cosil/* Gymnasium environments)
 
-__version__ = "0.4.0"
+__version__ = "0.5.0"

@@ -6,7 +6,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from cosil.agents.normalizer import NormalizerConfig, init_normalizer, normalize, update_running
+from cosil.agents.normalizer import (
+    NormalizerConfig,
+    init_normalizer,
+    normalize,
+    normalizer_state,
+    update_running,
+)
 
 
 def test_running_stats_equal_pooled_stats():
@@ -47,3 +53,39 @@ def test_batch_mode_scale_shift_and_none():
 def test_bad_mode_raises():
     with pytest.raises(ValueError, match="mode"):
         NormalizerConfig(mode="minmax")
+
+
+def _state_at(count: int, mean: float, var: float):
+    """A running state as if ``count`` rewards of that mean and variance had been folded in."""
+    return normalizer_state(count, mean, var * count)
+
+
+def test_running_stats_stay_exact_past_two_to_the_32_rewards():
+    """Paper runs fold in > 2^32 rewards (16.8 M updates of batch 256): the count must keep
+    counting and a mean of 100 must still move for batches at 101 (in float32 both freeze)."""
+    import jax
+
+    n0, batches, b = 2**33 + 12345, 2000, 256
+    s = _state_at(n0, 100.0, 4.0)
+    x = jnp.full((b,), 101.0, jnp.float32)
+    fold = jax.jit(lambda s: jax.lax.fori_loop(0, batches, lambda _, t: update_running(t, x), s))
+    s = fold(s)
+    n = n0 + batches * b
+    assert int(s.count_words[0]) + 2**32 * int(s.count_words[1]) == n  # exact integer count
+    # float64 reference: pooled mean and variance of the two groups
+    mean = (100.0 * n0 + 101.0 * batches * b) / n
+    var = (4.0 * n0 + (100.0 - mean) ** 2 * n0 + (101.0 - mean) ** 2 * batches * b) / n
+    got_mean = float(np.float64(s.mean_parts[0]) + np.float64(s.mean_parts[1]))
+    got_m2 = float(np.float64(s.m2_parts[0]) + np.float64(s.m2_parts[1]))
+    assert abs((got_mean - 100.0) - (mean - 100.0)) < 1e-3 * (mean - 100.0)  # the shift, 0.1%
+    np.testing.assert_allclose(got_m2 / n, var, rtol=1e-6)
+    # the naive float32 update loses the whole shift: this is what the pairs are for
+    naive = np.float32(100.0) + np.float32(1.0) * np.float32(b) / np.float32(n)
+    assert naive == np.float32(100.0)
+
+
+def test_count_carries_into_the_high_word():
+    s = _state_at(2**32 - 100, 0.0, 1.0)
+    s = update_running(s, jnp.zeros((256,), jnp.float32))
+    assert [int(w) for w in s.count_words] == [156, 1]
+    assert float(s.count) == np.float32(2**32 + 156)

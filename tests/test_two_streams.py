@@ -11,7 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from cosil.agents.normalizer import NormalizerConfig, NormalizerState
+from cosil.agents.normalizer import NormalizerConfig, normalizer_state
 from cosil.agents.sac import SACConfig, init_sac, sac_update
 from cosil.imitation.cosil_update import cosil_update
 from cosil.imitation.sail import SailConfig, init_sail, sail_reward, transitions
@@ -51,9 +51,7 @@ def make_batch(seed: int) -> dict:
 
 def fresh_state():
     state = init_sac(jax.random.PRNGKey(3), OBS, ACT, CFG, use_il=True)
-    norm = {
-        s: NormalizerState(*(jnp.asarray(v, jnp.float32) for v in PRIOR[s])) for s in ("rl", "il")
-    }
+    norm = {s: normalizer_state(*PRIOR[s]) for s in ("rl", "il")}
     return state.replace(norm=norm)
 
 

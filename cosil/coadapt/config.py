@@ -106,6 +106,12 @@ class ImitationConfig:
     expert_episodes: int = _f(
         200, "SAC episodes of the expert whose episodes seed D", expert=True, bootstrap=False
     )
+    reset_il_norm: bool = _f(
+        False,
+        "reset the running r_IL statistics (Sec. 3.4) whenever the SAIL critic is pre-trained "
+        "anew after a design change (the authors' code never resets them)",
+        expert=False, bootstrap=False,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)

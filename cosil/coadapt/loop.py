@@ -28,6 +28,7 @@ import numpy as np
 from jax.tree_util import Partial
 
 import cosil
+from cosil.agents import init_normalizer
 from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.diagnostics import PRETRAIN_KEYS, UPDATE_KEYS, demo_stats, last_values
 from cosil.coadapt.expert import train_expert
@@ -297,6 +298,9 @@ class CoDesignRun:
                 self.individual.sail, self.D, self.rng, self.P
             )
             self.design_diagnostics |= last_values(m, PRETRAIN_KEYS, "pretrain_")
+            if config.imitation.reset_il_norm:  # the critic changed: its old scale is stale
+                norm = dict(self.population.norm, il=init_normalizer())
+                self.population = self.population.replace(norm=norm)
         n_pop = config.schedule.pop_updates or self.individual.updates
         if n_pop > 0 and len(self.P) >= config.sac.batch_size:
             self.population, m = self.learner.population_updates(
