@@ -8,18 +8,19 @@ import typing
 from collections.abc import Callable
 from typing import Any
 
-#: Set by the train and sweep commands' own arguments.
+#: Set by the train and sweep commands' own arguments (the sequences of designs, from a file:
+#: ``cosil train --design-sequence FILE``).
 OWN_ARGUMENTS = ("robot", "method", "seed", "preset")
 
 
 def config_flags(parser: argparse.ArgumentParser) -> None:
     """One flag per config leaf; an unset flag leaves the preset's value."""
     from cosil.coadapt.config import CoDesignConfig
-    from cosil.coadapt.fields import leaves
+    from cosil.coadapt.fields import is_nested_tuple, leaves
 
     group = parser.add_argument_group("config fields (defaults: the chosen preset)")
     for leaf in leaves(CoDesignConfig):
-        if leaf.name not in OWN_ARGUMENTS:
+        if leaf.name not in OWN_ARGUMENTS and not is_nested_tuple(leaf.kind):
             flag = "--" + leaf.name.replace("_", "-")
             group.add_argument(flag, dest=leaf.name, default=argparse.SUPPRESS, **_kind(leaf))
 

@@ -15,7 +15,12 @@ def run_train(args: argparse.Namespace) -> int:
     from cosil.coadapt.presets import make_config
     from cosil.runs.lifecycle import train
 
-    config = make_config(args.robot, args.method, args.preset, args.seed, **config_overrides(args))
+    overrides = config_overrides(args)
+    if args.design_sequence is not None:
+        from cosil.runs.replay import read_design_sequence
+
+        overrides["design_sequence"] = read_design_sequence(args.design_sequence)
+    config = make_config(args.robot, args.method, args.preset, args.seed, **overrides)
     out = args.out or os.path.join("runs", f"{args.robot}-{args.method}-seed{args.seed}")
     session = train(config, out)
     print(
@@ -54,6 +59,14 @@ def add_parsers(subparsers: Any, robots: list[str]) -> None:
         "--out",
         default=None,
         help="run directory (default runs/ROBOT-METHOD-seedN); must not exist",
+    )
+    train.add_argument(
+        "--design-sequence",
+        default=None,
+        metavar="FILE",
+        help="replay the designs another run trained after its bootstrap (its designs.jsonl) "
+        "instead of choosing them: compares learning on the same designs (config field "
+        "design_sequence)",
     )
     config_flags(train)
     train.set_defaults(run=run_train)

@@ -132,6 +132,18 @@ class DesignConfig:
         False, "every other design uniformly random (the Co-Adaptation code's exploration)",
         expert=False, bootstrap=False,
     )  # fmt: skip
+    sequence: tuple[tuple[float, ...], ...] = field(
+        default=(),
+        metadata={
+            "name": "design_sequence",
+            "help": "designs replayed in order after the bootstrap instead of chosen (a "
+            "controlled comparison of learning on given designs; cosil train "
+            "--design-sequence FILE reads them from another run's designs.jsonl); empty: "
+            "choose each design with the optimiser",
+            "expert": False,
+            "bootstrap": False,
+        },
+    )
     pso: PSOConfig = _group(PSOConfig, expert=False, bootstrap=False)
     #: CMA-ES runs as many generations as PSO iterations unless told otherwise.
     cmaes: CMAESConfig = _group(lambda: CMAESConfig(iterations=250), expert=False, bootstrap=False)

@@ -24,6 +24,7 @@ import numbers
 import types
 import typing
 from dataclasses import dataclass
+from functools import partial
 from typing import Any, Literal
 
 
@@ -153,9 +154,22 @@ def _build(cls: type, base: Any, path: tuple, values: dict, by_path: dict) -> An
 
 
 def _cast(leaf: Leaf, value: Any) -> Any:
-    """JSON gives lists where the field holds a tuple."""
-    is_tuple = typing.get_origin(optional_base(leaf.kind)) is tuple
-    return tuple(value) if is_tuple and isinstance(value, list) else value
+    """JSON gives lists where the field holds a tuple (of tuples)."""
+    return _as_tuple(optional_base(leaf.kind), value)
+
+
+def _as_tuple(kind: Any, value: Any) -> Any:
+    if typing.get_origin(kind) is not tuple or not isinstance(value, list | tuple):
+        return value
+    item = typing.get_args(kind)[0]
+    return tuple(_as_tuple(item, v) for v in value)
+
+
+def is_nested_tuple(kind: Any) -> bool:
+    """Whether ``kind`` is a tuple of tuples (e.g. a sequence of design vectors)."""
+    kind = optional_base(kind)
+    args = typing.get_args(kind) if typing.get_origin(kind) is tuple else ()
+    return bool(args) and typing.get_origin(args[0]) is tuple
 
 
 def type_error(leaf: Leaf, value: Any) -> str | None:
@@ -165,15 +179,28 @@ def type_error(leaf: Leaf, value: Any) -> str | None:
         return None if is_optional(leaf.kind) else "it must not be None"
     if leaf.choices is not None:
         return None if value in leaf.choices else f"choose one of {list(leaf.choices)}"
+    return _kind_error(kind, value)
+
+
+def _kind_error(kind: Any, value: Any) -> str | None:
     if typing.get_origin(kind) is tuple:
         args = typing.get_args(kind)
         item = args[0]
-        if not isinstance(value, tuple | list) or not all(_is(v, item) for v in value):
+        if not isinstance(value, tuple | list):
+            return f"it must be a sequence of {_kind_name(item)}"
+        if typing.get_origin(item) is tuple:
+            inner = next((e for e in map(partial(_kind_error, item), value) if e), None)
+            return None if inner is None else f"each entry: {inner}"
+        if not all(_is(v, item) for v in value):
             return f"it must be a sequence of {item.__name__}"
         if args[-1] is not Ellipsis and len(value) != len(args):
             return f"it must hold {len(args)} values"
         return None
     return None if _is(value, kind) else f"it must be of type {kind.__name__}"
+
+
+def _kind_name(kind: Any) -> str:
+    return "sequences" if typing.get_origin(kind) is tuple else kind.__name__
 
 
 def _is(value: Any, kind: type) -> bool:

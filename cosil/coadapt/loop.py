@@ -62,7 +62,7 @@ class DesignRecord:
 
     design_id: int
     design: list[float]
-    phase: str  # "bootstrap", "optimised" or "random"
+    phase: str  # "bootstrap", "optimised", "random" or "replayed" (design_sequence)
     score: float
     episodes: int
     env_returns: list[float]
@@ -323,6 +323,9 @@ class CoDesignRun:
         low, high = self.env.design_space.low, self.env.design_space.high
         optimised_index = p.design_id - config.schedule.bootstrap_designs
         alternate = config.design.alternate_random
+        if optimised_index >= 0 and config.design.sequence:  # replayed, not chosen
+            design = np.asarray(config.design.sequence[optimised_index], np.float64)
+            return design, "replayed", {"name": "sequence", "index": optimised_index}, None
         if optimised_index < 0 or uses_random_design(optimised_index, alternate):
             phase = "bootstrap" if optimised_index < 0 else "random"
             return low + self.rng.random(self.design_dim) * (high - low), phase, None, None

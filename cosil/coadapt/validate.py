@@ -7,6 +7,8 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from cosil.coadapt.fields import Leaf, type_error
 
 METHODS = ("cosil", "cosil-no-update", "coadapt", "coil")
@@ -43,6 +45,7 @@ def validate(values: dict[str, Any], leaves: Sequence[Leaf]) -> None:
         _sane_number(values[leaf.name], leaf.name, need)
     _ranges(values, need)
     _method(values, need)
+    _design_sequence(values, need)
 
 
 def _sane_number(x: Any, name: str, need: Any) -> None:
@@ -53,6 +56,27 @@ def _sane_number(x: Any, name: str, need: Any) -> None:
             need(math.isfinite(item), name, "it must be a finite number")
         elif isinstance(item, int) and not isinstance(item, bool):
             need(abs(item) < 2**53, name, "it must be below 2**53")
+
+
+def _design_sequence(v: dict[str, Any], need: Any) -> None:
+    """Replayed designs: enough for every design after the bootstrap, each a design of the
+    robot inside its box, and no random designs interleaved."""
+    sequence = v["design_sequence"]
+    if not sequence:
+        return
+    allowed = f"{v['designs']} designs (designs) are replayed"
+    need(len(sequence) >= v["designs"], "design_sequence", f"it needs at least {allowed}")
+    need(not v["alternate_random"], "alternate_random", "no random designs with a sequence")
+    space = _robot_class(v["robot"])().design_space
+    for i, design in enumerate(sequence):
+        ok = len(design) == space.shape[0] and all(map(math.isfinite, design))
+        ok = ok and bool(space.contains(np.asarray(design, space.dtype)))
+        need(
+            ok,
+            "design_sequence",
+            f"design {i} = {list(design)} must be {space.shape[0]} finite numbers in "
+            f"[{space.low.tolist()}, {space.high.tolist()}] for {v['robot']}",
+        )
 
 
 def _finite(x: Any) -> bool:

@@ -1,0 +1,143 @@
+"""What an env step of the co-design loop costs beyond its update: the compiled individual step
+(the transition into C, batches sampled on the device, the fused update, the next action, the
+diagnostics) against the same fused update called alone, K at a time in one compiled call on
+batches already on the device (its per-update cost with dispatch amortised).
+
+Both run in one process, interleaved round by round, so the machine's drift (this machine's
+matmul peak moves 40-140 GFLOP/s from run to run) cancels in each round's ratio. HalfCheetah
+paper sizes: 23 obs, 6 actions, 8 marker features, C holding 20 episodes of 1000 steps, P
+200k rows, D 10 episodes. Prints one JSON line last:
+``{"cosil": {"ratio": ..., "step_ms": ..., "update_ms": ...}, "coadapt": {...}, ...}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from peak import device_info, matmul_peak
+
+from cosil.agents.device_replay import pack_row, sample
+from cosil.agents.sac import SACConfig, init_sac, sac_update_many
+from cosil.coadapt import diagnostics
+from cosil.coadapt.learner import StepSettings, individual_step
+from cosil.coadapt.online import TRANSITION_FIELDS, transition_buffer
+from cosil.imitation import Demonstrations
+from cosil.imitation.cosil_update import cosil_update_many
+from cosil.imitation.demos import sample_demos
+from cosil.imitation.sail import SailConfig, init_sail
+
+OBS, ACT, FEAT, T = 23, 6, 8, 1000
+#: wall-clock seconds, or this process's CPU seconds (``--cpu-time``: steadier on a loaded
+#: machine when XLA runs single-threaded)
+clock = time.perf_counter
+
+
+def filled(capacity: int, rows: int, stage: int, rng: np.random.Generator):
+    buf = transition_buffer(capacity, OBS, ACT, FEAT, stage)
+    shapes = buf.shapes
+    data = {k: rng.normal(size=(rows, *s)).astype(np.float32) for k, s in shapes.items()}
+    data["done"] = np.zeros(rows, np.float32)
+    buf.add_rows(data, rows)
+    return buf
+
+
+def a_row(rng: np.random.Generator) -> np.ndarray:
+    sizes = {"obs": OBS, "action": ACT, "reward": 1, "next_obs": OBS, "done": 1}
+    sizes |= {"feat": FEAT, "next_feat": FEAT}
+    return pack_row({k: rng.normal(size=sizes[k]) for k in TRANSITION_FIELDS})
+
+
+class Case:
+    """One method: ``steps(n)`` runs n compiled env steps as the loop does (each waits for its
+    action); ``updates(k)`` runs the same fused update k times in one call."""
+
+    def __init__(self, imitate: bool, k: int, seed: int = 0) -> None:
+        rng = np.random.default_rng(seed)
+        self.rng, self.imitate, self.k = rng, imitate, k
+        sac = SACConfig(omega=0.1 if imitate else 0.0)
+        sail = SailConfig(design_dim=6)
+        self.s = StepSettings(sac, SACConfig(omega=0.0), sail, 1, (sac.batch_size,))
+        key = jax.random.PRNGKey(seed)
+        self.agent = init_sac(key, OBS, ACT, sac, use_il=imitate)
+        self.sail = init_sail(jax.random.PRNGKey(1), FEAT, sail) if imitate else None
+        self.C = filled(20 * T, 20 * T - T, T, rng)
+        episodes = [rng.normal(size=(T + 1, FEAT)) for _ in range(10)]
+        self.demos = Demonstrations(episodes, list(range(10))).on_device(10 * T)
+        self.diag = diagnostics.zeros()
+        self.rows = [jnp.asarray(a_row(rng)) for _ in range(8)]  # host copies are the loop's
+        self.host_rows = [np.asarray(r) for r in self.rows]
+        self.batches = sample(self.C.buf, jax.random.PRNGKey(2), (k, sac.batch_size))
+        self.experts = sample_demos(self.demos, jax.random.PRNGKey(3), (k, sail.batch_size))
+
+    def steps(self, n: int) -> float:
+        """Seconds per compiled env step (stage emptied every T steps, as every episode)."""
+        t = clock()
+        for i in range(n):
+            if self.C.stage.size >= T - 1:  # an episode's worth: empty the stage (no timing)
+                self.C.stage = self.C.stage.replace(ptr=jnp.int32(0), size=jnp.int32(0))
+            key = np.asarray([i, 7], np.uint32)
+            self.agent, self.sail, self.C.stage, action, self.diag = individual_step(
+                self.agent, self.sail, self.C.buf, self.C.stage, None, self.demos,
+                self.host_rows[i % 8], key, self.diag, self.s, True, self.imitate, True,
+            )  # fmt: skip
+            np.asarray(action)  # the loop needs the action on the host for the env
+        return (clock() - t) / n
+
+    def updates(self) -> float:
+        """Seconds per update of the fused update alone (k per compiled call)."""
+        t = clock()
+        if self.imitate:
+            self.agent, self.sail, m = cosil_update_many(
+                self.agent, self.sail, self.batches, self.experts, self.s.sac, self.s.sail
+            )
+        else:
+            self.agent, m = sac_update_many(self.agent, self.batches, self.s.sac_rl_only)
+        jax.block_until_ready(m)
+        return (clock() - t) / self.k
+
+
+def measure(case: Case, rounds: int, n: int) -> dict:
+    case.steps(3)
+    case.updates()  # compile both
+    ratios, steps, updates = [], [], []
+    for _ in range(rounds):
+        step, update = case.steps(n), case.updates()
+        steps.append(step)
+        updates.append(update)
+        ratios.append(step / update)
+    return {
+        "ratio": round(statistics.median(ratios), 3),
+        "ratio_range": [round(min(ratios), 3), round(max(ratios), 3)],
+        "step_ms": round(1e3 * statistics.median(steps), 3),
+        "update_ms": round(1e3 * statistics.median(updates), 3),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=7)
+    parser.add_argument("--steps", type=int, default=60, help="env steps per round")
+    parser.add_argument("--cpu-time", action="store_true", help="time by process CPU time")
+    args = parser.parse_args()
+    if args.cpu_time:
+        global clock
+        clock = time.process_time
+    peak_before = matmul_peak(chain=100, repeats=3)
+    out = {}
+    for name, imitate in (("cosil", True), ("coadapt", False)):
+        out[name] = measure(Case(imitate, args.steps), args.rounds, args.steps)
+    out["cost_ratio"] = round(out["cosil"]["step_ms"] / out["coadapt"]["step_ms"], 3)
+    out["update_cost_ratio"] = round(out["cosil"]["update_ms"] / out["coadapt"]["update_ms"], 3)
+    out["clock"] = "cpu" if args.cpu_time else "wall"
+    out["peak_gflops"] = [round(peak_before, 1), round(matmul_peak(chain=100, repeats=3), 1)]
+    print(json.dumps(out | device_info()))
+
+
+if __name__ == "__main__":
+    main()

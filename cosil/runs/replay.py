@@ -1,0 +1,62 @@
+"""Designs to replay: the designs another run trained after its bootstrap, read from its
+``designs.jsonl``, so that a second method can learn on exactly those designs (the controlled
+protocol of ``cosil train --design-sequence FILE``: learning compared design by design).
+
+The file is data: each line is parsed as JSON and only its ``phase`` and ``design`` are read.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+from cosil.runs.atomic import RunDirError, open_nofollow
+
+#: a designs.jsonl of 10^5 designs is a few MB; anything far larger is not one
+MAX_BYTES = 64 * 2**20
+
+
+def read_design_sequence(path: str | os.PathLike[str]) -> tuple[tuple[float, ...], ...]:
+    """The ``design`` of every record of ``path`` (a designs.jsonl) whose phase is not
+    ``bootstrap``, in file order; raises ``ValueError`` naming the file and line of anything
+    that is not such a record (a torn last line included), and for a file with none."""
+    path = Path(path)
+    try:
+        fd = open_nofollow(path, os.O_RDONLY)
+    except (OSError, RunDirError) as exc:
+        raise ValueError(f"--design-sequence: {exc}") from exc
+    with os.fdopen(fd, "rb") as f:
+        data = f.read(MAX_BYTES + 1)
+    if len(data) > MAX_BYTES:
+        raise ValueError(f"--design-sequence {path}: larger than {MAX_BYTES} bytes")
+    designs = []
+    for number, line in enumerate(data.decode("utf-8", "replace").split("\n"), start=1):
+        if line.strip():
+            design = _design_of(line, f"--design-sequence {path}, line {number}")
+            if design is not None:
+                designs.append(design)
+    if not designs:
+        raise ValueError(f"--design-sequence {path}: no design after the bootstrap in it")
+    return tuple(designs)
+
+
+def _design_of(line: str, where: str) -> tuple[float, ...] | None:
+    """The record's design, None for a bootstrap design."""
+    try:
+        record = json.loads(line)
+    except (ValueError, RecursionError) as exc:
+        raise ValueError(f"{where}: not a JSON record ({type(exc).__name__})") from None
+    if not isinstance(record, dict) or not isinstance(record.get("design"), list):
+        raise ValueError(f"{where}: a design record needs a 'design' list")
+    if record.get("phase") == "bootstrap":
+        return None
+    values = record["design"]
+    try:
+        design = tuple(float(v) for v in values if not isinstance(v, bool | str))
+    except (TypeError, OverflowError):
+        design = ()
+    if not design or len(design) != len(values) or not all(map(math.isfinite, design)):
+        raise ValueError(f"{where}: 'design' must be finite numbers, got {str(values):.200}")
+    return design

@@ -1,0 +1,123 @@
+"""Replayed designs (``design_sequence`` / ``cosil train --design-sequence FILE``): a run
+trains exactly another run's designs after its own bootstrap, and bad sequences are refused
+before any work."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cosil.coadapt.loop import CoDesignRun, Hooks
+from cosil.coadapt.presets import make_config
+from cosil.runs.cache import cached_expert
+from cosil.runs.replay import read_design_sequence
+
+WALKER_DESIGNS = ([0.3, 0.6, 0.5, 0.25], [0.5, 0.8, 0.9, 0.3], [0.7, 0.4, 0.3, 0.1])
+
+
+def write_designs(path, records) -> None:
+    path.write_text("".join(json.dumps(r) + "\n" for r in records))
+
+
+def records(designs=WALKER_DESIGNS, bootstrap=([0.4, 0.45, 0.5, 0.2],)):
+    out = [{"design_id": i, "phase": "bootstrap", "design": d} for i, d in enumerate(bootstrap)]
+    n = len(out)
+    out += [{"design_id": n + i, "phase": "optimised", "design": d} for i, d in enumerate(designs)]
+    return out
+
+
+def test_reads_the_designs_after_the_bootstrap_in_order(tmp_path):
+    write_designs(tmp_path / "designs.jsonl", records())
+    assert read_design_sequence(tmp_path / "designs.jsonl") == tuple(map(tuple, WALKER_DESIGNS))
+
+
+@pytest.mark.parametrize(
+    "line, message",
+    [
+        ('{"phase": "optimised", "design": [0.1, "x"]}', "finite numbers"),
+        ('{"phase": "optimised", "design": [1e999]}', "finite numbers"),
+        ('{"phase": "optimised", "design": [' + "9" * 400 + "]}", "finite numbers"),
+        ('{"phase": "optimised"}', "'design' list"),
+        ("[" * 100_000 + "]" * 100_000, "not a JSON record"),
+        ('{"phase": "optimised", "design": [0.1', "not a JSON record"),  # torn last line
+    ],
+)
+def test_a_bad_record_is_refused_naming_file_and_line(tmp_path, line, message):
+    path = tmp_path / "designs.jsonl"
+    path.write_text(json.dumps(records()[0]) + "\n" + line + "\n")
+    with pytest.raises(ValueError, match=rf"designs.jsonl, line 2: .*{message}"):
+        read_design_sequence(path)
+
+
+def test_links_fifos_and_bootstrap_only_files_are_refused(tmp_path):
+    target = tmp_path / "real.jsonl"
+    write_designs(target, records())
+    (tmp_path / "link.jsonl").symlink_to(target)
+    with pytest.raises(ValueError, match="symbolic link"):
+        read_design_sequence(tmp_path / "link.jsonl")
+    os.mkfifo(tmp_path / "fifo.jsonl")
+    with pytest.raises(ValueError, match="not a regular file"):
+        read_design_sequence(tmp_path / "fifo.jsonl")  # and does not hang
+    write_designs(tmp_path / "boot.jsonl", records(designs=()))
+    with pytest.raises(ValueError, match="no design after the bootstrap"):
+        read_design_sequence(tmp_path / "boot.jsonl")
+
+
+@pytest.mark.parametrize(
+    "sequence, field",
+    [
+        (WALKER_DESIGNS[:1], "design_sequence"),  # fewer than designs (2)
+        ([[0.3, 0.6, 0.5]] * 2, "design_sequence"),  # wrong length
+        ([[0.3, 0.6, 0.5, 9.0]] * 2, "design_sequence"),  # outside the box
+    ],
+)
+def test_a_bad_sequence_is_refused_before_any_work(sequence, field):
+    with pytest.raises(ValueError, match=f"^{field} = "):
+        make_config("walker", "cosil", "smoke", design_sequence=sequence)
+
+
+def test_random_designs_cannot_be_interleaved_with_a_sequence():
+    with pytest.raises(ValueError, match="^alternate_random"):
+        make_config(
+            "walker", "coadapt", "smoke", design_sequence=WALKER_DESIGNS, alternate_random=True
+        )
+
+
+def test_a_run_trains_the_replayed_designs_after_its_own_bootstrap(tmp_path):
+    config = make_config(
+        "walker", "cosil", "smoke", cache_dir=str(tmp_path), design_sequence=WALKER_DESIGNS
+    )
+    plain = config.replace(design_sequence=())
+
+    def designs_of(cfg):
+        hooks = Hooks(log=lambda _m: None, expert=lambda: cached_expert(cfg, lambda _m: None))
+        return CoDesignRun(cfg, hooks).run()
+
+    replayed, chosen = designs_of(config), designs_of(plain)
+    n_boot = config.schedule.bootstrap_designs
+    assert [d.phase for d in replayed] == ["bootstrap"] * n_boot + ["replayed"] * 2
+    for record, design in zip(replayed[n_boot:], WALKER_DESIGNS, strict=False):
+        np.testing.assert_array_equal(record.design, design)
+        assert record.optimiser == {"name": "sequence", "index": record.design_id - n_boot}
+    # the bootstrap is the method's own, the same as without a sequence (bit for bit)
+    for a, b in zip(replayed[:n_boot], chosen[:n_boot], strict=True):
+        assert a.design == b.design and a.env_returns == b.env_returns
+
+
+def test_cli_records_the_sequence_in_config_json(tmp_path):
+    source = tmp_path / "designs.jsonl"
+    write_designs(source, records())
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "cosil.cli", "train", "walker", "--preset", "smoke"]
+    cmd += ["--designs", "1", "--design-sequence", str(source), "--out", str(out)]
+    cmd += ["--cache-dir", str(tmp_path / "cache")]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=600)
+    config = json.loads((out / "config.json").read_text())
+    assert config["design_sequence"] == [list(d) for d in WALKER_DESIGNS]
+    replayed = [json.loads(line) for line in (out / "designs.jsonl").read_text().splitlines()]
+    assert replayed[-1]["phase"] == "replayed" and replayed[-1]["design"] == WALKER_DESIGNS[0]
