@@ -20,7 +20,7 @@ from cosil.analysis.results import RunData
 from cosil.analysis.style import method_color, method_label
 from cosil.runs.atomic import atomic_write
 
-__all__ = ["plot_design_drop", "plot_diagnostics", "plot_score_intervals"]
+__all__ = ["plot_design_drop", "plot_diagnostics", "plot_paired", "plot_score_intervals"]
 
 _DPI = 110
 
@@ -86,6 +86,66 @@ def plot_score_intervals(task: str, data: Mapping[str, Any], out_path: Path) -> 
     fig.suptitle(
         f"{task}: interquartile mean across seeds, {data['confidence']:.0%} "
         f"stratified-bootstrap CIs ({data['reps']} resamples)"
+    )
+    fig.tight_layout()
+    _save(fig, out_path)
+    return dict(data)
+
+
+def _paired_rows(
+    ax: Any, rows: Sequence[tuple[str, str, Sequence[float], Any]], xlabel: str
+) -> None:
+    """Per (label, method, differences, mean estimate): each difference as a dot, the mean's
+    CI as a bar, the mean as a tick; "n < 2" where there is no interval."""
+    for y, (_, method, values, est) in enumerate(rows):
+        colour = method_color(method)
+        offsets = np.linspace(-0.2, 0.2, len(values)) if len(values) > 1 else [0.0]
+        ax.scatter(values, y + np.asarray(offsets), s=14, color=colour, zorder=3)
+        if est is not None and est["low"] is not None:
+            ax.barh(y, est["high"] - est["low"], left=est["low"], height=0.6, color=colour,
+                    alpha=0.3)  # fmt: skip
+            ax.vlines(est["value"], y - 0.3, y + 0.3, color="black", linewidth=2)
+        else:
+            ax.annotate("n < 2: no interval", (0, y), xytext=(6, 8), fontsize="small",
+                        textcoords="offset points")  # fmt: skip
+    ax.set_yticks(range(len(rows)), [label for label, *_ in rows])
+    ax.invert_yaxis()
+    ax.axvline(0.0, color="grey", linestyle="--", linewidth=1)
+    ax.set_xlabel(xlabel)
+    ax.grid(True, axis="x", alpha=0.3)
+
+
+def plot_paired(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str, Any]:
+    """Paired differences (method - reference) of the best and final design score per seed,
+    with the mean's 95% CI; a third panel per design where runs replayed the same designs."""
+    comps = {m: e for m, e in data["comparisons"].items() if e["n"]}
+    if not comps:
+        raise ValueError("no method has a run paired with the reference")
+    replayed = {m: e["per_design"] for m, e in comps.items() if e["per_design"]["n"]}
+    panels = [("best", "best"), ("final", "final")] + ([("design", "per design")] * bool(replayed))
+    fig = Figure(figsize=(4.2 * len(panels), 0.7 * len(comps) + 1.8))
+    axes = fig.subplots(1, len(panels), squeeze=False)[0]
+    ref = method_label(data["reference"])
+    for ax, (kind, title) in zip(axes, panels, strict=True):
+        if kind == "design":
+            rows = [
+                (f"{method_label(m)} (n={pd['n']} seeds, {pd['mean']['n']} designs)", m,
+                 [v for s in pd["per_seed"] for v in s["difference"]], pd["mean"])
+                for m, pd in replayed.items()
+            ]  # fmt: skip
+        else:
+            rows = [
+                (f"{method_label(m)} (n={e['n']} pairs)", m,
+                 [p[f"{kind}_difference"] for p in e["pairs"]],
+                 e[kind] and e[kind]["mean_difference"])
+                for m, e in comps.items()
+            ]  # fmt: skip
+        _paired_rows(ax, rows, f"difference of the {title} score")
+        ax.set_title(title + (" (CI: seeds resampled)" if kind == "design" else ""))
+    fig.suptitle(
+        f"{task}: paired by seed, method - {ref}\n{data['confidence']:.0%} CIs of the mean, "
+        f"{data['method']} ({data['reps']} resamples)",
+        fontsize="medium",
     )
     fig.tight_layout()
     _save(fig, out_path)

@@ -7,6 +7,9 @@ runs it rests on. With fewer than two runs a bootstrap interval would only repea
 so ``low``/``high`` are ``None`` (shown as "n/a"). Non-finite scores are left out. The
 bootstrap is seeded (``seed``), so a report is reproducible.
 
+:func:`clustered_mean` resamples whole clusters (seeds) instead, with ``scipy.stats.bootstrap``,
+since rliable's bootstrap resamples runs, not groups of values.
+
 rliable is imported on first use: it pulls in pandas, seaborn and arch, which take seconds.
 """
 
@@ -19,7 +22,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["CONFIDENCE", "DEFAULT_REPS", "iqm", "mean_interval", "probability_of_improvement"]
+__all__ = [
+    "CONFIDENCE",
+    "DEFAULT_REPS",
+    "clustered_mean",
+    "iqm",
+    "mean_interval",
+    "probability_of_improvement",
+]
 
 #: Bootstrap resamples per interval: rliable's examples use 2000-50000; 2000 keeps a report of
 #: a few robots and methods within seconds while the 2.5%/97.5% percentiles settle to ~1%.
@@ -100,3 +110,45 @@ def probability_of_improvement(
         return {"value": None, "low": None, "high": None, "n": int(a.size), "n_other": int(b.size)}
     est = _estimate([a[:, None], b[:, None]], metrics.probability_of_improvement, reps, seed)
     return {**est, "n": int(a.size), "n_other": int(b.size)}
+
+
+def clustered_mean(
+    clusters: Sequence[Sequence[float]], *, reps: int = DEFAULT_REPS, seed: int = 0
+) -> dict[str, Any]:
+    """The mean of all values in ``clusters`` (e.g. each seed's per-design differences) with
+    its 95% percentile-bootstrap CI from resampling whole clusters with replacement, so values
+    of one seed are never treated as independent. ``n``: values, ``n_clusters``: clusters
+    with a finite value; no interval with fewer than two clusters."""
+    from scipy import stats  # lazy, as rliable
+
+    _check_reps(reps)
+    kept = [c for c in (_finite(c) for c in clusters) if c.size]
+    sums = np.array([c.sum() for c in kept], dtype=np.float64)
+    counts = np.array([c.size for c in kept], dtype=np.float64)
+    out: dict[str, Any] = {"value": None, "low": None, "high": None}
+    out |= {"n": int(counts.sum()), "n_clusters": len(kept)}
+    if not kept:
+        return out
+    out["value"] = float(sums.sum() / counts.sum())
+    if len(kept) < 2:
+        return out
+
+    def pooled(s: NDArray, c: NDArray, axis: int = -1) -> NDArray:
+        return s.sum(axis=axis) / c.sum(axis=axis)
+
+    with warnings.catch_warnings():
+        # identical clusters make a degenerate distribution: its percentiles are still right
+        warnings.filterwarnings("ignore", category=stats.DegenerateDataWarning)
+        res = stats.bootstrap(
+            (sums, counts),
+            pooled,
+            paired=True,
+            vectorized=True,
+            n_resamples=reps,
+            confidence_level=CONFIDENCE,
+            method="percentile",
+            rng=np.random.default_rng(seed),
+        )
+    ci = res.confidence_interval
+    out["low"], out["high"] = float(ci.low), float(ci.high)
+    return out

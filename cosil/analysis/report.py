@@ -9,6 +9,7 @@ them by robot and method and writes into ``out``:
 ``<task>-design-params.png``    Fig. 5: each design parameter over the run, bounds dashed
 ``<task>-returns.png``          episode return against episodes, design changes marked
 ``<task>-intervals.png``        IQM of best / final design scores with 95% CIs, P(X > Coadapt)
+``<task>-paired.png``           per-seed paired differences to Coadapt (shared bootstrap), CIs
 ``<task>-design-drop.png``      return change at a design change (paper Fig. 7b), 95% CIs
 ``<task>-diagnostics.png``      Q_RL / Q_IL, imitation return, demo set D (``diagnostics.csv``)
 ``<task>-<method>-strip.png``   Figs. 8-10: the designs one run evolved, rendered at one scale
@@ -20,10 +21,11 @@ them by robot and method and writes into ``out``:
 ``<task>`` is the robot, or ``robot-E<episodes_per_design>-T<max_episode_steps>`` when runs of
 one robot differ in those (the paper's Humanoid-300 and Humanoid-1000 are separate tasks).
 
-The three statistics figures are also written as ``.svg`` beside the PNG. Their numbers, and
-the design-exploration table, come from :mod:`~cosil.analysis.summary` and
-:mod:`~cosil.analysis.exploration` (``bootstrap_reps`` resamples per 95% interval, seeded by
-``stats_seed``; ``drop_episodes`` episodes each side of a design change).
+The four statistics figures are also written as ``.svg`` beside the PNG. Their numbers, and
+the design-exploration table, come from :mod:`~cosil.analysis.summary`,
+:mod:`~cosil.analysis.paired` and :mod:`~cosil.analysis.exploration` (``bootstrap_reps``
+resamples per 95% interval, seeded by ``stats_seed``; ``drop_episodes`` episodes each side of
+a design change; ``paired_reference``: the method paired differences are taken to).
 
 Scores are recomputed from ``metrics.csv`` with :func:`cosil.coadapt.score.design_score`
 (the run's ``score_top_fraction``) for every design that has a ``designs.jsonl`` record, i.e.
@@ -53,6 +55,7 @@ from cosil.analysis.diagnostics import has_diagnostics
 from cosil.analysis.exploration import exploration
 from cosil.analysis.intervals import DEFAULT_REPS
 from cosil.analysis.page import render_page
+from cosil.analysis.paired import paired_differences
 from cosil.analysis.results import (
     DesignRecord,
     PolicyLoader,
@@ -103,6 +106,7 @@ class _Options:
     bootstrap_reps: int = DEFAULT_REPS
     drop_episodes: int = summary.DROP_EPISODES
     stats_seed: int = 0
+    paired_reference: str = summary.BASELINE
 
 
 @dataclasses.dataclass
@@ -167,13 +171,15 @@ def build_report(
     bootstrap_reps: int = DEFAULT_REPS,
     drop_episodes: int = summary.DROP_EPISODES,
     stats_seed: int = 0,
+    paired_reference: str = summary.BASELINE,
 ) -> Report:
     """Read ``dirs`` (run or sweep directories) and write the report into ``out``.
 
     ``policy_loader(run_dir, design_id) -> policy`` defaults to
     ``cosil.runs.policy_io.load_policy``. ``bootstrap_reps`` (default 2000) is the number of
     bootstrap resamples per 95% interval, ``stats_seed`` seeds them, ``drop_episodes`` (k,
-    default 5) the episodes each side of a design change. Raises ``ValueError`` for bad input
+    default 5) the episodes each side of a design change, ``paired_reference`` the method the
+    paired differences are taken to (default Co-Adaptation). Raises ``ValueError`` for bad input
     before writing anything.
     """
     _check_counts(
@@ -188,7 +194,7 @@ def build_report(
     out.mkdir(parents=True, exist_ok=True)
     opts = _Options(
         include_bootstrap, strips, videos, max_strip_designs, tile, video_steps, video_size,
-        bootstrap_reps, drop_episodes, stats_seed,
+        bootstrap_reps, drop_episodes, stats_seed, paired_reference,
     )  # fmt: skip
     media = _Media(policy_loader)
     data: dict[str, Any] = {
@@ -220,9 +226,8 @@ def _check_counts(**counts: int) -> None:
 def _task_section(task: Task, out: Path, opts: _Options, media: _Media) -> _Section:
     """One task's figures, strips, videos and tables (``report.json``'s ``tasks[label]``)."""
     names, bounds, default, space_note = robot_space(task.robot)
-    section = _Section(
-        out, task.slug, {"robot": task.robot, "figures": {}, "notes": [], "items": []}
-    )
+    tdata: dict[str, Any] = {"robot": task.robot, "figures": {}, "notes": [], "items": []}
+    section = _Section(out, task.slug, tdata)
     if space_note:
         section.data["notes"].append(space_note)
     scored = runs_with_designs(task.runs_by_method)
@@ -262,32 +267,16 @@ def _score_figures(
     default: list[float] | None,
 ) -> None:
     """Figs. 1, 4 and 5 of the runs with finished designs."""
+    boot = {"include_bootstrap": include_bootstrap}
+    title = "Fig. 1: design scores sorted worst to best"
+    section.figure("sorted", title, plots.plot_sorted_scores, label, scored, **boot)
+    title = "Fig. 4: design scores in the order met"
+    section.figure("order", title, plots.plot_order_scores, label, scored, **boot)
+    title = "Fig. 5: design parameters over the run"
     section.figure(
-        "sorted",
-        "Fig. 1: design scores sorted worst to best",
-        plots.plot_sorted_scores,
-        label,
-        scored,
-        include_bootstrap=include_bootstrap,
-    )
-    section.figure(
-        "order",
-        "Fig. 4: design scores in the order met",
-        plots.plot_order_scores,
-        label,
-        scored,
-        include_bootstrap=include_bootstrap,
-    )
-    section.figure(
-        "design-params",
-        "Fig. 5: design parameters over the run",
-        plots.plot_design_parameters,
-        label,
-        scored,
-        names=names,
-        bounds=bounds,
-        default=default,
-    )
+        "design-params", title, plots.plot_design_parameters, label, scored,
+        names=names, bounds=bounds, default=default,
+    )  # fmt: skip
 
 
 def _statistics(
@@ -298,20 +287,28 @@ def _statistics(
     names: list[str] | None,
     bounds: tuple | None,
 ) -> None:
-    """IQM / probability of improvement, the design-change drop and design exploration: each
-    a report.json entry (``score_intervals``, ``design_drop``, ``exploration``), the first two
-    also a figure."""
+    """IQM / probability of improvement, paired differences, the design-change drop and design
+    exploration: each a report.json entry (``score_intervals``, ``paired``, ``design_drop``,
+    ``exploration``), all but the last also a figure."""
     reps, seed = opts.bootstrap_reps, opts.stats_seed
     intervals = summary.score_intervals(
         scored, include_bootstrap=opts.include_bootstrap, reps=reps, seed=seed
     )
     drop = summary.design_drop(scored, k=opts.drop_episodes, reps=reps, seed=seed)
+    paired = paired_differences(
+        scored, reference=opts.paired_reference, include_bootstrap=opts.include_bootstrap,
+        reps=reps, seed=seed,
+    )  # fmt: skip
     section.data["score_intervals"] = intervals
+    section.data["paired"] = paired
     section.data["design_drop"] = drop
     section.data["exploration"] = exploration(scored, bounds, names)
     if intervals["methods"]:
         title = "IQM of design scores across seeds, 95% CIs, probability of improvement"
         section.figure("intervals", title, interval_plots.plot_score_intervals, label, intervals)
+    if any(e["n"] for e in paired["comparisons"].values()):
+        title = f"Paired by seed: differences to {method_label(paired['reference'])}, 95% CIs"
+        section.figure("paired", title, interval_plots.plot_paired, label, paired)
     if drop["methods"]:
         title = "Return at a design change (paper Fig. 7b), 95% CIs"
         section.figure("design-drop", title, interval_plots.plot_design_drop, label, drop)
@@ -326,14 +323,9 @@ def _strip(
         return
     try:
         section.figure(
-            f"{method}-strip",
-            title,
-            plot_design_strip,
-            task.robot,
-            run,
-            max_designs=opts.max_strip_designs,
-            tile=opts.tile,
-        )
+            f"{method}-strip", title, plot_design_strip, task.robot, run,
+            max_designs=opts.max_strip_designs, tile=opts.tile,
+        )  # fmt: skip
     except RenderingUnavailable as exc:
         media.gl_error = f"rendering unavailable: {exc}"
         section.note(title, media.gl_error)

@@ -9,7 +9,7 @@ from typing import Any
 
 from cosil.analysis.intervals import DEFAULT_REPS
 from cosil.analysis.report import build_report
-from cosil.analysis.summary import DROP_EPISODES
+from cosil.analysis.summary import BASELINE, DROP_EPISODES
 from cosil.cli.sizes import check_out_dir, frame_size
 from cosil.runs.atomic import RunDirError
 
@@ -30,6 +30,7 @@ def run(args: argparse.Namespace) -> int:
             video_size=args.video_size,
             bootstrap_reps=args.bootstrap_reps,
             drop_episodes=args.drop_episodes,
+            paired_reference=args.paired_reference,
         )
     except RunDirError as exc:
         print(f"cosil: error: {exc}", file=sys.stderr)
@@ -101,6 +102,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         metavar="K",
         help=f"episodes each side of a design change in the return drop (Fig. 7b; default "
         f"{DROP_EPISODES})",
+    )
+    p.add_argument(
+        "--paired-reference",
+        default=BASELINE,
+        metavar="METHOD",
+        help=f"method the paired per-seed differences are taken to (default {BASELINE}); "
+        "every other method of a robot is paired with its runs of the same seed",
     )
     p.set_defaults(run=run)
     return p
