@@ -66,6 +66,22 @@ def test_one_seed_gives_a_value_but_no_interval() -> None:
         intervals.iqm([1, 2], reps=0)
 
 
+@pytest.mark.parametrize("estimate", ["iqm", "mean_interval", "probability_of_improvement"])
+def test_intervals_depend_on_their_seed_only_not_on_numpy_global_state(estimate: str) -> None:
+    # rliable resamples with numpy's global RNG: without seeding it, the interval would follow
+    # whatever the process drew before.
+    x = np.linspace(0.0, 1.0, 13) ** 2
+    args = (x, x[::-1] + 0.1) if estimate == "probability_of_improvement" else (x,)
+    found = []
+    for global_seed in (1, 2):
+        np.random.seed(global_seed)
+        before = np.random.get_state()[1].copy()
+        found.append(getattr(intervals, estimate)(*args, reps=200, seed=5))
+        np.testing.assert_array_equal(np.random.get_state()[1], before)  # put back
+    assert found[0] == found[1]
+    assert getattr(intervals, estimate)(*args, reps=200, seed=6) != found[0]
+
+
 def test_probability_of_improvement_is_one_for_dominating_and_half_for_identical() -> None:
     better = intervals.probability_of_improvement([10, 11, 12, 13], [1, 2, 3, 4], reps=REPS)
     assert better["value"] == 1.0 and better["low"] == 1.0 and better["high"] == 1.0

@@ -5,7 +5,8 @@ Every estimate is a plain dict: the point value, a 95% percentile confidence int
 ``reps`` stratified-bootstrap resamples of the runs (``low``/``high``) and ``n``, the number of
 runs it rests on. With fewer than two runs a bootstrap interval would only repeat the one value,
 so ``low``/``high`` are ``None`` (shown as "n/a"). Non-finite scores are left out. The
-bootstrap is seeded (``seed``), so a report is reproducible.
+bootstrap is seeded (``seed``; rliable draws from numpy's global RNG, which is seeded for the
+call and restored after), so a report is reproducible.
 
 :func:`clustered_mean` resamples whole clusters (seeds) instead, with ``scipy.stats.bootstrap``,
 since rliable's bootstrap resamples runs, not groups of values.
@@ -59,16 +60,23 @@ def _estimate(
     if min(s.shape[0] for s in scores) < 2:
         return out
     data: Any = scores[0] if len(scores) == 1 else list(scores)
-    with warnings.catch_warnings():
-        # arch deprecates the RandomState that rliable passes on; the numbers are unaffected.
-        warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
-        _, ci = library.get_interval_estimates(
-            {"x": data},
-            lambda *x: np.array([func(*x)]),
-            reps=reps,
-            confidence_interval_size=CONFIDENCE,
-            random_state=np.random.RandomState(seed),
-        )
+    # rliable's resampling draws from numpy's global RNG (np.random.choice), not from the
+    # random_state it passes to arch: seed the global RNG for this call, then put it back.
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        with warnings.catch_warnings():
+            # arch deprecates the RandomState that rliable passes on
+            warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
+            _, ci = library.get_interval_estimates(
+                {"x": data},
+                lambda *x: np.array([func(*x)]),
+                reps=reps,
+                confidence_interval_size=CONFIDENCE,
+                random_state=np.random.RandomState(seed),
+            )
+    finally:
+        np.random.set_state(saved)
     out["low"], out["high"] = float(ci["x"][0, 0]), float(ci["x"][1, 0])
     return out
 
