@@ -15,12 +15,13 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 from scipy import stats
 
-from cosil.analysis import paired
+from cosil.analysis import intervals, paired
 from cosil.analysis.results import DesignRecord, RunData
 from cosil.coadapt.presets import make_config
 
@@ -85,15 +86,25 @@ def fmt(est: dict, f: str = ".0f") -> str:
 
 
 def unpaired() -> None:
+    """The report's IQM and P(X > Y) as committed, and recomputed from the per-run scores with
+    the report's seeded bootstrap (the committed intervals were drawn before rliable's
+    resampling was seeded, so their ends may differ a little)."""
     iv = REPORT["score_intervals"]
-    print(f"## unpaired (report.json score_intervals: {iv['reps']} resamples, rliable)")
+    reps, seed = iv["reps"], iv["seed"]
+    print(f"## unpaired ({reps} resamples, rliable): committed -> recomputed")
     for method in METHODS:
         e = iv["methods"][method]
-        print(f"{method}: seeds {e['seeds']}; best {[round(v) for v in e['best_per_run']]}, "
-              f"IQM {fmt(e['best_iqm'])}; final {[round(v) for v in e['final_per_run']]}, "
-              f"IQM {fmt(e['final_iqm'])}")  # fmt: skip
-    poi = iv["improvement"]["cosil"]
-    print(f"P(CoSIL > Coadapt): best {fmt(poi['best'], '.3f')}, final {fmt(poi['final'], '.3f')}")
+        for kind in ("best", "final"):
+            again = intervals.iqm(e[f"{kind}_per_run"], reps=reps, seed=seed)
+            print(f"{method} {kind} per seed {[round(v) for v in e[f'{kind}_per_run']]}: IQM "
+                  f"{fmt(e[f'{kind}_iqm'])} -> {fmt(again)}")  # fmt: skip
+    for kind in ("best", "final"):
+        again = intervals.probability_of_improvement(
+            iv["methods"]["cosil"][f"{kind}_per_run"], iv["methods"]["coadapt"][f"{kind}_per_run"],
+            reps=reps, seed=seed,
+        )  # fmt: skip
+        committed = iv["improvement"]["cosil"][kind]
+        print(f"P(CoSIL > Coadapt), {kind}: {fmt(committed, '.3f')} -> {fmt(again, '.3f')}")
 
 
 def as_run(row: dict) -> RunData:
@@ -146,8 +157,11 @@ def design_drop() -> None:
         e = drop["methods"][m]
         between = [c["difference"] for p in e["per_run"] for c in p["changes"] if c["from"] != 4]
         print(f"{m}: between optimised designs {len(between)} changes, mean "
-              f"{np.mean(between):.0f}; report's figure (all {e['n_changes']} changes, per run then across seeds) "
-              f"{fmt(e['difference'])}")  # fmt: skip
+              f"{np.mean(between):.0f}; report's figure (all {e['n_changes']} changes, per run "
+              f"then across seeds) {fmt(e['difference'])}")  # fmt: skip
+        means = [p["mean_difference"] for p in e["per_run"]]
+        again = intervals.mean_interval(means, reps=drop["reps"], seed=0)
+        print(f"{m}: that mean recomputed with the seeded bootstrap {fmt(again)}")
 
 
 def unit(design: list[float]) -> np.ndarray:
@@ -247,8 +261,14 @@ def diagnostics() -> None:
           f"optimised episode, {demo[-1]:.0f} at the last")  # fmt: skip
 
 
+def paths() -> None:
+    text = (HERE / "report" / "report.json").read_text()
+    absolute = sorted(set(re.findall(r'"(/[^"]*)"', text)))
+    print("## absolute paths in report/report.json:", absolute or "none (run paths are relative)")
+
+
 def main() -> None:
-    for part in (budget, wall_time, unpaired, paired_stats, co_design, design_drop, exploration,
+    for part in (paths, budget, wall_time, unpaired, paired_stats, co_design, design_drop, exploration,
                  exploration_benchmark, bootstrap_two, diagnostics):  # fmt: skip
         part()
         print()
