@@ -32,7 +32,7 @@ METHODS = ("cosil", "coadapt")
 
 
 def rng(values, fmt: str = ".0f") -> str:
-    return f"{format(min(values), fmt)}-{format(max(values), fmt)}"
+    return f"{format(min(values), fmt)} to {format(max(values), fmt)}"
 
 
 def runs(method: str) -> list[dict]:
@@ -67,14 +67,14 @@ def wall_time() -> None:
     print(f"sweep {start:%H:%M:%S} to {end:%H:%M:%S}: {(end - start).seconds / 60:.1f} min")
     prep = [a["wall_time"] for p in SWEEP["prepare"].values() for a in p["attempts"]]
     print(f"prepare (expert + 5 bootstrap designs) per seed: {rng(prep, '.1f')} s "
-          f"= {min(prep) / 60:.1f}-{max(prep) / 60:.1f} min")  # fmt: skip
+          f"= {min(prep) / 60:.1f} to {max(prep) / 60:.1f} min")  # fmt: skip
     for method in METHODS:
         times = [a["wall_time"] for r in SWEEP["runs"].values() if r["method"] == method
                  for a in r["attempts"]]  # fmt: skip
         after = [sum(d["episodes"] for d in r["design_rows"] if d["phase"] != "bootstrap")
                  for r in runs(method)]  # fmt: skip
         per_ep = [t / n for t, n in zip(times, after, strict=True)]
-        print(f"{method}: run {rng(times, '.1f')} s = {min(times) / 60:.1f}-"
+        print(f"{method}: run {rng(times, '.1f')} s = {min(times) / 60:.1f} to "
               f"{max(times) / 60:.1f} min; {after[0]} episodes after the bootstrap, "
               f"{rng(per_ep, '.1f')} s per episode (two runs sharing 2 cores)")  # fmt: skip
 
@@ -268,8 +268,9 @@ def paths() -> None:
 
 
 def main() -> None:
-    for part in (paths, budget, wall_time, unpaired, paired_stats, co_design, design_drop, exploration,
-                 exploration_benchmark, bootstrap_two, diagnostics):  # fmt: skip
+    parts = (paths, budget, wall_time, unpaired, paired_stats, co_design, design_drop,
+             exploration, exploration_benchmark, bootstrap_two, diagnostics)  # fmt: skip
+    for part in parts:
         part()
         print()
 
