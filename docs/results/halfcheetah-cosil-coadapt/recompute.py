@@ -267,9 +267,43 @@ def paths() -> None:
     print("## absolute paths in report/report.json:", absolute or "none (run paths are relative)")
 
 
+#: Measured inputs of the paper-size estimate, as the top-level README's benchmark section
+#: gives them (this machine, 2 cores): seconds per 1000-step HalfCheetah episode at paper sizes
+#: with one update a step (benchmarks/episode_time.py), env steps/s per robot with random
+#: actions (benchmarks/envs.py) and one paper-size PSO step (benchmarks/pso_step.py).
+EPISODE_S = {"cosil": 12.5, "coadapt": 6.1}
+ENV_STEPS_PER_S = {"halfcheetah": 3411, "walker": 3061, "humanoid": 883, "go1": 844}
+PSO_S = {"cosil": 47.0, "coadapt": 36.0}
+PAPER_HOURS = {"halfcheetah": 72, "walker": 72, "humanoid": 72, "go1": 250}  # Sec. 4, App. F
+
+
+def paper_cost() -> None:
+    """Designs that the paper's per-run wall time holds at this machine's measured speeds.
+    Per env step: the individual's update (the HalfCheetah episode time less its physics), as
+    much again for the population updates (``pop_updates = 0``: as many as the individual
+    made), and the robot's own physics; per design one PSO step."""
+    print("## paper-size cost on this machine (72 h a run; Go1 about 250 h)")
+    for robot, hours in PAPER_HOURS.items():
+        cfg = make_config(robot, "cosil", "paper").to_dict()
+        steps, per_design = cfg["max_episode_steps"], cfg["episodes_per_design"]
+        physics = 1 / ENV_STEPS_PER_S[robot]
+        line = []
+        for method, seconds in EPISODE_S.items():
+            update = seconds / 1000 - 1 / ENV_STEPS_PER_S["halfcheetah"]
+            episode = steps * (2 * update + physics)
+            design = per_design * episode + PSO_S[method]
+            line.append(f"{method} {episode:.1f} s an episode, {design / 3600:.2f} h a design, "
+                        f"{hours * 3600 / design:.0f} designs in {hours} h")  # fmt: skip
+        print(f"{robot} ({per_design} x {steps}-step episodes a design): " + "; ".join(line))
+    runs = {robot: 4 * 4 for robot in PAPER_HOURS}  # 4 methods x 4 seeds
+    total = sum(PAPER_HOURS[r] * n for r, n in runs.items())
+    print(f"the 64-run study at the paper's wall time: {total:,} run-hours of a 2-core node")
+
+
 def main() -> None:
     parts = (paths, budget, wall_time, unpaired, paired_stats, co_design, design_drop,
-             exploration, exploration_benchmark, bootstrap_two, diagnostics)  # fmt: skip
+             exploration, exploration_benchmark, bootstrap_two, diagnostics,
+             paper_cost)  # fmt: skip
     for part in parts:
         part()
         print()
