@@ -295,6 +295,13 @@ def paper_cost() -> None:
             line.append(f"{method} {episode:.1f} s an episode, {design / 3600:.2f} h a design, "
                         f"{hours * 3600 / design:.0f} designs in {hours} h")  # fmt: skip
         print(f"{robot} ({per_design} x {steps}-step episodes a design): " + "; ".join(line))
+        if robot == "halfcheetah":
+            study = REPORT["runs"][0]["episodes"]
+            held = {m: hours * 3600 / (steps * (2 * (t / 1000 - physics) + physics))
+                    for m, t in EPISODE_S.items()}  # fmt: skip
+            print(f"  this study's {study} episodes a run: "
+                  + ", ".join(f"{100 * study / n:.1f}% of a 72 h {m} run's {n:,.0f} episodes"
+                              for m, n in held.items()))  # fmt: skip
     runs = {robot: 4 * 4 for robot in PAPER_HOURS}  # 4 methods x 4 seeds
     total = sum(PAPER_HOURS[r] * n for r, n in runs.items())
     print(f"the 64-run study at the paper's wall time: {total:,} run-hours of a 2-core node")
