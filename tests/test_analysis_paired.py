@@ -16,6 +16,7 @@ from test_report import ROBOT, fabricate_run
 
 from cosil.analysis import intervals, paired, report
 from cosil.analysis.results import RunData
+from cosil.cli import main
 
 REPS = 500
 BOOT = [("bootstrap", (0.1, 0.2), [100.0, 90.0]), ("bootstrap", (0.3, 0.4), [200.0, 150.0])]
@@ -144,13 +145,18 @@ def share_bootstrap(run: Path, source: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory: pytest.TempPathFactory) -> report.Report:
+def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("paired-sweep")
     for seed in (0, 1, 2):
         ref = fabricate_run(root / f"coadapt-s{seed}", "coadapt", seed, 3)
         share_bootstrap(fabricate_run(root / f"cosil-s{seed}", "cosil", seed, 3), ref)
+    return root
+
+
+@pytest.fixture(scope="module")
+def built(sweep: Path, tmp_path_factory: pytest.TempPathFactory) -> report.Report:
     out = tmp_path_factory.mktemp("paired-report")
-    return report.build_report([root], out, strips=False, videos=False, bootstrap_reps=REPS)
+    return report.build_report([sweep], out, strips=False, videos=False, bootstrap_reps=REPS)
 
 
 def test_report_shows_the_paired_table_figure_and_json(built: report.Report) -> None:
@@ -166,3 +172,17 @@ def test_report_shows_the_paired_table_figure_and_json(built: report.Report) -> 
     refs = set(re.findall(r"(?:src|href)='([^'#]+)'", page))
     assert {png.name, png.with_suffix(".svg").name} <= refs
     assert not built.notes, built.notes
+
+
+def test_cli_paired_reference_picks_the_method_differences_are_taken_to(
+    sweep: Path, built: report.Report, tmp_path: Path
+) -> None:
+    out = tmp_path / "out"
+    argv = ["report", str(sweep), "--out", str(out), "--no-render", "--bootstrap-reps", "100",
+            "--paired-reference", "cosil"]  # fmt: skip
+    assert main(argv) == 0
+    data = json.loads((out / "report.json").read_text())["tasks"][ROBOT]["paired"]
+    assert data["reference"] == "cosil" and list(data["comparisons"]) == ["coadapt"]
+    flipped = [p["best_difference"] for p in data["comparisons"]["coadapt"]["pairs"]]
+    default = built.data["tasks"][ROBOT]["paired"]["comparisons"]["cosil"]["pairs"]
+    assert flipped == [-p["best_difference"] for p in default]
