@@ -197,11 +197,8 @@ def build_report(
         bootstrap_reps, drop_episodes, stats_seed, paired_reference,
     )  # fmt: skip
     media = _Media(policy_loader)
-    data: dict[str, Any] = {
-        "generated": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-        "runs": [str(r.path) for r in runs],
-        "tasks": {},
-    }
+    stamp = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    data: dict[str, Any] = {"generated": stamp, "runs": [str(r.path) for r in runs], "tasks": {}}
     notes = [f"{r.path}: {n}" for r in runs for n in r.notes]
     files: list[Path] = []
     tasks = group_runs(runs)
