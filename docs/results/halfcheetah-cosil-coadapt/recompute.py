@@ -65,7 +65,10 @@ def wall_time() -> None:
     inv = SWEEP["invocations"][0]
     start, end = (dt.datetime.fromisoformat(inv[k]) for k in ("start", "end"))
     print(f"sweep {start:%H:%M:%S} to {end:%H:%M:%S}: {(end - start).seconds / 60:.1f} min")
-    prep = [a["wall_time"] for p in SWEEP["prepare"].values() for a in p["attempts"]]
+    attempts = [a for p in SWEEP["prepare"].values() for a in p["attempts"]]
+    first, last = min(a["start"] for a in attempts), max(a["end"] for a in attempts)
+    print(f"prepare attempts from {first} to {last}")
+    prep = [a["wall_time"] for a in attempts]
     print(f"prepare (expert + 5 bootstrap designs) per seed: {rng(prep, '.1f')} s "
           f"= {min(prep) / 60:.1f} to {max(prep) / 60:.1f} min")  # fmt: skip
     for method in METHODS:
