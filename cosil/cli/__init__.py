@@ -13,6 +13,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     robots = sorted(cosil.envs.ROBOTS)
     parser = argparse.ArgumentParser(prog="cosil", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"cosil {cosil.__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     demo.add_parser(sub, robots)
     render.add_parser(sub, robots)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
 from typing import Any
 
@@ -12,11 +13,16 @@ from cosil.coadapt.presets import SIZE_PRESETS
 
 
 def run_train(args: argparse.Namespace) -> int:
-    from cosil.coadapt.presets import make_config
+    from cosil.cli.config_file import OWN, resolve_config
     from cosil.runs.lifecycle import train
 
-    config = make_config(args.robot, args.method, args.preset, args.seed, **config_overrides(args))
-    out = args.out or os.path.join("runs", f"{args.robot}-{args.method}-seed{args.seed}")
+    own = {name: getattr(args, name) for name in OWN if getattr(args, name) is not None}
+    config = resolve_config(args.config, own, config_overrides(args))
+    if args.print_config:
+        print(json.dumps(config.to_dict(), indent=2, allow_nan=False, ensure_ascii=False))
+        return 0
+    name = f"{config.robot}-{config.method}-seed{config.seed}"
+    out = args.out or os.path.join("runs", name)
     session = train(config, out)
     print(
         f"results in {session.run_dir.path}/ (cosil report {session.run_dir.path} --out "
@@ -39,16 +45,29 @@ def add_parsers(subparsers: Any, robots: list[str]) -> None:
         "train",
         help="run a co-design experiment (Algorithm 1)",
         description="Co-design ROBOT with METHOD. Every config field can be set by a flag; "
-        "unset fields take the preset's value (paper: the paper's settings for the robot).",
+        "unset fields take the --config file's value, else the preset's (paper: the paper's "
+        "settings for the robot).",
     )
-    train.add_argument("robot", choices=robots)
-    train.add_argument("--method", default="cosil", choices=METHODS)
-    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("robot", nargs="?", default=None, choices=robots, help="(or from --config)")
+    train.add_argument("--method", default=None, choices=METHODS, help="(default cosil)")
+    train.add_argument("--seed", type=int, default=None, help="(default 0)")
     train.add_argument(
         "--preset",
-        default="paper",
+        default=None,
         choices=list(SIZE_PRESETS),
-        help="run size: paper, quick (about 15 min here) or smoke (tests)",
+        help="run size: paper (default), quick (about 15 min here) or smoke (tests)",
+    )
+    train.add_argument(
+        "--config",
+        default=None,
+        metavar="FILE",
+        help="config file as the base: a run's config.json, or JSON/TOML of flat field names "
+        "(lr, pso_particles); fields it leaves out take the preset's value; flags win over it",
+    )
+    train.add_argument(
+        "--print-config",
+        action="store_true",
+        help="print the resolved config (as config.json would hold it) and exit; nothing runs",
     )
     train.add_argument(
         "--out",
