@@ -1,4 +1,4 @@
-"""The device check: the accelerator figures of issue 14 in one run, one JSON line at the end.
+"""The device check: the accelerator figures in one run, one JSON line at the end.
 
 Run it through ``benchmarks/device_check.sh`` (which installs the carried wheels first). Stages:
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The device check (issue 14): one prepared run that prints ONE JSON line (the last line of
+# The device check: one prepared run that prints ONE JSON line (the last line of
 # stdout) with the device, SAC/CoSIL updates/s, a Co-Adaptation and a CoSIL HalfCheetah
 # episode (1000 steps, one update a step), a paper-size PSO step (700 x 250 x 32) and the
 # aggregate env steps/s of 1, 4 and 8 concurrent runs. About 6 minutes on an H100; without a

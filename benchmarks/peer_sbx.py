@@ -1,10 +1,11 @@
 """Speed of a peer: SBX (JAX Stable-Baselines) SAC on stock HalfCheetah-v5, on this machine.
 
-`benchmarks/sac_parity.py` reports cosil's env steps/s while learning; the issue's target is
-a ratio to SBX, and SBX's absolute figure in REFERENCE.md was taken on a machine with ~5x this
-one's matmul peak. This script measures SBX here, with the same protocol (one gradient step per
-env step, batch 256, 2 x 256 networks), and the matmul peak in the same run, so the ratio is
-apples to apples. SBX is not a cosil dependency; run it from its own environment:
+`benchmarks/sac_parity.py` reports cosil's env steps/s while learning; the figure that counts is
+the ratio to SBX, since an absolute SBX figure taken elsewhere (154 env steps/s, read on a
+machine with about 5x this one's matmul peak) does not transfer. This script measures SBX here,
+with the same protocol (one gradient step per env step, batch 256, 2 x 256 networks), and the
+matmul peak in the same run, so the ratio is apples to apples. SBX is not a cosil dependency;
+run it from its own environment:
 
     python -m venv /tmp/sbxenv && /tmp/sbxenv/bin/pip install torch sbx-rl "gymnasium[mujoco]"
     /tmp/sbxenv/bin/python benchmarks/peer_sbx.py --steps 20000

@@ -48,7 +48,7 @@ def env():
 
 
 def test_stock_model_has_menagerie_numbers():
-    """REFERENCE.md section 2, number by number, at calf 0.213 and abduction range 0.863."""
+    """Menagerie's numbers (docs/go1.md) one by one, at calf 0.213 and abduction range 0.863."""
     m = build_go1_spec((0.213,) * 4, 0.863).compile()
     assert (m.nq, m.nv, m.nu) == (19, 18, 12)
     assert m.opt.timestep == 0.002 and m.opt.impratio == 100.0
@@ -115,7 +115,7 @@ def test_stock_model_has_menagerie_numbers():
 
 def test_stock_robot_settles_like_menagerie_under_its_position_servos():
     """Menagerie's kp=100 servos (emulated through the torque motors) hold the home pose: the
-    trunk settles near REFERENCE's 0.265 (this model and a mesh-less Menagerie go1.xml: 0.261)."""
+    trunk settles near Menagerie's 0.265 (this model and a mesh-less Menagerie go1.xml: 0.261)."""
     m = build_go1_spec((0.213,) * 4, 0.863).compile()
     d = mujoco.MjData(m)
     target = np.tile(HOME, 4)

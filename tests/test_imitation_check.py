@@ -1,4 +1,4 @@
-"""An imitation check on a tiny budget that can fail (issue 13): COIL imitating a competent
+"""An imitation check on a tiny budget that can fail: COIL imitating a competent
 demonstrator on the same design must get more expert-like, and its Q_IL must prefer the
 expert's transitions.
 

@@ -71,7 +71,7 @@ def test_done_is_zero_at_a_time_limit_cut():
 
 def test_each_env_step_is_one_compiled_call(monkeypatch) -> None:
     """Store, update and next action in one dispatch a step; only an episode's first action
-    is a call of its own (issue: launches and syncs bound the loop on a GPU)."""
+    is a call of its own (on a GPU, kernel launches and syncs bound the loop)."""
     import cosil.coadapt.online as online_module
 
     config = make_config("halfcheetah", "coadapt", "smoke", random_steps=0)

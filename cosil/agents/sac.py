@@ -127,7 +127,7 @@ class SACConfig:
 
     @classmethod
     def authors(cls, **overrides: Any) -> SACConfig:
-        """The authors' code deviations from the paper (REFERENCE.md section 1).
+        """The authors' code deviations from the paper (docs/authors-code.md).
 
         Three hidden layers, alpha 0.05, gradient clip 10, env reward scaled by 0.05, and both
         streams normalised as ``10 * (z + 1)`` with running statistics.

@@ -82,9 +82,10 @@ SIZE_PRESETS: dict[str, dict[str, Any]] = {
     },
 }
 
-#: The reward scale against the entropy bonus (issue 13): the paper's plain z-score with
-#: alpha 0.2 (Sec. 3.4, Table 3), or the authors' code, ``10 (z + 1)`` with alpha 0.05, which
-#: weighs the reward about 40 x more against the entropy and rewards survival (z + 1 > 0).
+#: The reward scale against the entropy bonus (measured in docs/results/reward-scale/): the
+#: paper's plain z-score with alpha 0.2 (Sec. 3.4, Table 3), or the authors' code, ``10 (z + 1)``
+#: with alpha 0.05, which weighs the reward about 40 x more against the entropy and rewards
+#: survival (z + 1 > 0).
 REWARD_SCALE_PRESETS: dict[str, dict[str, Any]] = {
     "paper": {"alpha": 0.2, "reward_norm_scale": 1.0, "reward_norm_shift": 0.0},
     "authors": {"alpha": 0.05, "reward_norm_scale": 10.0, "reward_norm_shift": 1.0},

@@ -54,7 +54,8 @@ BOUNDARY_MODES = ("clip", "periodic")
 
 @dataclass(frozen=True)
 class PSOConfig:
-    """Global-best PSO settings; defaults are the authors' (pyswarms options in REFERENCE.md).
+    """Global-best PSO settings; defaults are the authors' pyswarms options
+    (``docs/authors-code.md``).
     Each field's meaning is its ``help`` metadata; ``name`` is its short command-line name."""
 
     n_particles: int = field(

@@ -2,8 +2,8 @@
 
 Provenance and licence: every kinematic, inertial, joint, actuator and contact number below is
 taken from MuJoCo Menagerie's ``unitree_go1/go1.xml`` (Copyright Unitree Robotics, released under
-the BSD-3-Clause licence; Menagerie model by Google DeepMind), as collected in the project's
-``REFERENCE.md`` section 2. No Menagerie file is read, copied or downloaded: the meshes are
+the BSD-3-Clause licence; Menagerie model by Google DeepMind), listed with their source in
+``docs/go1.md``. No Menagerie file is read, copied or downloaded: the meshes are
 replaced by the model's own collision primitives (trunk box and cylinders, hip cylinders, thigh
 and calf capsules, foot spheres), which Menagerie already uses for collisions, made visible.
 

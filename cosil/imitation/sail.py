@@ -32,7 +32,7 @@ Params = dict
 
 @dataclass(frozen=True)
 class SailConfig:
-    """SAIL hyper-parameters (Table 3 and REFERENCE.md section 1); each field's meaning is its
+    """SAIL hyper-parameters (Table 3 and ``docs/authors-code.md``); each field's meaning is its
     ``help`` metadata. ``reward_offset`` cancels exactly under z-score normalisation (running
     or batch), so it matters only with ``NormalizerConfig(mode="none")``."""
 

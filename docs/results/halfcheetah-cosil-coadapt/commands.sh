@@ -1,5 +1,5 @@
 #!/bin/bash
-# The exact commands of this study (issue 13), run from a clone at the commit in meta.json.
+# The exact commands of this study, run from a clone at the commit in meta.json.
 # 1. The sweep: 4 seeds x {CoSIL, Co-Adaptation} on HalfCheetah, two runs at a time on 2 cores.
 #    Per seed the expert and the 5 bootstrap designs are prepared once and shared by both methods.
 cosil sweep --robots halfcheetah --methods cosil coadapt --seeds 0-3 \
