@@ -18,6 +18,7 @@ from policies import SinePolicy
 
 import cosil
 from cosil.analysis import plots, report, results, stats, style
+from cosil.cli import render as render_cli
 from cosil.cli import report as report_cli
 from cosil.cli import video as video_cli
 from cosil.coadapt.score import design_score
@@ -447,3 +448,25 @@ def test_cli_video_uses_cosil_coadapt_policy_io(
     )
     assert args.run(args) == 0
     assert calls == [(run, DESIGNS[1] - 1)]
+
+
+def test_cli_outputs_default_to_files_named_after_the_run(
+    sweep: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Without --out: ``RUN-designID.mp4``, ``RUN-report`` (``report`` for several
+    directories) and ``ROBOT.png``, in the current directory."""
+    monkeypatch.setattr(results, "default_policy_loader", lambda: sine_loader)
+    monkeypatch.chdir(tmp_path)
+    run = sweep / f"{ROBOT}-cosil-s0"
+    best = int(np.argmax(_recomputed(run)))
+    args = _parser().parse_args(["video", str(run), "--steps", "3", "--size", "64x48"])
+    assert args.run(args) == 0
+    assert (tmp_path / f"{run.name}-design{best}.mp4").stat().st_size > 0
+    for dirs, name in [([str(run)], f"{run.name}-report"), ([str(run), str(sweep)], "report")]:
+        args = _parser().parse_args(["report", *dirs, "--no-render"])
+        assert args.run(args) == 0
+        assert (tmp_path / name / "index.html").is_file()
+    parser = argparse.ArgumentParser(prog="cosil")
+    render_cli.add_parser(parser.add_subparsers(), [ROBOT])
+    args = parser.parse_args(["render", ROBOT, "--width", "32", "--height", "32"])
+    assert args.run(args) == 0 and (tmp_path / f"{ROBOT}.png").stat().st_size > 0

@@ -1,4 +1,4 @@
-"""``cosil render ROBOT --design ... --out FILE.png``: one design, rendered."""
+"""``cosil render ROBOT --design ... [--out FILE.png]``: one design, rendered."""
 
 from __future__ import annotations
 
@@ -12,10 +12,11 @@ def run(args: argparse.Namespace) -> int:
     from cosil.cli.sizes import check_out_file
     from cosil.envs.render import render_design, save_png
 
-    check_out_file(args.out, "--out", suffixes=(".png",))
+    out = args.out or f"{args.robot}.png"
+    check_out_file(out, "--out", suffixes=(".png",))
     frame = render_design(args.robot, args.design, width=args.width, height=args.height)
-    save_png(args.out, frame)
-    print(f"wrote {args.out}")
+    save_png(out, frame)
+    print(f"wrote {out}")
     return 0
 
 
@@ -23,7 +24,7 @@ def add_parser(subparsers: Any, robots: list[str]) -> None:
     render = subparsers.add_parser("render", help="render one design of a robot to a PNG")
     render.add_argument("robot", choices=robots)
     render.add_argument("--design", type=float, nargs="+", default=None)
-    render.add_argument("--out", required=True, help="PNG file to write")
+    render.add_argument("--out", default=None, help="PNG file to write (default ROBOT.png)")
     render.add_argument("--width", type=pixels, default=640, help="image width (16-8192)")
     render.add_argument("--height", type=pixels, default=360, help="image height (16-8192)")
     render.set_defaults(run=run)

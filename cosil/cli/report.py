@@ -1,10 +1,11 @@
-"""``cosil report DIR [DIR ...] --out OUT``: figures, videos and an index.html."""
+"""``cosil report DIR [DIR ...] [--out OUT]``: figures, videos and an index.html."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 from cosil.analysis.intervals import DEFAULT_REPS
@@ -16,11 +17,12 @@ from cosil.runs.atomic import RunDirError
 
 def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
-    check_out_dir(args.out, "--out")
+    out = args.out or default_out(args.dirs)
+    check_out_dir(out, "--out")
     try:
         report = build_report(
             args.dirs,
-            args.out,
+            out,
             include_bootstrap=not args.no_bootstrap,
             strips=not args.no_render,
             videos=not (args.no_render or args.no_video),
@@ -43,6 +45,13 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def default_out(dirs: list[str]) -> str:
+    """``NAME-report`` for one directory (NAME: its name), ``report`` for several."""
+    if len(dirs) == 1:
+        return f"{Path(dirs[0]).resolve().name}-report"
+    return "report"
+
+
 def _at_least(minimum: int) -> Any:
     def parse(text: str) -> int:
         try:
@@ -57,7 +66,7 @@ def _at_least(minimum: int) -> Any:
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Add ``cosil report DIR [DIR ...] --out OUT`` to a ``add_subparsers()`` object."""
+    """Add ``cosil report DIR [DIR ...] [--out OUT]`` to a ``add_subparsers()`` object."""
     p = subparsers.add_parser(
         "report",
         help="figures, videos and an index.html from run directories",
@@ -66,7 +75,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "and an offline index.html into OUT.",
     )
     p.add_argument("dirs", nargs="+", metavar="DIR", help="run directory or sweep directory")
-    p.add_argument("--out", required=True, help="output directory (created; own files replaced)")
+    p.add_argument(
+        "--out",
+        default=None,
+        help="output directory (created; own files replaced; default NAME-report for one "
+        "directory NAME, report for several)",
+    )
     p.add_argument(
         "--no-bootstrap",
         action="store_true",

@@ -1,4 +1,4 @@
-"""``cosil video DIR --design best|last|ID --out FILE.mp4``."""
+"""``cosil video DIR --design best|last|ID [--out FILE.mp4]``."""
 
 from __future__ import annotations
 
@@ -15,7 +15,8 @@ from cosil.cli.sizes import check_out_file, frame_size
 def run(args: argparse.Namespace) -> int:
     from cosil.analysis.video import record_video
 
-    check_out_file(args.out, "--out", suffixes=(".mp4", ".gif"))
+    if args.out is not None:  # checked before any work; the default needs the design's id
+        check_out_file(args.out, "--out", suffixes=(".mp4", ".gif"))
     dirs = discover_runs([args.dir])
     if len(dirs) != 1 or Path(dirs[0]).resolve() != Path(args.dir).resolve():
         raise ValueError(
@@ -24,6 +25,8 @@ def run(args: argparse.Namespace) -> int:
         )
     run = load_run(dirs[0])
     d = resolve_design(run, args.design)
+    out = args.out or f"{Path(run.path).resolve().name}-design{d.design_id}.mp4"
+    check_out_file(out, "--out", suffixes=(".mp4", ".gif"))
     try:
         loader = results.default_policy_loader()  # looked up at call time: tests patch it
     except ImportError as exc:
@@ -36,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
         run.robot,
         d.design,
         policy,
-        args.out,
+        out,
         steps=args.steps,
         width=args.size[0],
         height=args.size[1],
@@ -47,14 +50,19 @@ def run(args: argparse.Namespace) -> int:
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Add ``cosil video DIR --design best|last|ID --out FILE.mp4``."""
+    """Add ``cosil video DIR --design best|last|ID [--out FILE.mp4]``."""
     p = subparsers.add_parser(
         "video",
         help="record a design's trained policy from a run directory (MP4, GIF fallback)",
     )
     p.add_argument("dir", metavar="DIR", help="run directory")
     p.add_argument("--design", default="best", help="best, last or a design id (default best)")
-    p.add_argument("--out", required=True, help="video file (.mp4; .gif written if MP4 fails)")
+    p.add_argument(
+        "--out",
+        default=None,
+        help="video file (.mp4; .gif written if MP4 fails; default RUN-designID.mp4 in the "
+        "current directory, RUN being the run directory's name)",
+    )
     p.add_argument(
         "--steps",
         type=int,
