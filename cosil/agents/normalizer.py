@@ -19,6 +19,8 @@ from typing import Literal
 import jax.numpy as jnp
 from flax import struct
 
+from cosil.ranges import FINITE, POSITIVE, check_fields
+
 NormMode = Literal["running", "batch", "none"]
 _MODES = ("running", "batch", "none")
 
@@ -32,18 +34,22 @@ class NormalizerConfig:
         metadata={"help": "z-score statistics: running (every reward so far), batch, none"},
     )
     scale: float = field(
-        default=1.0, metadata={"help": "the reward is scale * (z + shift) (authors: 10)"}
+        default=1.0,
+        metadata={"help": "the reward is scale * (z + shift) (authors: 10)", "range": POSITIVE},
     )
     shift: float = field(
-        default=0.0, metadata={"help": "shift inside the normalised reward (authors: 1)"}
+        default=0.0,
+        metadata={"help": "shift inside the normalised reward (authors: 1)", "range": FINITE},
     )
-    eps: float = field(default=1e-8, metadata={"help": "added to the variance before the sqrt"})
+    eps: float = field(
+        default=1e-8,
+        metadata={"help": "added to the variance before the sqrt", "range": POSITIVE},
+    )
 
     def __post_init__(self) -> None:
         if self.mode not in _MODES:
             raise ValueError(f"NormalizerConfig.mode={self.mode!r}; allowed: {_MODES}")
-        if self.eps <= 0:
-            raise ValueError(f"NormalizerConfig.eps={self.eps}; must be > 0")
+        check_fields(self)
 
 
 @struct.dataclass

@@ -28,6 +28,17 @@ from cosil.agents.normalizer import (
     init_normalizer,
     normalize,
 )
+from cosil.ranges import (
+    AT_LEAST_0,
+    AT_LEAST_1,
+    FINITE,
+    LAYERS,
+    POSITIVE,
+    UNIT,
+    UNIT_OPEN_LOW,
+    Range,
+    check_fields,
+)
 
 Batch = dict[str, jax.Array]
 Params = Any
@@ -45,41 +56,68 @@ class SACConfig:
 
     hidden_sizes: tuple[int, ...] = field(
         default=(256, 256),
-        metadata={"help": "hidden layers of policy and critics (authors: 256 256 256)"},
+        metadata={
+            "help": "hidden layers of policy and critics (authors: 256 256 256)",
+            "range": LAYERS,
+        },
     )
-    lr: float = field(default=3e-4, metadata={"help": "Adam learning rate of policy and critics"})
-    gamma: float = field(default=0.99, metadata={"help": "discount"})
-    tau: float = field(default=0.005, metadata={"help": "Polyak rate of the target critics"})
+    lr: float = field(
+        default=3e-4,
+        metadata={"help": "Adam learning rate of policy and critics", "range": POSITIVE},
+    )
+    gamma: float = field(
+        default=0.99, metadata={"help": "discount", "range": Range(0, 1, high_open=True)}
+    )
+    tau: float = field(
+        default=0.005,
+        metadata={"help": "Polyak rate of the target critics", "range": UNIT_OPEN_LOW},
+    )
     alpha: float = field(
         default=0.2,
-        metadata={"help": "entropy weight, fixed unless auto_entropy (authors: 0.05)"},
+        metadata={
+            "help": "entropy weight, fixed unless auto_entropy (authors: 0.05)",
+            "range": AT_LEAST_0,
+        },
     )
     auto_entropy: bool = field(
         default=False, metadata={"help": "learn alpha towards target_entropy (paper: off)"}
     )
     target_entropy: float | None = field(
         default=None,
-        metadata={"help": "entropy target of auto_entropy (none: -action dimension)"},
+        metadata={
+            "help": "entropy target of auto_entropy (none: -action dimension)",
+            "range": Range(none="-action dimension", text="a finite number or none"),
+        },
     )
     q_weight_decay: float = field(
-        default=1e-5, metadata={"help": "critic L2 weight decay, added to the gradient"}
+        default=1e-5,
+        metadata={"help": "critic L2 weight decay, added to the gradient", "range": AT_LEAST_0},
     )
     grad_clip_norm: float | None = field(
         default=None,
-        metadata={"help": "global gradient-norm clip per network (none: off; authors: 10)"},
+        metadata={
+            "help": "global gradient-norm clip per network (none: off; authors: 10)",
+            "range": Range(low=0, low_open=True, none="off"),
+        },
     )
-    batch_size: int = field(default=256, metadata={"help": "SAC batch size (Table 1)"})
+    batch_size: int = field(
+        default=256, metadata={"help": "SAC batch size (Table 1)", "range": AT_LEAST_1}
+    )
     omega: float = field(
         default=0.0,
         metadata={
             "help": "omega: weight of Q_IL in the policy loss, Eq. 13 (Appendix C)",
+            "range": UNIT,
             "expert": False,
             "bootstrap": False,
         },
     )
     rl_reward_scale: float = field(
         default=1.0,
-        metadata={"help": "env reward multiplier before normalising (authors: 0.05)"},
+        metadata={
+            "help": "env reward multiplier before normalising (authors: 0.05)",
+            "range": POSITIVE,
+        },
     )
     rl_norm: NormalizerConfig = field(
         default_factory=NormalizerConfig,
@@ -93,36 +131,20 @@ class SACConfig:
         default=1.0,
         metadata={
             "help": "weight of the policy-prior term (used only with the SAIL prior)",
+            "range": AT_LEAST_0,
             "expert": False,
             "bootstrap": False,
         },
     )
-    log_std_min: float = field(default=-20.0, metadata={"help": "lower clip of the policy log-std"})
-    log_std_max: float = field(default=2.0, metadata={"help": "upper clip of the policy log-std"})
+    log_std_min: float = field(
+        default=-20.0, metadata={"help": "lower clip of the policy log-std", "range": FINITE}
+    )
+    log_std_max: float = field(
+        default=2.0, metadata={"help": "upper clip of the policy log-std", "range": FINITE}
+    )
 
     def __post_init__(self) -> None:
-        checks = [
-            ("omega", 0.0 <= self.omega <= 1.0, "in [0, 1]"),
-            ("lr", self.lr > 0, "> 0"),
-            ("gamma", 0.0 <= self.gamma < 1.0, "in [0, 1)"),
-            ("tau", 0.0 < self.tau <= 1.0, "in (0, 1]"),
-            ("alpha", self.alpha >= 0, ">= 0"),
-            ("q_weight_decay", self.q_weight_decay >= 0, ">= 0"),
-            ("batch_size", self.batch_size > 0, "> 0"),
-            (
-                "hidden_sizes",
-                len(self.hidden_sizes) > 0 and min(self.hidden_sizes) > 0,
-                "a non-empty tuple of positive ints",
-            ),
-            (
-                "grad_clip_norm",
-                self.grad_clip_norm is None or self.grad_clip_norm > 0,
-                "None or > 0",
-            ),
-        ]
-        for name, ok, allowed in checks:
-            if not ok:
-                raise ValueError(f"SACConfig.{name}={getattr(self, name)!r}; must be {allowed}")
+        check_fields(self)
         object.__setattr__(self, "hidden_sizes", tuple(self.hidden_sizes))
 
     @classmethod

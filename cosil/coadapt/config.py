@@ -22,12 +22,29 @@ from cosil.agents import NormalizerConfig, SACConfig
 from cosil.coadapt import fields
 from cosil.coadapt.validate import METHODS, validate
 from cosil.design import CMAESConfig, PSOConfig, RandomSearchConfig
+from cosil.design.registry import OPTIMISERS
 from cosil.imitation import SailConfig
+from cosil.ranges import AT_LEAST_0, AT_LEAST_1, POSITIVE, UNIT, UNIT_OPEN_LOW, Range
+
+#: A seed is a 32-bit unsigned integer (numpy's and JAX's seeds).
+SEEDS = Range(0, 2**32, high_open=True, text="it must be in [0, 2**32)")
 
 
-def _f(default: Any, help: str, *, expert: bool, bootstrap: bool) -> Any:
-    """A leaf: its help, and whether the expert and the bootstrap designs depend on it."""
-    return field(default=default, metadata={"help": help, "expert": expert, "bootstrap": bootstrap})
+def _f(
+    default: Any,
+    help: str,
+    *,
+    expert: bool,
+    bootstrap: bool,
+    range: Range | None = None,
+    choices: tuple[Any, ...] | None = None,
+) -> Any:
+    """A leaf: its help, whether the expert and the bootstrap designs depend on it, and its
+    allowed values (a numeric leaf's ``range``; ``choices``)."""
+    meta: dict[str, Any] = {"help": help, "expert": expert, "bootstrap": bootstrap}
+    meta |= {"range": range} if range is not None else {}
+    meta |= {"choices": choices} if choices is not None else {}
+    return field(default=default, metadata=meta)
 
 
 def _group(factory: Callable[[], Any], prefix: str | None = None, **deps: bool) -> Any:
@@ -44,38 +61,56 @@ class ScheduleConfig:
 
     designs: int = _f(
         50, "designs chosen by the design optimiser after the bootstrap designs",
-        expert=False, bootstrap=False,
+        expert=False, bootstrap=False, range=AT_LEAST_0,
     )  # fmt: skip
     bootstrap_designs: int = _f(
-        5, "uniformly random designs trained with plain SAC first", expert=False, bootstrap=True
+        5,
+        "uniformly random designs trained with plain SAC first",
+        expert=False,
+        bootstrap=True,
+        range=AT_LEAST_0,
     )
     episodes_per_design: int = _f(
-        100, "E: training episodes on each design (Appendix C)", expert=False, bootstrap=True
+        100,
+        "E: training episodes on each design (Appendix C)",
+        expert=False,
+        bootstrap=True,
+        range=AT_LEAST_1,
     )
-    max_episode_steps: int = _f(1000, "steps per episode (Go1: 600)", expert=True, bootstrap=True)
+    max_episode_steps: int = _f(
+        1000, "steps per episode (Go1: 600)", expert=True, bootstrap=True, range=AT_LEAST_1
+    )
     random_steps: int = _f(
         1000, "uniformly random actions at the start of the first design",
-        expert=True, bootstrap=True,
+        expert=True, bootstrap=True, range=AT_LEAST_0,
     )  # fmt: skip
     updates_per_step: int = _f(
-        1, "individual-agent updates per environment step", expert=True, bootstrap=True
+        1,
+        "individual-agent updates per environment step",
+        expert=True,
+        bootstrap=True,
+        range=AT_LEAST_1,
     )
     update_every: int = _f(
         1, "env steps between update calls (that many updates run at once)",
-        expert=True, bootstrap=True,
+        expert=True, bootstrap=True, range=AT_LEAST_1,
     )  # fmt: skip
     pop_updates: int = _f(
         0, "U_pop: population-agent updates per design (0: as many as the individual made)",
-        expert=False, bootstrap=True,
+        expert=False, bootstrap=True, range=AT_LEAST_0,
     )  # fmt: skip
     individual_p_fraction: float = _f(
         0.0,
         "fraction of each individual batch drawn from all designs P instead of the current "
         "design C (paper: 0; the Co-Adaptation code: 0.1)",
-        expert=False, bootstrap=True,
+        expert=False, bootstrap=True, range=UNIT,
     )  # fmt: skip
     buffer_capacity: int = _f(
-        2_000_000, "capacity of the all-designs buffer P (Table 1)", expert=False, bootstrap=True
+        2_000_000,
+        "capacity of the all-designs buffer P (Table 1)",
+        expert=False,
+        bootstrap=True,
+        range=AT_LEAST_1,
     )
 
 
@@ -87,7 +122,11 @@ class ImitationConfig:
         ("foot",), "marker sets of the features phi(s)", expert=True, bootstrap=True
     )
     demos: int = _f(
-        10, "demonstration episodes kept in D (10/20/40, Table 1)", expert=True, bootstrap=False
+        10,
+        "demonstration episodes kept in D (10/20/40, Table 1)",
+        expert=True,
+        bootstrap=False,
+        range=AT_LEAST_1,
     )
     update_demos: bool = _f(
         True, "re-select demonstrations from own episodes (Sec. 3.6)", expert=False,
@@ -95,16 +134,28 @@ class ImitationConfig:
     )  # fmt: skip
     demo_update_every: int = _f(
         20, "episodes between demonstration updates within a design",
-        expert=False, bootstrap=False,
+        expert=False, bootstrap=False, range=AT_LEAST_1,
     )  # fmt: skip
     demo_update_fraction: float = _f(
-        0.3, "fraction of D that may be replaced at each update", expert=False, bootstrap=False
+        0.3,
+        "fraction of D that may be replaced at each update",
+        expert=False,
+        bootstrap=False,
+        range=UNIT,
     )
     demo_candidates: int = _f(
-        10, "recent episodes that may replace demonstrations", expert=False, bootstrap=False
+        10,
+        "recent episodes that may replace demonstrations",
+        expert=False,
+        bootstrap=False,
+        range=AT_LEAST_1,
     )
     expert_episodes: int = _f(
-        200, "SAC episodes of the expert whose episodes seed D", expert=True, bootstrap=False
+        200,
+        "SAC episodes of the expert whose episodes seed D",
+        expert=True,
+        bootstrap=False,
+        range=AT_LEAST_0,
     )
 
 
@@ -112,15 +163,19 @@ class ImitationConfig:
 class DesignConfig:
     """Line 21: the next design maximises Eq. (14) (Sec. 3.5) with the chosen optimiser."""
 
-    optimiser: Literal["pso", "random", "cmaes"] = _f(
-        "pso", "design optimiser", expert=False, bootstrap=False
+    optimiser: str = _f(
+        "pso", "design optimiser", expert=False, bootstrap=False, choices=tuple(OPTIMISERS)
     )
     omega_opt: float = _f(
         0.1, "omega_opt: weight of Q_IL in the design objective, Eq. 14",
-        expert=False, bootstrap=False,
+        expert=False, bootstrap=False, range=UNIT,
     )  # fmt: skip
     start_states: int = _f(
-        32, "start states s0 ~ R0 averaged in Eq. 14", expert=False, bootstrap=False
+        32,
+        "start states s0 ~ R0 averaged in Eq. 14",
+        expert=False,
+        bootstrap=False,
+        range=AT_LEAST_1,
     )
     alternate_random: bool = _f(
         False, "every other design uniformly random (the Co-Adaptation code's exploration)",
@@ -133,7 +188,8 @@ class DesignConfig:
 
     @property
     def chosen(self) -> PSOConfig | RandomSearchConfig | CMAESConfig:
-        """The settings of the chosen optimiser."""
+        """The settings of the chosen optimiser: each optimiser's group is named as the
+        optimiser is registered (``cosil.design.registry.OPTIMISERS``; a test checks it)."""
         return getattr(self, self.optimiser)
 
 
@@ -143,10 +199,14 @@ class BookkeepingConfig:
 
     score_top_fraction: float = _f(
         0.2, "a design's score: mean of its best fraction of episodes",
-        expert=False, bootstrap=True,
+        expert=False, bootstrap=True, range=UNIT_OPEN_LOW,
     )  # fmt: skip
     checkpoint_minutes: float = _f(
-        10.0, "minutes between checkpoints within a design", expert=False, bootstrap=False
+        10.0,
+        "minutes between checkpoints within a design",
+        expert=False,
+        bootstrap=False,
+        range=POSITIVE,
     )
     cache_dir: str = _f(
         "", "where experts and bootstrap designs are cached (default ~/.cache/cosil)",
@@ -174,7 +234,9 @@ class CoDesignConfig:
     method: str = _f(
         "cosil", f"co-design method: {', '.join(METHODS)}", expert=False, bootstrap=False
     )
-    seed: int = _f(0, "seed of every random number in the run", expert=True, bootstrap=True)
+    seed: int = _f(
+        0, "seed of every random number in the run", expert=True, bootstrap=True, range=SEEDS
+    )
     preset: str = _f(
         "paper", "preset the defaults came from (paper, quick, smoke)",
         expert=False, bootstrap=False,

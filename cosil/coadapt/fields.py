@@ -12,6 +12,11 @@ Field metadata (all optional except ``help`` on a leaf):
 * ``prefix``: on a group, what its leaves' flat names start with (default: ``<field>_``).
 * ``expert``, ``bootstrap``: whether the cached expert demonstrations / the shared bootstrap
   designs depend on the field (their cache keys); a leaf without them takes its group's.
+* ``range``: a :class:`cosil.ranges.Range`, the allowed values of a numeric leaf, checked by
+  the component itself and, by flat name, by :mod:`cosil.coadapt.validate`; a numeric leaf
+  without one is refused here.
+* ``choices``: the allowed values of a leaf whose set is known only at run time (the registered
+  optimisers); a ``Literal`` type says the same for a fixed set.
 * ``derived``: the value is set from something else (an env size, another field), so it is
   no config entry.
 """
@@ -26,6 +31,8 @@ import typing
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from cosil.ranges import Range
+
 
 @dataclass(frozen=True)
 class Leaf:
@@ -38,6 +45,8 @@ class Leaf:
     help: str
     expert: bool | None  #: whether the expert's cache key holds it (None: undeclared)
     bootstrap: bool | None  #: whether the bootstrap's cache key holds it (None: undeclared)
+    range: Range | None = None  #: the allowed values of a numeric leaf
+    allowed: tuple[Any, ...] | None = None  #: metadata ``choices``
 
     def get(self, config: Any) -> Any:
         for attr in self.path:
@@ -46,7 +55,10 @@ class Leaf:
 
     @property
     def choices(self) -> tuple[Any, ...] | None:
-        """The allowed values of a ``Literal`` field (None: any value of its type)."""
+        """The allowed values (metadata ``choices`` or a ``Literal`` type; None: any value of
+        its type)."""
+        if self.allowed is not None:
+            return self.allowed
         base = optional_base(self.kind)
         return typing.get_args(base) if typing.get_origin(base) is Literal else None
 
@@ -109,9 +121,36 @@ def _leaves(
             continue
         if "help" not in meta:
             raise TypeError(f"{cls.__name__}.{f.name} has no help text in its metadata")
+        if "range" not in meta and is_numeric(hints[f.name]):
+            raise TypeError(
+                f"{cls.__name__}.{f.name} declares no range in its metadata (cosil.ranges)"
+            )
         name = prefix + meta.get("name", f.name)
-        out.append(Leaf(name, (*path, f.name), hints[f.name], default, meta["help"], *deps))
+        kind, help = hints[f.name], meta["help"]
+        extra = meta.get("range"), meta.get("choices")
+        out.append(Leaf(name, (*path, f.name), kind, default, help, *deps, *extra))
     return tuple(out)
+
+
+def is_numeric(kind: Any) -> bool:
+    """An int or float leaf, optional or a tuple of them (bool is no number here)."""
+    base = optional_base(kind)
+    if typing.get_origin(base) is tuple:
+        base = typing.get_args(base)[0]
+    return base in (int, float)
+
+
+def dependent(cls: type, kind: str) -> tuple[str, ...]:
+    """The flat names of ``cls``'s leaves that declare (metadata ``kind``: ``"expert"`` or
+    ``"bootstrap"``) that the cached part depends on; raises if a leaf declares nothing."""
+    names = []
+    for leaf in leaves(cls):
+        depends = getattr(leaf, kind)
+        if depends is None:
+            raise TypeError(f"config field {leaf.name} does not declare whether {kind} uses it")
+        if depends:
+            names.append(leaf.name)
+    return tuple(names)
 
 
 def flatten(config: Any) -> dict[str, Any]:

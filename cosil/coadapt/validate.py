@@ -1,32 +1,18 @@
 """Validation of a co-design config by its flat names: each error names the field, the value
-and what is allowed (the components check themselves too, but in their own names)."""
+and what is allowed. A leaf's range is its ``range`` metadata (:mod:`cosil.ranges`), the same
+declaration its component checks itself with (in its own names); what spans several fields or
+needs the robot is checked here."""
 
 from __future__ import annotations
 
 import math
+import typing
 from collections.abc import Sequence
 from typing import Any
 
-from cosil.coadapt.fields import Leaf, type_error
+from cosil.coadapt.fields import Leaf, optional_base, type_error
 
 METHODS = ("cosil", "cosil-no-update", "coadapt", "coil")
-AT_LEAST_0 = (
-    "designs", "bootstrap_designs", "random_steps", "pop_updates", "expert_episodes",
-    "sail_pretrain_updates", "seed", "alpha", "q_weight_decay", "sail_weight_decay",
-    "sail_gp_lambda", "prior_weight", "pso_c1", "pso_c2", "pso_w", "pso_velocity_init",
-)  # fmt: skip
-AT_LEAST_1 = (
-    "episodes_per_design", "max_episode_steps", "updates_per_step", "update_every", "demos",
-    "demo_update_every", "demo_candidates", "sail_batch_size", "batch_size", "pso_particles",
-    "pso_iterations", "cmaes_iterations", "random_samples", "random_chunk", "start_states",
-)  # fmt: skip
-IN_0_1 = ("omega", "omega_opt", "demo_update_fraction", "individual_p_fraction")
-POSITIVE = (
-    "lr", "sail_lr", "checkpoint_minutes", "rl_reward_scale", "reward_norm_scale",
-    "reward_norm_eps",
-)  # fmt: skip
-FINITE = ("reward_norm_shift", "sail_reward_offset", "log_std_min", "log_std_max")
-LAYERS = ("hidden_sizes", "sail_hidden_sizes", "sail_prior_hidden_sizes")
 
 
 def validate(values: dict[str, Any], leaves: Sequence[Leaf]) -> None:
@@ -41,7 +27,11 @@ def validate(values: dict[str, Any], leaves: Sequence[Leaf]) -> None:
         reason = type_error(leaf, values[leaf.name])
         need(reason is None, leaf.name, str(reason))
         _sane_number(values[leaf.name], leaf.name, need)
-    _ranges(values, need)
+        if leaf.range is not None:
+            integer = _is_int(leaf.kind)
+            reason = leaf.range.why_not(values[leaf.name], integer=integer)
+            need(reason is None, leaf.name, str(reason))
+    _across(values, need)
     _method(values, need)
 
 
@@ -55,34 +45,14 @@ def _sane_number(x: Any, name: str, need: Any) -> None:
             need(abs(item) < 2**53, name, "it must be below 2**53")
 
 
-def _finite(x: Any) -> bool:
-    return x is not None and math.isfinite(x)
+def _is_int(kind: Any) -> bool:
+    base = optional_base(kind)
+    return int in (base, *typing.get_args(base))
 
 
-def _ranges(v: dict[str, Any], need: Any) -> None:
-    for name in AT_LEAST_0:
-        need(v[name] >= 0, name, "it must be >= 0")
-    for name in AT_LEAST_1:
-        need(v[name] >= 1, name, "it must be >= 1")
-    for name in IN_0_1:
-        need(0.0 <= v[name] <= 1.0, name, "it must be in [0, 1]")
-    for name in POSITIVE:
-        need(v[name] > 0, name, "it must be > 0")
-    for name in FINITE:
-        need(_finite(v[name]), name, "it must be a finite number")
-    for name in LAYERS:
-        need(len(v[name]) > 0 and min(v[name]) >= 1, name, "positive layer sizes")
-    need(0.0 < v["score_top_fraction"] <= 1.0, "score_top_fraction", "it must be in (0, 1]")
-    need(0.0 < v["cmaes_sigma0"] <= 1.0, "cmaes_sigma0", "it must be in (0, 1]")
-    need(0.0 < v["tau"] <= 1.0, "tau", "it must be in (0, 1]")
-    need(v["seed"] < 2**32, "seed", "it must be in [0, 2**32)")
-    need(0.0 <= v["gamma"] < 1.0, "gamma", "it must be in [0, 1)")
-    need(all(0 <= b < 1 for b in v["sail_betas"]), "sail_betas", "two numbers in [0, 1)")
+def _across(v: dict[str, Any], need: Any) -> None:
+    """What spans several fields."""
     need(v["log_std_min"] < v["log_std_max"], "log_std_min", "it must be < log_std_max")
-    clip, pop, entropy = v["grad_clip_norm"], v["cmaes_population"], v["target_entropy"]
-    need(clip is None or clip > 0, "grad_clip_norm", "it must be > 0 (none: off)")
-    need(pop is None or pop >= 2, "cmaes_population", "it must be >= 2 (none: cma's default)")
-    need(entropy is None or _finite(entropy), "target_entropy", "a finite number or none")
     need(v["buffer_capacity"] >= v["batch_size"], "buffer_capacity", "it must be >= batch_size")
 
 

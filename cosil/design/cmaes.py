@@ -24,11 +24,10 @@ from cosil.design.base import (
     Objective,
     OptimiserResult,
     as_partial,
-    check_float,
-    check_int,
     evaluate,
     validate_bounds,
 )
+from cosil.ranges import AT_LEAST_0, UNIT_OPEN_LOW, Range, check_fields
 
 X0_MODES = ("center", "random")
 
@@ -41,11 +40,20 @@ class CMAESConfig:
 
     population: int | None = field(
         default=16,
-        metadata={"help": "CMA-ES solutions per generation (none: cma's 4 + 3 ln d; >= 2)"},
+        metadata={
+            "help": "CMA-ES solutions per generation (none: cma's 4 + 3 ln d; >= 2)",
+            "range": Range(low=2, none="cma's default"),
+        },
     )
-    iterations: int = field(default=100, metadata={"help": "CMA-ES maximum generations"})
+    iterations: int = field(
+        default=100, metadata={"help": "CMA-ES maximum generations", "range": AT_LEAST_0}
+    )
     sigma0: float = field(
-        default=0.3, metadata={"help": "CMA-ES initial step size, a fraction of the box, (0, 1]"}
+        default=0.3,
+        metadata={
+            "help": "CMA-ES initial step size, a fraction of the box, (0, 1]",
+            "range": UNIT_OPEN_LOW,
+        },
     )
     x0: Literal["center", "random"] = field(
         default="random",
@@ -53,10 +61,7 @@ class CMAESConfig:
     )
 
     def __post_init__(self) -> None:
-        if self.population is not None:
-            check_int("population", self.population, 2)
-        check_int("iterations", self.iterations, 0)
-        check_float("sigma0", self.sigma0, 0.0, 1.0, low_open=True)
+        check_fields(self)
         if self.x0 not in X0_MODES:
             raise ValueError(f"x0 must be one of {X0_MODES}, got {self.x0!r}")
 

@@ -43,11 +43,10 @@ from cosil.design.base import (
     Objective,
     OptimiserResult,
     as_partial,
-    check_float,
-    check_int,
     evaluate,
     validate_bounds,
 )
+from cosil.ranges import AT_LEAST_0, AT_LEAST_1, check_fields
 
 BOUNDARY_MODES = ("clip", "periodic")
 
@@ -59,20 +58,38 @@ class PSOConfig:
     Each field's meaning is its ``help`` metadata; ``name`` is its short command-line name."""
 
     n_particles: int = field(
-        default=700, metadata={"help": "PSO swarm size (authors: 700)", "name": "particles"}
+        default=700,
+        metadata={
+            "help": "PSO swarm size (authors: 700)",
+            "name": "particles",
+            "range": AT_LEAST_1,
+        },
     )
     iterations: int = field(
         default=250,
-        metadata={"help": "PSO velocity/position updates after the initial evaluation (250)"},
+        metadata={
+            "help": "PSO velocity/position updates after the initial evaluation (250)",
+            "range": AT_LEAST_0,
+        },
     )
     c1: float = field(
-        default=0.5, metadata={"help": "PSO cognitive coefficient: pull to a particle's best"}
+        default=0.5,
+        metadata={
+            "help": "PSO cognitive coefficient: pull to a particle's best",
+            "range": AT_LEAST_0,
+        },
     )
-    c2: float = field(default=0.3, metadata={"help": "PSO social coefficient: pull to the best"})
-    w: float = field(default=0.9, metadata={"help": "PSO inertia weight"})
+    c2: float = field(
+        default=0.3,
+        metadata={"help": "PSO social coefficient: pull to the best", "range": AT_LEAST_0},
+    )
+    w: float = field(default=0.9, metadata={"help": "PSO inertia weight", "range": AT_LEAST_0})
     velocity_init: float = field(
         default=0.1,
-        metadata={"help": "PSO initial velocities: U(-s, s) times the box width, s = this"},
+        metadata={
+            "help": "PSO initial velocities: U(-s, s) times the box width, s = this",
+            "range": AT_LEAST_0,
+        },
     )
     boundary: Literal["clip", "periodic"] = field(
         default="periodic",
@@ -84,12 +101,7 @@ class PSOConfig:
     )
 
     def __post_init__(self) -> None:
-        check_int("n_particles", self.n_particles, 1)
-        check_int("iterations", self.iterations, 0)
-        check_float("c1", self.c1, 0.0)
-        check_float("c2", self.c2, 0.0)
-        check_float("w", self.w, 0.0)
-        check_float("velocity_init", self.velocity_init, 0.0)
+        check_fields(self)
         if self.boundary not in BOUNDARY_MODES:
             raise ValueError(f"boundary must be one of {BOUNDARY_MODES}, got {self.boundary!r}")
         if not isinstance(self.record_positions, bool):

@@ -15,10 +15,10 @@ from cosil.design.base import (
     Objective,
     OptimiserResult,
     as_partial,
-    check_int,
     evaluate,
     validate_bounds,
 )
+from cosil.ranges import AT_LEAST_1, check_fields
 
 
 @dataclass(frozen=True)
@@ -28,13 +28,19 @@ class RandomSearchConfig:
 
     n_samples: int = field(
         default=10_000,
-        metadata={"help": "designs evaluated by random search", "name": "samples"},
+        metadata={
+            "help": "designs evaluated by random search",
+            "name": "samples",
+            "range": AT_LEAST_1,
+        },
     )
-    chunk: int = field(default=1024, metadata={"help": "random-search designs per objective call"})
+    chunk: int = field(
+        default=1024,
+        metadata={"help": "random-search designs per objective call", "range": AT_LEAST_1},
+    )
 
     def __post_init__(self) -> None:
-        check_int("n_samples", self.n_samples, 1)
-        check_int("chunk", self.chunk, 1)
+        check_fields(self)
 
 
 def _random_run(

@@ -26,6 +26,7 @@ import optax
 from flax import struct
 
 from cosil.agents.networks import MLP
+from cosil.ranges import AT_LEAST_0, AT_LEAST_1, FINITE, LAYERS, POSITIVE, Range, check_fields
 
 Params = dict
 
@@ -38,25 +39,47 @@ class SailConfig:
 
     hidden_sizes: tuple[int, ...] = field(
         default=(256, 256),
-        metadata={"help": "hidden layers of the critic rho (Table 3: 256; authors: 200 200)"},
+        metadata={
+            "help": "hidden layers of the critic rho (Table 3: 256; authors: 200 200)",
+            "range": LAYERS,
+        },
     )
-    lr: float = field(default=3e-4, metadata={"help": "Adam learning rate of the critic"})
+    lr: float = field(
+        default=3e-4, metadata={"help": "Adam learning rate of the critic", "range": POSITIVE}
+    )
     betas: tuple[float, float] = field(
-        default=(0.5, 0.9), metadata={"help": "Adam betas of the critic"}
+        default=(0.5, 0.9),
+        metadata={
+            "help": "Adam betas of the critic",
+            "range": Range(
+                0, 1, high_open=True, items=True, length=2, text="two numbers in [0, 1)"
+            ),
+        },
     )
     weight_decay: float = field(
-        default=1e-5, metadata={"help": "critic L2 weight decay (torch-style coupled)"}
+        default=1e-5,
+        metadata={"help": "critic L2 weight decay (torch-style coupled)", "range": AT_LEAST_0},
     )
     batch_size: int = field(
-        default=64, metadata={"help": "agent and expert transitions per critic update (Table 3)"}
+        default=64,
+        metadata={
+            "help": "agent and expert transitions per critic update (Table 3)",
+            "range": AT_LEAST_1,
+        },
     )
-    gp_lambda: float = field(default=10.0, metadata={"help": "WGAN-GP gradient-penalty weight"})
+    gp_lambda: float = field(
+        default=10.0, metadata={"help": "WGAN-GP gradient-penalty weight", "range": AT_LEAST_0}
+    )
     reward_offset: float = field(
-        default=0.0, metadata={"help": "constant added to Eq. 10 (paper: 0; authors: 1)"}
+        default=0.0,
+        metadata={"help": "constant added to Eq. 10 (paper: 0; authors: 1)", "range": FINITE},
     )
     pretrain_updates: int = field(
         default=10_000,
-        metadata={"help": "offline critic updates after each design change (Table 3)"},
+        metadata={
+            "help": "offline critic updates after each design change (Table 3)",
+            "range": AT_LEAST_0,
+        },
     )
     use_prior: bool = field(
         default=False, metadata={"help": "train the authors' inverse-dynamics policy prior"}
@@ -65,30 +88,20 @@ class SailConfig:
         default=0,
         metadata={
             "help": "trailing observation entries that are the design xi (the prior's input)",
+            "range": AT_LEAST_0,
             "derived": True,  # from the environment
         },
     )
     prior_hidden_sizes: tuple[int, ...] = field(
         default=(256, 256),
-        metadata={"help": "hidden layers of the prior's inverse-dynamics and forward nets"},
+        metadata={
+            "help": "hidden layers of the prior's inverse-dynamics and forward nets",
+            "range": LAYERS,
+        },
     )
 
     def __post_init__(self) -> None:
-        checks = [
-            ("lr", self.lr > 0, "> 0"),
-            ("gp_lambda", self.gp_lambda >= 0, ">= 0"),
-            ("batch_size", self.batch_size > 0, "> 0"),
-            ("weight_decay", self.weight_decay >= 0, ">= 0"),
-            ("design_dim", self.design_dim >= 0, ">= 0"),
-            (
-                "betas",
-                len(self.betas) == 2 and all(0 <= b < 1 for b in self.betas),
-                "two numbers in [0, 1)",
-            ),
-        ]
-        for name, ok, allowed in checks:
-            if not ok:
-                raise ValueError(f"SailConfig.{name}={getattr(self, name)!r}; must be {allowed}")
+        check_fields(self)
         object.__setattr__(self, "hidden_sizes", tuple(self.hidden_sizes))
         object.__setattr__(self, "prior_hidden_sizes", tuple(self.prior_hidden_sizes))
         object.__setattr__(self, "betas", tuple(self.betas))

@@ -32,7 +32,7 @@ import numpy as np
 import cosil
 from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.expert import train_expert
-from cosil.coadapt.fields import leaves
+from cosil.coadapt.fields import dependent
 from cosil.coadapt.learner import learner_for, make_env
 from cosil.imitation import Demonstrations
 from cosil.runs.atomic import atomic_write_bytes, open_nofollow
@@ -41,14 +41,7 @@ from cosil.runs.atomic import atomic_write_bytes, open_nofollow
 def key_fields(kind: str) -> tuple[str, ...]:
     """The flat names of the config fields that declare (metadata ``kind``: ``"expert"`` or
     ``"bootstrap"``) that the cached part depends on; raises if a field declares nothing."""
-    names = []
-    for leaf in leaves(CoDesignConfig):
-        depends = getattr(leaf, kind)
-        if depends is None:
-            raise TypeError(f"config field {leaf.name} does not declare whether {kind} uses it")
-        if depends:
-            names.append(leaf.name)
-    return tuple(names)
+    return dependent(CoDesignConfig, kind)
 
 
 def cache_dir(config: CoDesignConfig) -> Path:
