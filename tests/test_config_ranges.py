@@ -9,13 +9,16 @@ import math
 import typing
 from dataclasses import dataclass, field
 
+import jax
+import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from cosil.cli import main
 from cosil.coadapt import fields
 from cosil.coadapt.config import CoDesignConfig, DesignConfig
 from cosil.coadapt.presets import make_config
-from cosil.design.registry import OPTIMISERS
+from cosil.design.registry import OPTIMISERS, optimiser_from_config
 from cosil.ranges import AT_LEAST_1, Range, check_fields
 
 
@@ -116,3 +119,17 @@ def test_optimiser_names_come_from_the_registry_and_name_their_groups() -> None:
     assert groups == {name: config_cls for name, (_, config_cls) in OPTIMISERS.items()}
     for name, (_, config_cls) in OPTIMISERS.items():
         assert type(make_config("walker", optimiser=name).design.chosen) is config_cls
+
+
+def neg_sphere(x):
+    return -jnp.sum(x**2, axis=1)
+
+
+@pytest.mark.parametrize("name", sorted(OPTIMISERS))
+def test_the_smoke_preset_keeps_every_registered_optimiser_small(name) -> None:
+    """A new optimiser's sizes must be shrunk by ``SIZE_PRESETS`` (cosil/coadapt/presets.py) too:
+    the smoke runs of the tests evaluate a few hundred designs a design step, not 175 000."""
+    config = make_config("walker", "coadapt", "smoke", optimiser=name).design.chosen
+    optimiser = optimiser_from_config(config)
+    result = optimiser.optimise(neg_sphere, -np.ones(4), np.ones(4), jax.random.key(0))
+    assert 0 < result.evaluations <= 256, f"smoke preset leaves {name} at {config}"
