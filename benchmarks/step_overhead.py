@@ -7,7 +7,11 @@ Both run in one process, interleaved round by round, so the machine's drift (thi
 matmul peak moves 40-140 GFLOP/s from run to run) cancels in each round's ratio. HalfCheetah
 paper sizes: 23 obs, 6 actions, 8 marker features, C holding 20 episodes of 1000 steps, P
 200k rows, D 10 episodes. Prints one JSON line last:
-``{"cosil": {"ratio": ..., "step_ms": ..., "update_ms": ...}, "coadapt": {...}, ...}``.
+``{"cosil": {"ratio": ..., "step_ms": ..., "update_ms": ...}, "coadapt": {...}, ...}`` with
+``cost_ratio`` (CoSIL step / Co-Adaptation step) beside ``flop_ratio`` (XLA's FLOPs of the two
+updates). ``--cpu-time`` with XLA single-threaded
+(``XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"``) reads
+process CPU time instead of wall time: steadier on a loaded machine.
 """
 
 from __future__ import annotations
@@ -102,6 +106,18 @@ class Case:
         return (clock() - t) / self.k
 
 
+def update_flops(case: Case) -> float:
+    """XLA's FLOP count of one fused update (the first of the case's batches)."""
+    one = jax.tree_util.tree_map(lambda x: x[:1], case.batches)
+    if case.imitate:
+        ex = jax.tree_util.tree_map(lambda x: x[:1], case.experts)
+        lowered = cosil_update_many.lower(case.agent, case.sail, one, ex, case.s.sac, case.s.sail)
+    else:
+        lowered = sac_update_many.lower(case.agent, one, case.s.sac_rl_only)
+    cost = lowered.compile().cost_analysis()
+    return float((cost[0] if isinstance(cost, list | tuple) else cost)["flops"])
+
+
 def measure(case: Case, rounds: int, n: int) -> dict:
     case.steps(3)
     case.updates()  # compile both
@@ -130,10 +146,14 @@ def main() -> None:
         clock = time.process_time
     peak_before = matmul_peak(chain=100, repeats=3)
     out = {}
+    flops = {}
     for name, imitate in (("cosil", True), ("coadapt", False)):
-        out[name] = measure(Case(imitate, args.steps), args.rounds, args.steps)
+        case = Case(imitate, args.steps)
+        out[name] = measure(case, args.rounds, args.steps)
+        flops[name] = update_flops(case)
     out["cost_ratio"] = round(out["cosil"]["step_ms"] / out["coadapt"]["step_ms"], 3)
     out["update_cost_ratio"] = round(out["cosil"]["update_ms"] / out["coadapt"]["update_ms"], 3)
+    out["flop_ratio"] = round(flops["cosil"] / flops["coadapt"], 3)
     out["clock"] = "cpu" if args.cpu_time else "wall"
     out["peak_gflops"] = [round(peak_before, 1), round(matmul_peak(chain=100, repeats=3), 1)]
     print(json.dumps(out | device_info()))

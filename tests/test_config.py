@@ -11,7 +11,7 @@ import pytest
 from cosil.agents import NormalizerConfig
 from cosil.cli.flags import config_flags, config_overrides
 from cosil.coadapt.config import CoDesignConfig
-from cosil.coadapt.fields import leaves
+from cosil.coadapt.fields import is_nested_tuple, leaves
 from cosil.coadapt.learner import learner_for
 from cosil.coadapt.presets import METHOD_PRESETS, ROBOT_PRESETS, SIZE_PRESETS, make_config
 from cosil.design import CMAESConfig, PSOConfig
@@ -104,7 +104,15 @@ def test_every_leaf_is_one_documented_flag():
     options = parser.format_help().split("config fields")[1]
     described = re.findall(r"^  (--[a-z0-9-]+)", options, re.MULTILINE)
     own = ("robot", "method", "seed", "preset")
-    named = [leaf for leaf in leaves(CoDesignConfig) if leaf.name not in own]
+    # a sequence of designs comes from a file: train's own --design-sequence FILE
+    named = [
+        leaf
+        for leaf in leaves(CoDesignConfig)
+        if leaf.name not in own and not is_nested_tuple(leaf.kind)
+    ]
+    assert [leaf.name for leaf in leaves(CoDesignConfig) if is_nested_tuple(leaf.kind)] == [
+        "design_sequence"
+    ]
     assert described == ["--" + leaf.name.replace("_", "-") for leaf in named]
     words = " ".join(options.split())
     for leaf in named:
