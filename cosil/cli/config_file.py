@@ -4,7 +4,8 @@ by hand) as the base of a run, the command line's flags on top.
 The file holds flat config names (``lr``, ``pso_particles``, as in ``config.json``); it is data,
 parsed as JSON or TOML and never executed. Fields it leaves out take the preset's value, as
 unset flags do; a flag wins over the file, field by field. A run's ``config.json`` sets every
-field, so a flag on top of one changes exactly that field.
+field, so a flag on top of one changes exactly that field. TOML has no null: a field that is to
+be ``none`` (``grad_clip_norm``) is set in JSON (``null``) or by its flag (``none``).
 """
 
 from __future__ import annotations
