@@ -27,7 +27,7 @@ from cosil.design.base import (
     evaluate,
     validate_bounds,
 )
-from cosil.ranges import AT_LEAST_0, UNIT_OPEN_LOW, Range, check_fields
+from cosil.ranges import AT_LEAST_1, UNIT_OPEN_LOW, Range, check_fields
 
 X0_MODES = ("center", "random")
 
@@ -46,7 +46,7 @@ class CMAESConfig:
         },
     )
     iterations: int = field(
-        default=100, metadata={"help": "CMA-ES maximum generations", "range": AT_LEAST_0}
+        default=100, metadata={"help": "CMA-ES maximum generations", "range": AT_LEAST_1}
     )
     sigma0: float = field(
         default=0.3,
