@@ -222,3 +222,15 @@ def test_method_presets():
         make_config("dog")
     with pytest.raises(ValueError, match="coadapt uses omega = 0"):
         make_config("walker", "coadapt", omega=0.2)
+
+
+def test_demo_update_every_0_updates_only_at_design_changes(cache):
+    """``--demo-update-every 0``: no periodic update within a design (the design change still
+    re-selects D, in ``_open_design``)."""
+    run = smoke("halfcheetah", "cosil", cache, demo_update_every=0)
+    run.progress.design_id = run.config.schedule.bootstrap_designs
+    periodic = smoke("halfcheetah", "cosil", cache, demo_update_every=1)
+    periodic.progress.design_id = run.progress.design_id
+    for episode in range(1, 5):
+        run.progress.design_episode = periodic.progress.design_episode = episode
+        assert not run._demo_update_due() and periodic._demo_update_due()

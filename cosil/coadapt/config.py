@@ -133,8 +133,8 @@ class ImitationConfig:
         bootstrap=False,
     )  # fmt: skip
     demo_update_every: int = _f(
-        20, "episodes between demonstration updates within a design",
-        expert=False, bootstrap=False, range=AT_LEAST_1,
+        20, "episodes between demonstration updates within a design (0: only at design changes)",
+        expert=False, bootstrap=False, range=AT_LEAST_0,
     )  # fmt: skip
     demo_update_fraction: float = _f(
         0.3,
