@@ -241,6 +241,12 @@ class RunDir:
         """Open an existing run: to read it, or with ``writer`` to continue it (takes the
         writer lock and checks the directory is writable)."""
         path = Path(path)
+        if writer and path.is_symlink():
+            raise RunDirError(
+                f"{path} is a symbolic link; cosil continues only a run directory itself, "
+                "never through a link (use the directory it points to)",
+                path,
+            )
         if not (path / "config.json").is_file():
             raise RunDirError(
                 f"{path} is not a cosil run directory (no config.json); start a "

@@ -6,7 +6,8 @@ import fcntl
 import os
 from pathlib import Path
 
-from cosil.runs.atomic import RunDirError
+from cosil.runs.atomic import RunDirError, open_nofollow
+from cosil.runs.files import check_dir
 
 __all__ = ["SweepLock"]
 
@@ -20,8 +21,9 @@ class SweepLock:
         self.fd: int | None = None
 
     def __enter__(self) -> SweepLock:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        check_dir(self.path.parent.parent)
+        check_dir(self.path.parent, create=True)
+        fd = open_nofollow(self.path, os.O_RDWR | os.O_CREAT)  # a planted link is refused
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:

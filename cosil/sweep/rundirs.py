@@ -3,11 +3,11 @@ repairs a killed attempt needs before its run directory can be trained or resume
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
-from cosil.runs.atomic import TMP_SUFFIX
+from cosil.runs.atomic import TMP_SUFFIX, RunDirError
+from cosil.runs.files import TABLE_LIMIT, loads_json, read_bytes, read_text
 
 __all__ = [
     "clear_unstarted",
@@ -23,14 +23,27 @@ __all__ = [
 _UNSTARTED = {"config.json", "status", ".write-test", ".lock"}
 
 
+def _refuse_link(path: Path) -> None:
+    if path.is_symlink():
+        raise RunDirError(
+            f"{path} is a symbolic link; a sweep trains and cleans only run directories of its "
+            "own (remove the link, or choose another --out)",
+            path,
+        )
+
+
 def run_dir_state(path: Path) -> str:
-    """``new`` (absent, or never started), ``completed``, ``resumable`` or ``foreign``."""
+    """``new`` (absent, or never started), ``completed``, ``resumable`` or ``foreign``.
+
+    A run directory that is a symbolic link is refused (``RunDirError``): the sweep would
+    write, and clean, wherever it points."""
+    _refuse_link(path)
     if not path.exists():
         return "new"
     files = [p for p in path.rglob("*") if p.is_file()]
     if not (path / "config.json").is_file():
         return "foreign" if files else "new"
-    status = (path / "status").read_text().split("\n", 1)[0] if (path / "status").is_file() else ""
+    status = run_status(path) or ""
     if status == "completed":
         return "completed"
     if not (path / "meta.json").is_file() and all(
@@ -43,7 +56,7 @@ def run_dir_state(path: Path) -> str:
 def run_status(run_dir: Path) -> str | None:
     """The first line of the run's ``status`` file; None if it has none."""
     try:
-        return (run_dir / "status").read_text(encoding="utf-8").split("\n", 1)[0].strip()
+        return read_text(run_dir / "status").split("\n", 1)[0].strip()
     except FileNotFoundError:
         return None
 
@@ -54,15 +67,15 @@ def read_designs(run_dir: Path) -> list[dict[str, Any]]:
     if not path.is_file():
         return []
     out = []
-    for line in path.read_text(encoding="utf-8").split("\n")[:-1]:
+    for n, line in enumerate(read_text(path, TABLE_LIMIT).split("\n")[:-1], 1):
         if line.strip():
-            out.append(json.loads(line))
+            out.append(loads_json(line, f"{path} line {n}"))
     return out
 
 
 def episodes_done(run_dir: Path) -> int:
     try:
-        return max(0, (run_dir / "metrics.csv").read_bytes().count(b"\n") - 1)
+        return max(0, read_bytes(run_dir / "metrics.csv", TABLE_LIMIT).count(b"\n") - 1)
     except FileNotFoundError:
         return 0
 
@@ -77,7 +90,10 @@ def last_write(path: Path) -> float | None:
 
 def clear_unstarted(path: Path) -> None:
     """Remove what a run killed inside ``RunDir.create`` left (no episode was run)."""
+    _refuse_link(path)
     for p in sorted(path.rglob("*"), reverse=True):
+        if p.is_symlink():
+            raise RunDirError(f"{path}: unexpected link {p} in an unstarted run directory", p)
         if p.is_dir():
             p.rmdir()  # fails if anything unexpected is inside: never delete real results
         elif p.parent == path and (p.name in _UNSTARTED or p.name.endswith(TMP_SUFFIX)):

@@ -29,6 +29,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from cosil.runs.atomic import open_nofollow
+from cosil.runs.files import check_dir
 from cosil.sweep.jobs import STOP_GRACE_S, Job, Outcome
 
 __all__ = ["Running", "acquire_cores", "child_env", "execute_job", "gpu_share", "spawn"]
@@ -145,12 +147,19 @@ class Running:
                 self.proc.send_signal(signal.SIGTERM)
 
 
+def _open_log(path: Path) -> Any:
+    """The job's log file, opened for appending; a link planted under its name (or under
+    ``.sweep`` or ``.sweep/logs``) is refused, never written through."""
+    check_dir(path.parent.parent, create=True)
+    check_dir(path.parent, create=True)
+    return os.fdopen(open_nofollow(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT), "ab")
+
+
 def spawn(job: Job, workers: int | None = None) -> Running:
     """Launch the job's process (see the module docstring); returns at once. ``workers``: see
     :func:`child_env`."""
+    log = _open_log(Path(job.log_path))
     cores, fds = acquire_cores(job.cpus)
-    Path(job.log_path).parent.mkdir(parents=True, exist_ok=True)
-    log = open(job.log_path, "ab")  # noqa: SIM115 - closed by Running.outcome
     try:
         head = f"# {time.strftime('%Y-%m-%d %H:%M:%S')} {job.kind} {job.name} attempt {job.attempt}"
         head += f" on {socket.gethostname()} cores {cores or 'unpinned'}\n"

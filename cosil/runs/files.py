@@ -1,0 +1,131 @@
+"""Reading a run's small files and holding its directories, never through links.
+
+A copied run directory may hold anything under a file's name: a FIFO (``open`` would wait for a
+writer forever), a character device (``/dev/zero``: read until memory runs out), a symbolic
+link to a file elsewhere, a file of gigabytes. :func:`read_bytes` opens without blocking and
+without following a link, accepts regular files only and reads at most a size cap; every small
+file cosil reads (``config.json``, ``status``, ``meta.json``, ``designs.jsonl``, ``metrics.csv``,
+``diagnostics.csv``, ``expert.json``, ``sweep.json`` ...) goes through it. Failures are an
+:class:`UnreadableFile` (a ``ValueError`` and a ``RunDirError``) naming the file; an absent file
+stays ``FileNotFoundError``.
+
+Directories cosil writes into are opened with :func:`open_dir` (``O_DIRECTORY | O_NOFOLLOW``):
+one swapped for a link is refused, and the descriptor pins the directory it checked.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import stat
+from pathlib import Path
+from typing import Any
+
+from cosil.runs.atomic import RunDirError, describe_os_error
+
+__all__ = [
+    "JSON_LIMIT",
+    "TABLE_LIMIT",
+    "UnreadableFile",
+    "check_dir",
+    "loads_json",
+    "open_dir",
+    "read_bytes",
+    "read_json",
+    "read_text",
+]
+
+#: Size caps: a config, status or meta file is a few KiB; a paper run's tables a few MiB.
+JSON_LIMIT = 16 << 20
+TABLE_LIMIT = 1 << 30
+
+
+class UnreadableFile(RunDirError, ValueError):
+    """A run file that is not a readable regular file of sensible size, or not valid JSON."""
+
+
+def read_bytes(path: str | os.PathLike[str], limit: int = JSON_LIMIT) -> bytes:
+    """The bytes of the regular file ``path`` (at most ``limit``), opened without following a
+    link and without blocking; ``FileNotFoundError`` if absent, else :class:`UnreadableFile`."""
+    path = Path(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
+    except FileNotFoundError:
+        raise
+    except OSError as exc:
+        why = "a symbolic link" if exc.errno == errno.ELOOP else describe_os_error(exc)
+        raise UnreadableFile(f"cannot read {path}: {why}", path, exc.errno) from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise UnreadableFile(f"cannot read {path}: not a regular file", path)
+        if info.st_size > limit:
+            raise UnreadableFile(
+                f"cannot read {path}: {info.st_size} bytes, more than the {limit} allowed", path
+            )
+        os.set_blocking(fd, True)
+        data = os.pread(fd, limit + 1, 0)
+    except OSError as exc:
+        raise UnreadableFile(f"cannot read {path}: {describe_os_error(exc)}", path) from None
+    finally:
+        os.close(fd)
+    if len(data) > limit:  # grew while being read
+        raise UnreadableFile(f"cannot read {path}: more than the {limit} bytes allowed", path)
+    return data
+
+
+def read_text(path: str | os.PathLike[str], limit: int = JSON_LIMIT) -> str:
+    """:func:`read_bytes` decoded as UTF-8."""
+    try:
+        return read_bytes(path, limit).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise UnreadableFile(f"cannot read {path}: not UTF-8 text ({exc})", path) from None
+
+
+def loads_json(text: str | bytes, where: str) -> Any:
+    """``json.loads`` whose failures (nesting too deep for Python's parser included) are one
+    :class:`UnreadableFile` naming ``where``."""
+    try:
+        return json.loads(text)
+    except (ValueError, RecursionError) as exc:
+        detail = "nested too deeply" if isinstance(exc, RecursionError) else str(exc)[:200]
+        raise UnreadableFile(f"{where}: not valid JSON ({detail})") from None
+
+
+def read_json(path: str | os.PathLike[str], limit: int = JSON_LIMIT) -> Any:
+    """The JSON value in ``path`` (see :func:`read_bytes` and :func:`loads_json`)."""
+    return loads_json(read_text(path, limit), str(path))
+
+
+def _link_error(path: Path) -> RunDirError:
+    return RunDirError(
+        f"{path} is a symbolic link or not a directory; cosil never writes through links "
+        "(remove it, or copy the run without links)",
+        path,
+    )
+
+
+def open_dir(path: str | os.PathLike[str], *, create: bool = False) -> int:
+    """A descriptor of the directory ``path`` itself (created first with ``create``), refusing a
+    link or anything but a directory under that name."""
+    path = Path(path)
+    if create:
+        try:
+            os.mkdir(path)
+        except FileExistsError:
+            pass
+        except OSError as exc:
+            raise RunDirError(f"cannot create {path}: {describe_os_error(exc)}", path) from None
+    try:
+        return os.open(path, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | os.O_CLOEXEC)
+    except OSError as exc:
+        if exc.errno in (errno.ELOOP, errno.ENOTDIR):
+            raise _link_error(path) from None
+        raise RunDirError(f"cannot open {path}: {describe_os_error(exc)}", path) from None
+
+
+def check_dir(path: str | os.PathLike[str], *, create: bool = False) -> Path:
+    """``path`` if it is a directory and not a link (see :func:`open_dir`)."""
+    os.close(open_dir(path, create=create))
+    return Path(path)
