@@ -13,8 +13,8 @@ from __future__ import annotations
 import csv
 import dataclasses
 import datetime as _dt
-import json
 import math
+import os
 import re
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
@@ -25,6 +25,8 @@ from numpy.typing import NDArray
 
 from cosil.analysis.runfiles import read_diagnostics, read_expert, whole_lines
 from cosil.coadapt.score import design_score
+from cosil.runs.atomic import describe_os_error
+from cosil.runs.files import loads_json, read_json, read_text
 from cosil.runs.metrics import EPISODE_FIELDS
 
 __all__ = [
@@ -116,7 +118,9 @@ class RunData:
 
 
 def is_run_dir(path: Path) -> bool:
-    return (path / "config.json").is_file() or (path / "metrics.csv").is_file()
+    # lexists: a FIFO or link under a run file's name makes a run directory that is then
+    # refused, with its name, rather than one silently skipped
+    return os.path.lexists(path / "config.json") or os.path.lexists(path / "metrics.csv")
 
 
 def discover_runs(paths: Iterable[str | Path]) -> list[Path]:
@@ -152,9 +156,9 @@ def _search(path: Path, depth: int) -> list[Path]:
 
 def _read_json(path: Path) -> dict[str, Any]:
     try:
-        value = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"cannot read {path}: {exc}") from exc
+        value = read_json(path)
+    except OSError as exc:
+        raise ValueError(f"cannot read {path}: {describe_os_error(exc)}") from None
     if not isinstance(value, dict):
         raise ValueError(f"{path} holds a {type(value).__name__}; expected a JSON object")
     return value
@@ -173,7 +177,7 @@ _NEEDED = EPISODE_FIELDS
 
 def _read_metrics(path: Path) -> dict[str, NDArray]:
     columns: dict[str, list[str]] = {k: [] for k in _NEEDED}
-    if path.is_file():
+    if os.path.lexists(path):
         reader = csv.DictReader(whole_lines(path))
         missing = [k for k in _NEEDED if k not in (reader.fieldnames or [])]
         if missing:
@@ -203,22 +207,19 @@ def _read_metrics(path: Path) -> dict[str, NDArray]:
 
 def _read_status(path: Path) -> str | None:
     try:
-        return (path / "status").read_text(encoding="utf-8").split("\n", 1)[0].strip() or None
+        return read_text(path / "status").split("\n", 1)[0].strip() or None
     except FileNotFoundError:
         return None
 
 
 def _read_design_lines(path: Path) -> list[dict[str, Any]]:
     """The records of ``designs.jsonl`` (none if it is missing), in file order."""
-    if not path.is_file():
+    if not os.path.lexists(path):
         return []
     records = []
     for n, line in enumerate(whole_lines(path), 1):
         if line.strip():
-            try:
-                record = json.loads(line)
-            except json.JSONDecodeError as exc:
-                raise ValueError(f"{path} line {n}: not JSON ({exc})") from exc
+            record = loads_json(line, f"{path} line {n}")
             _check_design_record(record, path, n)
             records.append(record)
     return records

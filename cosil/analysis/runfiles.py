@@ -11,8 +11,8 @@ note). A torn last line of a live run is left out, as for ``metrics.csv``.
 from __future__ import annotations
 
 import csv
-import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cosil.coadapt.diagnostics import DIAGNOSTIC_FIELDS
+from cosil.runs.files import TABLE_LIMIT, UnreadableFile, read_json, read_text
 
 __all__ = [
     "DIAGNOSTIC_COLUMNS",
@@ -36,7 +37,7 @@ DIAGNOSTIC_COLUMNS = DIAGNOSTIC_FIELDS
 def whole_lines(path: Path) -> list[str]:
     """The file's complete lines: a last line without newline is being written (the run is
     live) or was torn by a crash, and is left out."""
-    text = path.read_text(encoding="utf-8")
+    text = read_text(path, TABLE_LIMIT)  # a FIFO or device is an error, never a hang
     return text.split("\n")[:-1]  # the piece after the last newline is empty or torn
 
 
@@ -53,13 +54,13 @@ def _cell(value: str | None, bad: list[str]) -> float:
 def read_diagnostics(path: Path, notes: list[str]) -> dict[str, NDArray[np.float64]] | None:
     """``diagnostics.csv``'s columns as float arrays (NaN = not available), rows sorted by
     episode, or ``None`` when the file is absent or has no header; ``notes`` gets what was off."""
-    if not path.is_file():
+    if not os.path.lexists(path):
         return None
     try:
         reader = csv.DictReader(whole_lines(path))
         fields = [f for f in (reader.fieldnames or []) if f]
         rows = list(reader)
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+    except (OSError, UnreadableFile, csv.Error) as exc:
         notes.append(f"diagnostics.csv unreadable ({exc}); left out")
         return None
     if not fields:
@@ -81,11 +82,11 @@ def read_diagnostics(path: Path, notes: list[str]) -> dict[str, NDArray[np.float
 
 def read_expert(path: Path, notes: list[str]) -> dict[str, Any] | None:
     """``expert.json`` (``design``, ``training_returns``, ``demo_returns``), or ``None``."""
-    if not path.is_file():
+    if not os.path.lexists(path):
         return None
     try:
-        value = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        value = read_json(path)
+    except (OSError, UnreadableFile) as exc:
         notes.append(f"expert.json unreadable ({exc}); left out")
         return None
     if not isinstance(value, dict):

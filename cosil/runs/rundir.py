@@ -31,7 +31,6 @@ import datetime as _dt
 import errno
 import fcntl
 import importlib.metadata
-import json
 import os
 import platform
 import shutil
@@ -51,6 +50,7 @@ from cosil.runs.atomic import (
     describe_os_error,
     open_nofollow,
 )
+from cosil.runs.files import UnreadableFile, read_json, read_text
 
 __all__ = ["RUN_STATUSES", "RunDir", "collect_meta"]
 
@@ -336,11 +336,17 @@ class RunDir:
     # -- small state files ----------------------------------------------------------------
     @property
     def config(self) -> dict[str, Any]:
-        return json.loads(self.config_path.read_text(encoding="utf-8"))
+        return read_json(self.config_path)
 
     @property
     def meta(self) -> dict[str, Any]:
-        return json.loads(self.meta_path.read_text(encoding="utf-8"))
+        meta = read_json(self.meta_path)
+        if not isinstance(meta, dict):
+            raise UnreadableFile(
+                f"{self.meta_path} holds a {type(meta).__name__}; expected an object",
+                self.meta_path,
+            )
+        return meta
 
     def set_status(self, status: str, detail: str = "") -> None:
         """Atomically write the status marker (``running``, ``completed`` or ``failed``)."""
@@ -353,6 +359,6 @@ class RunDir:
     def status(self) -> str | None:
         """The status word, or None when the marker is missing."""
         try:
-            return self.status_path.read_text(encoding="utf-8").split("\n", 1)[0].strip()
+            return read_text(self.status_path).split("\n", 1)[0].strip()
         except FileNotFoundError:
             return None

@@ -25,6 +25,7 @@ from cosil.runs.atomic import RunDirError, atomic_write_json
 from cosil.runs.cache import cached_expert
 from cosil.runs.checkpoint import CheckpointError, CheckpointManager
 from cosil.runs.chunks import ChunkedArrayStore
+from cosil.runs.files import TABLE_LIMIT, loads_json, read_text
 from cosil.runs.metrics import DesignLog, EpisodeLog, TBWriter
 from cosil.runs.policy_io import save_policy
 from cosil.runs.progress import RunProgress
@@ -218,16 +219,14 @@ class Session:
         for chunk in manifest["chunks"]:
             _copy_plain(path / "buffers" / "P" / chunk["file"], own / chunk["file"])
         self.p_store = ChunkedArrayStore(own, manifest)
-        with open(path / "metrics.csv", newline="") as f:
-            for row in list(csv.DictReader(f))[: meta["metrics_rows"]]:
-                self.episodes.append(row)
+        for row in _table(path / "metrics.csv")[: meta["metrics_rows"]]:
+            self.episodes.append(row)
         if (path / "diagnostics.csv").is_file():
-            with open(path / "diagnostics.csv", newline="") as f:
-                for row in list(csv.DictReader(f))[: meta.get("diagnostics_rows", 0)]:
-                    self.diagnostics.append({k: row.get(k) or None for k in DIAGNOSTIC_FIELDS})
-        lines = (path / "designs.jsonl").read_text().splitlines()[: meta["design_rows"]]
-        for line in lines:
-            record = json.loads(line)
+            for row in _table(path / "diagnostics.csv")[: meta.get("diagnostics_rows", 0)]:
+                self.diagnostics.append({k: row.get(k) or None for k in DIAGNOSTIC_FIELDS})
+        lines = read_text(path / "designs.jsonl", TABLE_LIMIT).splitlines()[: meta["design_rows"]]
+        for n, line in enumerate(lines, 1):
+            record = loads_json(line, f"{path / 'designs.jsonl'} line {n}")
             fields = ("design_id", "design", "score", "episodes", "optimiser")
             values = [record.pop(k) for k in fields]
             self.design_log.append(*values, **record)
@@ -269,6 +268,10 @@ class Session:
             self.run_dir.set_status("running", "stopped; continue with cosil resume")
         close_run_logger(self.logger)
         return designs
+
+
+def _table(path: Path) -> list[dict[str, str]]:
+    return list(csv.DictReader(read_text(path, TABLE_LIMIT).splitlines()))
 
 
 def _copy_plain(src: Path, dst: Path) -> None:

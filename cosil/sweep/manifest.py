@@ -4,17 +4,44 @@ of every job (run or shared preparation) with its outcome."""
 from __future__ import annotations
 
 import datetime as _dt
-import json
+import os
 from pathlib import Path
 from typing import Any
 
 from cosil.runs.atomic import atomic_write_json
+from cosil.runs.files import read_json
 from cosil.sweep.jobs import Outcome
 from cosil.sweep.rundirs import last_write, run_status
 
 __all__ = ["MANIFEST", "Manifest", "now"]
 
 MANIFEST = "sweep.json"
+
+
+def _checked(data: Any, path: Path) -> dict[str, Any]:
+    """``data`` if it has the manifest's shape (what this module writes), else a ValueError
+    naming the file and what is off."""
+    shape = {"invocations": list, "runs": dict, "prepare": dict}
+    if not isinstance(data, dict):
+        raise ValueError(
+            f"{path} holds a {type(data).__name__}; expected the sweep's manifest (a JSON "
+            "object); move it away to start the sweep's record afresh"
+        )
+    for key, kind in shape.items():
+        if not isinstance(data.get(key), kind):
+            raise ValueError(
+                f"{path}: {key!r} = {str(data.get(key))[:60]}; expected a JSON "
+                f"{'array' if kind is list else 'object'} (is this a cosil sweep manifest?)"
+            )
+    for table in ("runs", "prepare"):
+        for name, entry in data[table].items():
+            if (
+                not isinstance(entry, dict)
+                or not isinstance(entry.get("attempts"), list)
+                or any(not isinstance(a, dict) for a in entry["attempts"])
+            ):
+                raise ValueError(f"{path}: {table}[{name!r}] has no list of attempt objects")
+    return data
 
 
 def now() -> str:
@@ -27,10 +54,9 @@ class Manifest:
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        if path.is_file():
-            self.data = json.loads(path.read_text(encoding="utf-8"))
-        else:
-            self.data = {"version": 1, "invocations": [], "runs": {}, "prepare": {}}
+        self.data: dict[str, Any] = {"version": 1, "invocations": [], "runs": {}, "prepare": {}}
+        if os.path.lexists(path):
+            self.data = _checked(read_json(path), path)
 
     def save(self) -> None:
         atomic_write_json(self.path, self.data)

@@ -13,6 +13,7 @@ from typing import Any
 
 from cosil.coadapt.config import METHODS, CoDesignConfig
 from cosil.coadapt.presets import ROBOT_PRESETS, SIZE_PRESETS, make_config
+from cosil.runs.files import read_json
 from cosil.sweep.engines import ENGINES
 from cosil.sweep.rundirs import run_dir_state
 
@@ -225,7 +226,9 @@ def _check_existing(run: SweepRun) -> None:
     config_path = run.path / "config.json"
     if state == "new" or not config_path.is_file():
         return
-    stored = json.loads(config_path.read_text(encoding="utf-8"))
+    stored = read_json(config_path)
+    if not isinstance(stored, dict):
+        raise ValueError(f"run {run.name}: {config_path} holds no JSON object; move it away")
     wanted = jsonable(run.config.to_dict())
     differ = sorted(
         k for k in set(stored) | set(wanted) if k != "cache_dir" and stored.get(k) != wanted.get(k)

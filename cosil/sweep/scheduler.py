@@ -5,7 +5,6 @@ signal stops everything gracefully, and the manifest is rewritten after every ev
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import sys
 import time
@@ -14,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from cosil.coadapt.config import CoDesignConfig
+from cosil.runs.files import read_json
 from cosil.sweep.engines import make_engine
 from cosil.sweep.jobs import STOP_GRACE_S, Job, Outcome
 from cosil.sweep.lock import SweepLock
@@ -241,7 +241,7 @@ class _Sweep:
     def _prepared(self, job: Job, outcome: Outcome) -> None:
         group = job.name
         if outcome.ok:
-            result = json.loads(Path(job.result_path).read_text(encoding="utf-8"))
+            result = read_json(job.result_path)
             digests = [config_digest(c) for c in self.preps[group]]
             self.manifest.entry(
                 "prepare", group, done={"digests": digests, "paths": result["paths"]}
