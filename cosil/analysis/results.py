@@ -232,11 +232,36 @@ def _check_design_record(record: Any, path: Path, n: int) -> None:
     did, design = record.get("design_id"), record.get("design")
     if not isinstance(did, int) or isinstance(did, bool) or did < 0:
         raise ValueError(f"{path} line {n}: design_id = {did!r}; allowed: an integer >= 0")
-    numbers = isinstance(design, list) and all(
-        isinstance(x, int | float) and not isinstance(x, bool) for x in design
-    )
-    if not numbers or not design:
-        raise ValueError(f"{path} line {n}: design = {design!r}; allowed: a list of numbers")
+    if not isinstance(design, list) or not design or not all(map(_finite, design)):
+        shown = str(design)[:80]
+        raise ValueError(f"{path} line {n}: design = {shown}; allowed: a list of finite numbers")
+    score, episodes = record.get("score"), record.get("episodes")
+    if score is not None and not _finite(score):
+        raise ValueError(
+            f"{path} line {n}: score = {score!r:.80}; allowed: a finite number or null"
+        )
+    if episodes is not None and (not _int(episodes) or episodes < 0):
+        raise ValueError(
+            f"{path} line {n}: episodes = {episodes!r:.80}; allowed: an integer >= 0 or null"
+        )
+
+
+def _int(x: Any) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _finite(x: Any) -> bool:
+    """A JSON number a float holds (a 400-digit integer is none)."""
+    return (_int(x) and abs(x) < 1e300) or (isinstance(x, float) and math.isfinite(x))
+
+
+def _top_fraction(config: dict[str, Any], path: Path) -> float:
+    top = config.get("score_top_fraction", 0.2)
+    if not _finite(top) or not 0 < top <= 1:
+        raise ValueError(
+            f"{path}: score_top_fraction = {str(top)[:80]}; allowed: a number in (0, 1]"
+        )
+    return float(top)
 
 
 def _join_design(
@@ -297,7 +322,7 @@ def load_run(path: str | Path) -> RunData:
                 f"{path / 'config.json'}: field {key!r} = {config.get(key)!r}; expected a string"
             )
     cols = _read_metrics(path / "metrics.csv")
-    top = float(config.get("score_top_fraction", 0.2))
+    top = _top_fraction(config, path / "config.json")
     notes: list[str] = []
     designs: list[DesignRecord] = []
     records = _read_design_lines(path / "designs.jsonl")

@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from cosil.agents import SACConfig, act
+from cosil.agents.networks import GaussianPolicy
 from cosil.runs.checkpoint import load_tree, save_tree
 
 
@@ -48,9 +49,10 @@ def load_policy(run_dir: str | Path, design_id: int) -> Callable[[np.ndarray], n
     tree = load_tree(path)
     if not isinstance(tree, dict) or not {"policy", "hidden", "act_dim"} <= set(tree):
         raise ValueError(f"{path} is not a cosil policy file (needs policy, hidden, act_dim)")
+    hidden, act_dim = _sizes(tree, path)
+    _check_params(tree["policy"], hidden, act_dim, path)
     params = jax.tree_util.tree_map(jnp.asarray, tree["policy"])
-    config = SACConfig(hidden_sizes=tuple(int(h) for h in tree["hidden"]))
-    act_dim = int(tree["act_dim"])
+    config = SACConfig(hidden_sizes=hidden)
     key = jnp.zeros(2, jnp.uint32)
 
     def policy(obs: np.ndarray) -> np.ndarray:
@@ -59,6 +61,52 @@ def load_policy(run_dir: str | Path, design_id: int) -> Callable[[np.ndarray], n
         return np.asarray(action, np.float64)
 
     return policy
+
+
+_MAX_WIDTH = 1 << 16  # far above any network cosil trains; bounds what a file makes us build
+
+
+def _sizes(tree: dict, path: Path) -> tuple[tuple[int, ...], int]:
+    hidden, act_dim = tree["hidden"], tree["act_dim"]
+
+    def size(v: object) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= _MAX_WIDTH
+
+    if not isinstance(hidden, list) or not 1 <= len(hidden) <= 16 or not all(map(size, hidden)):
+        raise ValueError(f"{path}: hidden = {hidden!r:.80}; allowed: 1 to 16 layer widths >= 1")
+    if not size(act_dim):
+        raise ValueError(f"{path}: act_dim = {act_dim!r:.80}; allowed: an integer >= 1")
+    return tuple(hidden), act_dim
+
+
+def _leaves(params: object) -> list[tuple[str, tuple, str]]:
+    flat = jax.tree_util.tree_flatten_with_path(params)[0]
+    return [
+        (
+            jax.tree_util.keystr(k),
+            np.shape(v),
+            str(getattr(v, "dtype", None) or np.asarray(v).dtype),
+        )
+        for k, v in flat
+    ]
+
+
+def _check_params(params: object, hidden: tuple[int, ...], act_dim: int, path: Path) -> None:
+    """``params`` must be the policy network's: the same layers, shapes and dtypes as a
+    freshly built one (the observation width read from the first layer)."""
+    have = _leaves(params)
+    first = [shape for _, shape, _ in have if len(shape) == 2]
+    obs_dim = first[0][0] if first else 1
+    net = GaussianPolicy(hidden, act_dim)
+    shapes = jax.eval_shape(net.init, jax.random.key(0), jax.ShapeDtypeStruct((obs_dim,), "f4"))
+    want = _leaves(shapes)
+    if have != want:
+        raise ValueError(
+            f"{path}: its policy parameters are not those of a policy network with hidden "
+            f"sizes {list(hidden)} and {act_dim} actions (has {len(have)} arrays, needs "
+            f"{len(want)}; first difference: "
+            f"{next((h for h, w in zip(have, want, strict=False) if h != w), '(count)')})"
+        )
 
 
 def policy_design(run_dir: str | Path, design_id: int) -> np.ndarray:
