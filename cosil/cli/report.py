@@ -76,14 +76,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--no-video", action="store_true", help="no best-design videos")
     p.add_argument(
         "--strip-designs",
-        type=int,
+        type=_at_least(1),
         default=10,
         help="designs per strip, evenly picked (default 10, as the paper)",
     )
     p.add_argument("--tile", type=frame_size, default=(640, 360), help="strip tile size WxH")
     p.add_argument(
         "--video-steps",
-        type=int,
+        type=_at_least(1),
         default=None,
         help="env steps per video (default: 10 s of simulated time)",
     )

@@ -8,11 +8,15 @@ import re
 from collections.abc import Sequence
 from pathlib import Path
 
+from cosil.runs.files import check_names
+
 
 def frame_size(text: str) -> tuple[int, int]:
-    m = re.fullmatch(r"(\d+)x(\d+)", text)
-    if not m or int(m[1]) < 16 or int(m[2]) < 16:
-        raise argparse.ArgumentTypeError(f"size = {text!r}; allowed: WIDTHxHEIGHT, each >= 16")
+    m = re.fullmatch(r"(\d{1,5})x(\d{1,5})", text)
+    if not m or not all(16 <= int(v) <= 8192 for v in m.groups()):
+        raise argparse.ArgumentTypeError(
+            f"size = {text[:40]!r}; allowed: WIDTHxHEIGHT, each from 16 to 8192"
+        )
     return int(m[1]), int(m[2])
 
 
@@ -30,6 +34,7 @@ def pixels(text: str) -> int:
 def check_out_dir(out: str | os.PathLike[str], flag: str) -> None:
     """``out`` is (or can be created as) a writable directory: else a ValueError naming it."""
     path = Path(out)
+    check_names(path, flag)
     if path.exists() and not path.is_dir():
         raise ValueError(f"{flag} {path} exists and is not a directory; choose a directory")
     parent = next((p for p in (path, *path.parents) if p.exists()), Path("."))
@@ -40,6 +45,7 @@ def check_out_dir(out: str | os.PathLike[str], flag: str) -> None:
 def check_out_file(out: str | os.PathLike[str], flag: str, suffixes: Sequence[str]) -> None:
     """``out`` names a file with one of ``suffixes`` in an existing, writable directory."""
     path = Path(out)
+    check_names(path, flag)
     if path.suffix.lower() not in suffixes:
         raise ValueError(f"{flag} {path}: allowed file types {list(suffixes)}")
     if path.is_dir():

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from cosil.cli.flags import config_flags, config_overrides
+from cosil.cli.sizes import check_out_dir
 from cosil.coadapt.config import METHODS
 from cosil.coadapt.presets import ROBOT_PRESETS, SIZE_PRESETS
 from cosil.sweep import ENGINES, SweepSpec, run_sweep
@@ -123,6 +124,7 @@ def spec_from_args(args: argparse.Namespace) -> SweepSpec:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_out_dir(args.out, "--out")
     result = run_sweep(spec_from_args(args), dry_run=args.dry_run)
     if args.dry_run or result.ok:
         return 0

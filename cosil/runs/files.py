@@ -29,6 +29,7 @@ __all__ = [
     "TABLE_LIMIT",
     "UnreadableFile",
     "check_dir",
+    "check_names",
     "loads_json",
     "open_dir",
     "read_bytes",
@@ -96,6 +97,23 @@ def loads_json(text: str | bytes, where: str) -> Any:
 def read_json(path: str | os.PathLike[str], limit: int = JSON_LIMIT) -> Any:
     """The JSON value in ``path`` (see :func:`read_bytes` and :func:`loads_json`)."""
     return loads_json(read_text(path, limit), str(path))
+
+
+def check_names(path: str | os.PathLike[str], flag: str) -> None:
+    """A ``ValueError`` if a part of ``path`` is longer than its file system allows: checked
+    before anything is created, so a refused path leaves no directories behind."""
+    path = Path(path)
+    base = next((p for p in path.parents if p.is_dir()), Path("."))
+    try:
+        limit = os.pathconf(base, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    for part in path.parts:
+        if len(os.fsencode(part)) > limit:
+            raise ValueError(
+                f"{flag} {str(path)[:60]}...: the name {part[:20]}... has "
+                f"{len(os.fsencode(part))} bytes; allowed: at most {limit} per name here"
+            )
 
 
 def _link_error(path: Path) -> RunDirError:

@@ -50,7 +50,7 @@ from cosil.runs.atomic import (
     describe_os_error,
     open_nofollow,
 )
-from cosil.runs.files import UnreadableFile, read_json, read_text
+from cosil.runs.files import UnreadableFile, check_names, read_json, read_text
 
 __all__ = ["RUN_STATUSES", "RunDir", "collect_meta"]
 
@@ -205,6 +205,7 @@ class RunDir:
             raise ValueError(
                 f"config is a {type(config).__name__}; allowed: a mapping or a dataclass instance"
             )
+        check_names(path, "--out")
         if path.is_symlink() or (path.exists() and not path.is_dir()):
             raise RunDirError(
                 f"--out {path} exists and is not a directory; choose a new output directory",

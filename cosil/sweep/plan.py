@@ -34,22 +34,30 @@ def available_cores() -> int:
     return len(os.sched_getaffinity(0))
 
 
+#: More seeds than any study runs; a typo like 0-100000000000 is refused at once.
+MAX_SEEDS = 10_000
+
+
 def parse_seeds(tokens: Sequence[str | int]) -> list[int]:
     """``["0-3"]`` -> [0, 1, 2, 3]; ``["0", "2", "5-6"]`` or ``["0,2"]`` also work."""
-    seeds: list[int] = []
+    seeds: dict[int, None] = {}  # ordered, and a membership test in constant time
     for token in tokens:
         for part in str(token).split(","):
             part = part.strip()
             if not part:
                 continue
-            for s in _seed_range(part):
-                if s < 0:
-                    raise ValueError(f"seeds: {s} is not allowed; seeds are integers >= 0")
-                if s not in seeds:
-                    seeds.append(s)
+            numbers = _seed_range(part)
+            if numbers.start < 0:
+                raise ValueError(f"seeds: {numbers.start} is not allowed; seeds are integers >= 0")
+            count = numbers.stop - numbers.start  # len() overflows past sys.maxsize
+            if len(seeds) + count > MAX_SEEDS:
+                raise ValueError(
+                    f"seeds: {part!r} is not allowed; a sweep takes at most {MAX_SEEDS} seeds"
+                )
+            seeds.update(dict.fromkeys(numbers))
     if not seeds:
         raise ValueError("seeds: none given; e.g. --seeds 0-3 or --seeds 0 1 2")
-    return seeds
+    return list(seeds)
 
 
 def _seed_range(part: str) -> range:
