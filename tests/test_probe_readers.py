@@ -44,7 +44,8 @@ def error_of(capsys, argv: list[str]) -> str:
         code = cli_main(argv)
     err = capsys.readouterr().err
     assert code in (1, 2), err
-    assert "Traceback" not in err and err.startswith("cosil: error:"), err
+    assert "Traceback" not in err, err
+    assert err.splitlines()[-1].startswith("cosil: error:"), err  # after the run log's lines
     return err
 
 
