@@ -48,3 +48,13 @@ def test_rows_no_checkpoint_covers_are_a_refusal_not_a_silent_restart(run, capsy
     assert "metrics.csv has 9 episode rows but no checkpoint covers them" in err
     assert "--restart" in err
     assert (run / "metrics.csv").read_bytes() == before
+
+
+def test_a_garbage_row_in_the_middle_of_metrics_is_refused_naming_its_line(run, capsys) -> None:
+    lines = (run / "metrics.csv").read_text().splitlines(keepends=True)
+    lines.insert(4, "garbage,row\n")
+    (run / "metrics.csv").write_text("".join(lines))
+    before = (run / "metrics.csv").read_bytes()
+    err = error_of(capsys, ["resume", str(run)])
+    assert "metrics.csv line 5 is not an episode row" in err
+    assert (run / "metrics.csv").read_bytes() == before

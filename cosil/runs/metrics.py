@@ -186,9 +186,35 @@ class EpisodeLog(_LineLog):
         csv.writer(buf, lineterminator="\n").writerow([_cell(values[f]) for f in self.fields])
         self._append_line(buf.getvalue())
 
+    def check_rows(self, n_rows: int) -> None:
+        """Refuse (``RunDirError`` naming the file and line) if one of the first ``n_rows``
+        records is not a row this log wrote: every field, each a number or empty, and the
+        ``episode`` column counting up from the first row's."""
+        episode = self.fields.index("episode") if "episode" in self.fields else None
+        first = None
+        for i, cells in enumerate(csv.reader(self._lines()[:n_rows])):
+            ok = len(cells) == len(self.fields) and all(map(_number_or_empty, cells))
+            if ok and episode is not None:
+                first = int(float(cells[episode])) if first is None else first
+                ok = float(cells[episode]) == first + i
+            if not ok:
+                raise RunDirError(
+                    f"{self.path} line {len(self._header) + i + 1} is not an episode row "
+                    f"({','.join(cells)[:80]!r}); the file was edited or damaged: restore it, or "
+                    "start the run over with --restart",
+                    self.path,
+                )
+
     def rows(self) -> list[dict[str, str]]:
         """All rows as dicts of strings (as csv.DictReader gives them)."""
         return list(csv.DictReader(self._lines(), fieldnames=list(self.fields)))
+
+
+def _number_or_empty(cell: str) -> bool:
+    try:
+        return cell == "" or isinstance(float(cell), float)
+    except ValueError:
+        return False
 
 
 def _json_default(v: Any) -> Any:

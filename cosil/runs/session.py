@@ -194,6 +194,7 @@ class Session:
                     f"the file, or start over with cosil resume {self.run_dir.path} --restart",
                     log.path,
                 )
+        self.episodes.check_rows(checkpoint.meta["metrics_rows"])
         manifest = checkpoint.meta["p_manifest"]
         self.p_store = ChunkedArrayStore(self.run_dir.buffers_dir / "P", manifest)
         n = manifest["n_rows"]
