@@ -104,15 +104,16 @@ def cached_expert(
     the same key train it once (a lock); a bad entry is reported, set aside and rebuilt."""
     path = expert_cache_path(config)
     wanted = key_values(config, "expert")
+    env = make_env(config)
     with locked(path):
         if path.exists():
             try:
-                demos, info = _load_expert(path, wanted)
+                demos, info = _load_expert(path, wanted, env.feature_dim)
                 log(f"expert demonstrations from the cache {path}")
                 return demos, info | {"cache": str(path), "cached": True}
             except CacheEntryError as exc:
                 set_aside(path, str(exc), log)
-        demos, info = train_expert(config, learner_for(config), make_env(config), log)
+        demos, info = train_expert(config, learner_for(config), env, log)
         info["key"] = wanted
         _save(path, demos, info)
     log(f"expert demonstrations (mean return {np.mean(info['demo_returns']):.1f}) cached in {path}")
@@ -132,8 +133,9 @@ def _save(path: Path, demos: Demonstrations, info: dict) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def _load_expert(path: Path, wanted: dict[str, Any]) -> tuple[Demonstrations, dict]:
-    """The demonstrations in ``path``, checked whole and against the key's field values."""
+def _load_expert(path: Path, wanted: dict[str, Any], width: int) -> tuple[Demonstrations, dict]:
+    """The demonstrations in ``path``, checked whole, against the key's field values and
+    against the robot's feature width (finite real numbers only)."""
     try:
         with np.load(path, allow_pickle=False) as f:
             features, lengths, returns = f["features"], f["lengths"], f["returns"]
@@ -153,6 +155,14 @@ def _load_expert(path: Path, wanted: dict[str, Any]) -> tuple[Demonstrations, di
     )
     if not ok:
         raise CacheEntryError("its arrays are inconsistent")
+    if features.shape[1] != width or not all(
+        np.issubdtype(a.dtype, np.floating) and bool(np.isfinite(a).all())
+        for a in (features, returns)
+    ):
+        raise CacheEntryError(
+            f"its features are not {width} finite real numbers per step, nor its returns finite "
+            f"(features {features.dtype} {features.shape}, returns {returns.dtype})"
+        )
     bounds = np.cumsum(lengths)[:-1]
     return Demonstrations(np.split(features, bounds), returns.tolist()), info
 
