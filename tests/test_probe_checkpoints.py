@@ -9,12 +9,16 @@ a copy of it."""
 from __future__ import annotations
 
 import shutil
+import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from test_probe_readers import error_of
 
+from cosil.cli import main as cli_main
 from cosil.coadapt.presets import make_config
+from cosil.runs.checkpoint import CheckpointError, load_tree, save_tree
 from cosil.runs.lifecycle import train
 from cosil.runs.rundir import RunDir
 
@@ -58,3 +62,48 @@ def test_a_garbage_row_in_the_middle_of_metrics_is_refused_naming_its_line(run, 
     err = error_of(capsys, ["resume", str(run)])
     assert "metrics.csv line 5 is not an episode row" in err
     assert (run / "metrics.csv").read_bytes() == before
+
+
+def plant_hostile(run: Path) -> dict[int, str]:
+    """Checkpoints newer than the run's last intact one, each with a valid digest but a tree or
+    header the run cannot use; returns step -> what is wrong."""
+    newest = checkpoints(run)[-1]
+    state, meta = load_tree(newest, with_meta=True)
+    hostile = {
+        10: ({}, meta, "empty tree"),
+        11: ({**state, "population": []}, meta, "no networks"),
+        12: ({**state, "progress": "x"}, meta, "progress a string"),
+        13: ({**state, "design": np.array(["ab"] * 6)}, meta, "a <U2 design"),
+        14: ({k: v for k, v in state.items() if k != "current"}, meta, "no buffer"),
+        15: (state, {**meta, "metrics_rows": "9"}, "a row count that is a string"),
+        16: (state, {**meta, "episode": 10**5000}, "a 5000-digit integer"),
+    }
+    limit = sys.get_int_max_str_digits()
+    sys.set_int_max_str_digits(0)  # only to write the 5000-digit header
+    try:
+        for step, (tree, record, _) in hostile.items():
+            save_tree(run / "checkpoints" / f"ckpt-{step:06d}.cosil", tree, meta=record)
+    finally:
+        sys.set_int_max_str_digits(limit)
+    return {step: why for step, (_, _, why) in hostile.items()}
+
+
+def test_hostile_checkpoints_with_valid_digests_fall_back_to_the_intact_one(run, capsys) -> None:
+    hostile = plant_hostile(run)
+    before = (run / "metrics.csv").read_bytes()
+    code = cli_main(["resume", str(run)])
+    err = capsys.readouterr().err
+    assert code == 0 and "Traceback" not in err, err
+    skipped = (run / "log.txt").read_text()  # the run's log holds the warnings
+    for step, why in hostile.items():
+        assert f"ckpt-{step:06d}.cosil" in skipped, why
+    assert RunDir(run).status == "completed"
+    assert (run / "metrics.csv").read_bytes() == before
+
+
+@pytest.mark.parametrize("dtype", ["<U2", "|V8", "<M8[s]"])
+def test_arrays_that_are_not_numbers_are_refused_naming_the_file(tmp_path, dtype) -> None:
+    path = tmp_path / "ckpt-000001.cosil"
+    save_tree(path, {"x": np.zeros(3, dtype)})
+    with pytest.raises(CheckpointError, match=r"ckpt-000001.cosil .*not allowed"):
+        load_tree(path)

@@ -158,8 +158,8 @@ def _read_header(f: BinaryIO, path: Path) -> tuple[dict[str, Any], int]:
     raw = f.read(hlen)
     try:
         header = json.loads(raw)
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise CheckpointError(f"{path} has a damaged header: {exc}") from None
+    except (ValueError, RecursionError) as exc:  # a 5000-digit integer is a ValueError too
+        raise CheckpointError(f"{path} has a damaged header: {str(exc)[:200]}") from None
     if not isinstance(header, dict) or header.get("format") != FORMAT_VERSION:
         raise CheckpointError(
             f"{path}: unsupported checkpoint format "
@@ -264,10 +264,14 @@ def _expected_size(header: dict[str, Any], header_end: int, path: Path) -> int:
     ends = [header_end]
     for e in entries if isinstance(entries, list) else []:
         off, n = (e.get("offset"), e.get("nbytes")) if isinstance(e, dict) else (None, None)
-        if type(off) is not int or type(n) is not int:
+        if type(off) is not int or type(n) is not int or not 0 <= off < _BIG or not 0 <= n < _BIG:
             raise CheckpointError(f"{path} holds a malformed array entry: {str(e)[:80]}")
         ends.append(off + n)
     return max(ends)
+
+
+_NUMERIC = "biufc"  # bool, integers, floats, complex: no strings, void, dates or objects
+_BIG = 1 << 62  # no file offset, size or array side is this large
 
 
 def _arrays(entries: Any, buf: np.ndarray, size: int) -> list[np.ndarray]:
@@ -277,10 +281,10 @@ def _arrays(entries: Any, buf: np.ndarray, size: int) -> list[np.ndarray]:
     arrays = []
     for e in entries:
         dtype = np.dtype(str(e["dtype"]))
-        if dtype.hasobject or dtype.fields is not None or dtype.itemsize == 0:
+        if dtype.kind not in _NUMERIC or dtype.itemsize == 0:
             raise MalformedTree(f"array dtype {dtype} is not allowed (plain numeric dtypes only)")
         off, n, shape = e["offset"], e["nbytes"], tuple(e["shape"])
-        if not all(type(v) is int and v >= 0 for v in (off, n, *shape)):
+        if len(shape) > 32 or not all(type(v) is int and 0 <= v < _BIG for v in (off, n, *shape)):
             raise MalformedTree(f"array entry {str(e)[:80]} has a non-integer or negative field")
         if off + n > size - _DIGEST_LEN or n != int(np.prod(shape)) * dtype.itemsize:
             raise MalformedTree(f"array entry {str(e)[:80]} does not fit the file")

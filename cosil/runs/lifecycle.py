@@ -113,7 +113,9 @@ def resume(
         _check_designs(run_dir, designs)
         checkpoint, rejected = None, []
         if not restart:
-            checkpoint, rejected = usable_checkpoint(run_dir.path, session.run.P.capacity)
+            checkpoint, rejected = usable_checkpoint(
+                run_dir.path, session.run.P.capacity, session.run
+            )
         if checkpoint is None:
             _start_over(session, rejected, restart)
         else:

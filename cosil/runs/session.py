@@ -33,6 +33,7 @@ from cosil.runs.rundir import RunDir
 from cosil.runs.runlog import FILE_ONLY, close_run_logger, setup_run_logger
 from cosil.runs.signals import GracefulStop
 from cosil.runs.state import restore_run, run_state
+from cosil.runs.statecheck import check_counts, check_state
 
 
 @dataclass
@@ -45,18 +46,29 @@ class Checkpoint:
     meta: dict[str, Any]
 
 
-def usable_checkpoint(run_path: Path, p_capacity: int) -> tuple[Checkpoint | None, list]:
-    """The newest checkpoint of ``run_path`` that verifies and whose P chunks (the last
+def usable_checkpoint(
+    run_path: Path, p_capacity: int, run: CoDesignRun | None = None
+) -> tuple[Checkpoint | None, list]:
+    """The newest checkpoint of ``run_path`` that verifies, holds a run state (one ``run`` can
+    be restored from, if given; see :func:`check_state`) and whose P chunks (the last
     ``p_capacity`` rows, what a restore reads) are intact; and ``(path, why)`` of each one
     rejected on the way."""
     manager = CheckpointManager(run_path)
     accepted: dict[str, Any] = {}
 
     def chunks_intact(step: int, tree: Any, meta: dict[str, Any]) -> None:
+        try:
+            check_state(tree, run)
+        except ValueError as exc:
+            raise CheckpointError(f"{manager.path_for(step)}: {exc}") from None
         needed = ("p_manifest", "metrics_rows", "design_rows", "config")
         missing = [k for k in needed if not isinstance(meta, dict) or k not in meta]
         if missing:
             raise CheckpointError(f"its record lacks {missing}")
+        try:
+            check_counts(meta, ("metrics_rows", "design_rows", "diagnostics_rows", "episode"))
+        except ValueError as exc:
+            raise CheckpointError(f"{manager.path_for(step)}: {exc}") from None
         try:
             store = ChunkedArrayStore(run_path / "buffers" / "P", meta["p_manifest"])
         except (KeyError, TypeError, ValueError) as exc:

@@ -1,0 +1,130 @@
+"""What a decoded checkpoint must hold before a run is restored from it.
+
+A checkpoint whose digest verifies can still hold any tree (a hand-made file, one of another
+version): :func:`check_state` compares it with what :func:`cosil.runs.state.run_state` writes and
+with the run it would continue (its networks' shapes and dtypes, its buffers' fields, its
+design's width), so that a bad tree is that checkpoint's ``ValueError``, the caller's cue to
+fall back to an older one, and never a ``KeyError`` in the middle of a restore.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import numpy as np
+
+from cosil.coadapt.loop import CoDesignRun, DesignRecord, Progress
+from cosil.runs.checkpoint import generator_from_state
+
+__all__ = ["check_counts", "check_state"]
+
+_KEYS = (
+    "population", "individual", "sail", "online", "key", "rng", "env_rng", "design", "current",
+    "p_rows", "start_obs", "demos", "expert", "recent", "demo_replacements", "progress",
+    "designs",
+)  # fmt: skip
+_BIG = 1 << 62  # counters beyond this are no run's
+
+
+def _fail(what: str, value: Any, allowed: str) -> ValueError:
+    return ValueError(f"its {what} is {str(value)[:60]!r}; allowed: {allowed}")
+
+
+def _count(value: Any, what: str) -> int:
+    if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value < _BIG:
+        raise _fail(what, value, "an integer >= 0")
+    return value
+
+
+def _array(value: Any, what: str) -> np.ndarray:
+    if not isinstance(value, np.ndarray) or value.dtype.kind not in "biuf":
+        raise _fail(what, type(value).__name__, "a numeric array")
+    return value
+
+
+def _leaves_like(saved: Any, template: Any, what: str) -> None:
+    want = [np.asarray(x) for x in jax.tree_util.tree_leaves(template)]
+    if not isinstance(saved, list) or len(saved) != len(want):
+        raise _fail(what, type(saved).__name__, f"a list of {len(want)} arrays")
+    for i, (a, b) in enumerate(zip(saved, want, strict=True)):
+        if not isinstance(a, np.ndarray) or a.shape != b.shape or a.dtype != b.dtype:
+            shown = (getattr(a, "shape", None), getattr(a, "dtype", None))
+            raise _fail(f"{what}[{i}]", shown, f"shape {b.shape} of {b.dtype}")
+
+
+def _records(state: dict[str, Any]) -> None:
+    progress = state["progress"]
+    try:
+        p = Progress(**progress)
+        records = [DesignRecord(**d) for d in state["designs"]]
+    except TypeError as exc:
+        raise ValueError(
+            f"its progress or design records do not fit this version ({exc})"
+        ) from None
+    for name in ("design_id", "design_episode", "episode"):
+        _count(getattr(p, name), f"progress.{name}")
+    if not isinstance(p.phase, str) or not isinstance(p.design_returns, list):
+        raise _fail("progress", progress, "phase a string and design_returns a list")
+    for r in records:
+        _count(r.design_id, "design record id")
+    for name in ("rng", "env_rng"):
+        try:
+            generator_from_state(state[name])
+        except (TypeError, ValueError, KeyError) as exc:
+            raise _fail(name, state[name], f"a numpy generator state ({exc})") from None
+
+
+def _against_run(state: dict[str, Any], run: CoDesignRun) -> None:
+    _leaves_like(state["population"], run.population, "population")
+    _leaves_like(state["individual"], run.individual.agent, "individual agent")
+    if state["sail"] is not None and run.individual.sail is not None:
+        _leaves_like(state["sail"], run.individual.sail, "SAIL state")
+    design = _array(state["design"], "design")
+    if design.shape != np.shape(run.design) or not np.isfinite(design).all():
+        raise _fail("design", design, f"{np.shape(run.design)} finite numbers")
+    key = np.asarray(run.key)
+    if _array(state["key"], "key").shape != key.shape:
+        raise _fail("key", state["key"].shape, f"shape {key.shape}")
+    want = run.C.rows(0, 0)
+    current = state["current"]
+    if not isinstance(current, dict) or set(current) != set(want):
+        raise _fail("current-design buffer", current, f"the fields {sorted(want)}")
+    lengths = {len(_array(a, f"current[{k}]")) for k, a in current.items()}
+    for k, a in current.items():
+        if a.shape[1:] != want[k].shape[1:] or len(lengths) != 1:
+            raise _fail(f"current[{k}]", a.shape, f"rows of shape {want[k].shape[1:]}")
+    start = _array(state["start_obs"], "start_obs")
+    if start.shape[1:] != run.start_obs.shape[1:] or len(start) > len(run.start_obs):
+        raise _fail("start_obs", start.shape, f"rows of shape {run.start_obs.shape[1:]}")
+
+
+def check_counts(meta: dict[str, Any], names: tuple[str, ...]) -> None:
+    """A ``ValueError`` unless each of ``names`` present in ``meta`` is a sensible count."""
+    for name in names:
+        if name in meta:
+            _count(meta[name], f"record's {name}")
+
+
+def check_state(state: Any, run: CoDesignRun | None = None) -> None:
+    """A ``ValueError`` saying what is off if ``state`` is not a run state this code writes
+    (``run_state``), or, given ``run``, not one that ``run`` can be restored from."""
+    if not isinstance(state, dict):
+        raise _fail("state", type(state).__name__, "a dict")
+    missing = [k for k in _KEYS if k not in state]
+    if missing:
+        raise ValueError(f"its state lacks {missing}")
+    online = state["online"]
+    if not isinstance(online, list) or len(online) != 3:
+        raise _fail("online counters", online, "a list of 3 integers")
+    for value in (*online, state["p_rows"], state["demo_replacements"]):
+        _count(value, "counter")
+    if not isinstance(state["progress"], dict) or not isinstance(state["designs"], list):
+        raise _fail("progress", type(state["progress"]).__name__, "a dict and a list of designs")
+    if not isinstance(state["recent"], list) or any(
+        not isinstance(r, list) or len(r) != 2 for r in state["recent"]
+    ):
+        raise _fail("recent", state["recent"], "a list of pairs")
+    _records(state)
+    if run is not None:
+        _against_run(state, run)
