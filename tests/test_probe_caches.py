@@ -1,5 +1,6 @@
 """Probes of the shared cache: an expert entry whose arrays are intact but of the wrong width,
-not finite, or not numbers is set aside (``*.bad-*``) and rebuilt, never handed to a run."""
+not finite, or not numbers, and a bootstrap entry whose checkpoints hold a wrong tree, are set
+aside (``*.bad-*``) and rebuilt, never handed to a run."""
 
 from __future__ import annotations
 
@@ -14,6 +15,8 @@ from cosil.coadapt.presets import make_config
 from cosil.imitation import Demonstrations
 from cosil.runs import cache
 from cosil.runs.atomic import atomic_write_bytes
+from cosil.runs.checkpoint import load_tree, read_meta, save_tree
+from cosil.runs.lifecycle import prepare_bootstrap
 
 
 def plant(path, features, returns, info) -> None:
@@ -51,4 +54,18 @@ def test_an_expert_entry_with_bad_features_is_set_aside_and_rebuilt(tmp_path, mo
         demos, info = cache.cached_expert(config, log=lambda _m: None)
     assert trained == [1] and not info["cached"]
     np.testing.assert_array_equal(demos.episodes[0], rebuilt.episodes[0])
+    assert list(path.parent.glob(f"{path.name}.bad-*"))  # kept aside, not deleted
+
+
+def test_a_bootstrap_whose_checkpoints_hold_a_wrong_tree_is_set_aside_and_rebuilt(tmp_path):
+    config = make_config("halfcheetah", "coadapt", "smoke", cache_dir=str(tmp_path / "c"))
+    path = prepare_bootstrap(config)[0]
+    *older, newest = sorted((path / "checkpoints").glob("ckpt-*.cosil"))
+    state, meta = load_tree(newest, with_meta=True)
+    save_tree(newest, {**state, "population": []}, meta=meta)  # valid digests, wrong trees
+    for ckpt in older:
+        save_tree(ckpt, {}, meta=read_meta(ckpt))
+    with pytest.warns(RuntimeWarning, match="not usable"):
+        again, checkpoint = prepare_bootstrap(config)
+    assert again == path and checkpoint.state["progress"]["done"]
     assert list(path.parent.glob(f"{path.name}.bad-*"))  # kept aside, not deleted

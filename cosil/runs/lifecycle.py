@@ -21,10 +21,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import jax
 import numpy as np
 
 from cosil.coadapt.config import CoDesignConfig
-from cosil.coadapt.learner import make_env
+from cosil.coadapt.learner import learner_for, make_env
 from cosil.coadapt.online import buffer_bytes
 from cosil.coadapt.presets import bootstrap_config
 from cosil.runs.atomic import RunDirError, atomic_write_json, describe_os_error
@@ -274,7 +275,8 @@ def _finished_bootstrap(path: Path, want: CoDesignConfig) -> Checkpoint:
             raise UnusableEntry(str(exc)) from None
         if run_dir.status != "completed":  # stopped (a signal): the run stops with it
             raise RunDirError(f"the shared bootstrap {path} was stopped; run again to go on", path)
-    checkpoint, rejected = usable_checkpoint(path, want.schedule.buffer_capacity)
+    agent = learner_for(want).init_expert(jax.random.PRNGKey(0))  # what an adopter restores
+    checkpoint, rejected = usable_checkpoint(path, want.schedule.buffer_capacity, agent=agent)
     if checkpoint is None or not checkpoint.state["progress"]["done"]:
         raise UnusableEntry(f"no usable final checkpoint ({rejected})")
     return checkpoint

@@ -47,18 +47,18 @@ class Checkpoint:
 
 
 def usable_checkpoint(
-    run_path: Path, p_capacity: int, run: CoDesignRun | None = None
+    run_path: Path, p_capacity: int, run: CoDesignRun | None = None, agent: Any = None
 ) -> tuple[Checkpoint | None, list]:
     """The newest checkpoint of ``run_path`` that verifies, holds a run state (one ``run`` can
-    be restored from, if given; see :func:`check_state`) and whose P chunks (the last
-    ``p_capacity`` rows, what a restore reads) are intact; and ``(path, why)`` of each one
-    rejected on the way."""
+    be restored from, if given, with ``agent``'s networks if given; see :func:`check_state`)
+    and whose P chunks (the last ``p_capacity`` rows, what a restore reads) are intact; and
+    ``(path, why)`` of each one rejected on the way."""
     manager = CheckpointManager(run_path)
     accepted: dict[str, Any] = {}
 
     def chunks_intact(step: int, tree: Any, meta: dict[str, Any]) -> None:
         try:
-            check_state(tree, run)
+            check_state(tree, run, agent)
         except ValueError as exc:
             raise CheckpointError(f"{manager.path_for(step)}: {exc}") from None
         needed = ("p_manifest", "metrics_rows", "design_rows", "config")

@@ -106,9 +106,10 @@ def check_counts(meta: dict[str, Any], names: tuple[str, ...]) -> None:
             _count(meta[name], f"record's {name}")
 
 
-def check_state(state: Any, run: CoDesignRun | None = None) -> None:
+def check_state(state: Any, run: CoDesignRun | None = None, agent: Any = None) -> None:
     """A ``ValueError`` saying what is off if ``state`` is not a run state this code writes
-    (``run_state``), or, given ``run``, not one that ``run`` can be restored from."""
+    (``run_state``), or, given ``run``, not one that ``run`` can be restored from; ``agent``:
+    the plain-SAC agent whose networks a shared bootstrap's population and individual hold."""
     if not isinstance(state, dict):
         raise _fail("state", type(state).__name__, "a dict")
     missing = [k for k in _KEYS if k not in state]
@@ -128,3 +129,6 @@ def check_state(state: Any, run: CoDesignRun | None = None) -> None:
     _records(state)
     if run is not None:
         _against_run(state, run)
+    if agent is not None:
+        _leaves_like(state["population"], agent, "population")
+        _leaves_like(state["individual"], agent, "individual agent")
