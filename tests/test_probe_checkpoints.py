@@ -8,6 +8,7 @@ a copy of it."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -107,3 +108,13 @@ def test_arrays_that_are_not_numbers_are_refused_naming_the_file(tmp_path, dtype
     save_tree(path, {"x": np.zeros(3, dtype)})
     with pytest.raises(CheckpointError, match=r"ckpt-000001.cosil .*not allowed"):
         load_tree(path)
+
+
+def test_resume_designs_with_a_linked_buffer_directory_writes_nothing_there(run, tmp_path, capsys):
+    target = tmp_path / "elsewhere"
+    (run / "buffers" / "P").rename(target)
+    (run / "buffers" / "P").symlink_to(target)
+    before = sorted(os.listdir(target))
+    err = error_of(capsys, ["resume", str(run), "--designs", "5"])
+    assert "buffers/P" in err and "symbolic link" in err
+    assert sorted(os.listdir(target)) == before

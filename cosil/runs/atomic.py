@@ -13,6 +13,7 @@ import contextlib
 import errno
 import json
 import os
+import secrets
 import stat
 import tempfile
 from collections.abc import Callable
@@ -113,26 +114,39 @@ def fsync_dir(directory: str | os.PathLike[str]) -> None:
     """fsync a directory so that renames and new files in it are durable."""
     fd = os.open(directory, os.O_RDONLY)
     try:
+        _fsync_fd(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_fd(fd: int) -> None:
+    try:
         os.fsync(fd)
     except OSError as exc:
         # Some file systems (and some network mounts) cannot fsync a directory; that is not
         # a failed write, so only real errors propagate.
         if exc.errno not in (errno.EINVAL, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EBADF):
             raise
-    finally:
-        os.close(fd)
 
 
 def atomic_write(
-    path: str | os.PathLike[str], writer: Callable[[BinaryIO], Any], *, mode: int = 0o644
+    path: str | os.PathLike[str],
+    writer: Callable[[BinaryIO], Any],
+    *,
+    mode: int = 0o644,
+    dir_fd: int | None = None,
 ) -> Any:
     """Atomically create/replace ``path`` with what ``writer(f)`` writes to binary file ``f``.
 
     Returns what ``writer`` returns (e.g. a checksum computed while streaming). Raises
     ``RunDirError`` for OS errors; any other exception from ``writer`` propagates unchanged.
     Either way no temporary file is left behind and an existing ``path`` is untouched.
+    ``dir_fd``: a descriptor of the directory to write in (``path``'s name is used, its
+    directory is not looked up again: a link swapped in for it is never written through).
     """
     path = Path(path)
+    if dir_fd is not None:
+        return _atomic_write_at(dir_fd, path, writer, mode)
     directory = path.parent
     try:
         fd, tmp_name = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=TMP_SUFFIX)
@@ -150,6 +164,31 @@ def atomic_write(
     except BaseException as exc:
         with contextlib.suppress(OSError):
             tmp.unlink()
+        if isinstance(exc, OSError):
+            raise _error("write", path, exc) from exc
+        raise
+    return result
+
+
+def _atomic_write_at(dir_fd: int, path: Path, writer: Callable[[BinaryIO], Any], mode: int) -> Any:
+    """:func:`atomic_write` inside the directory held open as ``dir_fd``."""
+    tmp = f".{path.name}.{secrets.token_hex(6)}{TMP_SUFFIX}"
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
+    try:
+        fd = os.open(tmp, flags, 0o600, dir_fd=dir_fd)
+    except OSError as exc:
+        raise _error("create a file in", path.parent, exc) from exc
+    try:
+        with os.fdopen(fd, "wb") as f:
+            os.fchmod(f.fileno(), mode)
+            result = writer(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path.name, src_dir_fd=dir_fd, dst_dir_fd=dir_fd)
+        _fsync_fd(dir_fd)
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp, dir_fd=dir_fd)
         if isinstance(exc, OSError):
             raise _error("write", path, exc) from exc
         raise

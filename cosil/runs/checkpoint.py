@@ -41,6 +41,7 @@ from typing import Any, BinaryIO
 import numpy as np
 
 from cosil.runs.atomic import TMP_SUFFIX, atomic_write, describe_os_error, ensure_dir
+from cosil.runs.files import HeldDir
 from cosil.runs.tree import MalformedTree, decode_tree, encode_tree
 
 __all__ = [
@@ -122,10 +123,12 @@ def save_tree(
     tree: Any,
     *,
     meta: dict[str, Any] | None = None,
+    dir_fd: int | None = None,
 ) -> str:
     """Atomically write ``tree`` to ``path``; returns the file's SHA-256 hex digest.
 
     ``meta`` is a small JSON-able dict readable without loading the arrays (``read_meta``).
+    ``dir_fd``: the directory held open to write in (see :func:`atomic_write`).
     """
     header, arrays = _build_header(tree, meta)
 
@@ -144,7 +147,7 @@ def save_tree(
         f.write(digest)
         return digest.hex()
 
-    return atomic_write(path, write)
+    return atomic_write(path, write, dir_fd=dir_fd)
 
 
 def _read_header(f: BinaryIO, path: Path) -> tuple[dict[str, Any], int]:
@@ -323,11 +326,14 @@ class CheckpointManager:
         if not isinstance(keep, int) or keep < 1:
             raise ValueError(f"keep = {keep!r}; allowed: an int >= 1")
         self.keep = keep
-        self.directory = ensure_dir(Path(run_dir) / subdir)
+        ensure_dir(run_dir)
+        self.directory = Path(run_dir) / subdir
+        self.held = HeldDir(self.directory, create=True)  # written through its descriptor
         # Temp files of a write interrupted by a crash are never trusted; reclaim their space.
-        for stale in self.directory.glob(f".ckpt-*{TMP_SUFFIX}"):
-            with contextlib.suppress(OSError):
-                stale.unlink()
+        for name in os.listdir(self.held.fd):
+            if name.startswith(".ckpt-") and name.endswith(TMP_SUFFIX):
+                with contextlib.suppress(OSError):
+                    os.unlink(name, dir_fd=self.held.fd)
 
     def path_for(self, step: int) -> Path:
         return self.directory / f"ckpt-{step:06d}.cosil"
@@ -335,10 +341,10 @@ class CheckpointManager:
     def list_checkpoints(self) -> list[tuple[int, Path]]:
         """All checkpoint files (verified or not), newest (highest step) first."""
         found = []
-        for p in self.directory.iterdir():
-            m = _NAME.match(p.name)
+        for name in os.listdir(self.held.check()):
+            m = _NAME.match(name)
             if m:
-                found.append((int(m.group(1)), p))
+                found.append((int(m.group(1)), self.directory / name))
         return sorted(found, key=lambda sp: sp[0], reverse=True)
 
     def _valid(self) -> Iterator[tuple[int, Path]]:
@@ -365,13 +371,13 @@ class CheckpointManager:
         if not isinstance(step, int) or isinstance(step, bool) or step < 0:
             raise ValueError(f"step = {step!r}; allowed: an int >= 0")
         path = self.path_for(step)
-        save_tree(path, tree, meta={"step": step, **(meta or {})})
+        save_tree(path, tree, meta={"step": step, **(meta or {})}, dir_fd=self.held.check())
         rest = [(s, p) for s, p in self.list_checkpoints() if s != step]
         newer = [p for s, p in rest if s > step]
         older = [p for s, p in rest if s < step]
         for p in newer + older[self.keep - 1 :]:
             with contextlib.suppress(FileNotFoundError):
-                p.unlink()
+                os.unlink(p.name, dir_fd=self.held.check())
         return path
 
     def load_latest(

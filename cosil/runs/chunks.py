@@ -34,6 +34,7 @@ import numpy as np
 
 from cosil.runs.atomic import ensure_dir
 from cosil.runs.checkpoint import CheckpointError, load_tree, save_tree, verify
+from cosil.runs.files import HeldDir
 
 __all__ = ["ChunkedArrayStore"]
 
@@ -50,7 +51,9 @@ class ChunkedArrayStore:
         *,
         prefix: str = "chunk",
     ) -> None:
-        self.directory = ensure_dir(directory)
+        self.directory = Path(directory)
+        ensure_dir(self.directory.parent)
+        self.held = HeldDir(self.directory, create=True)  # written through its descriptor
         self.prefix = prefix
         self._chunks: list[dict[str, Any]] = []
         self._columns: dict[str, tuple[np.dtype, tuple[int, ...]]] | None = None
@@ -141,6 +144,7 @@ class ChunkedArrayStore:
             self.directory / name,
             tree,
             meta={"chunk": index, "first_row": self._n_rows, "rows": rows},
+            dir_fd=self.held.check(),
         )
         self._chunks.append({"file": name, "rows": rows, "sha256": digest})
         self._n_rows += rows
@@ -179,6 +183,7 @@ class ChunkedArrayStore:
 
     # -- reading ---------------------------------------------------------------------------
     def _load_chunk(self, c: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        self.held.check()
         path = self.directory / c["file"]
         try:
             tree = load_tree(path, expected_digest=c["sha256"])
@@ -239,6 +244,7 @@ class ChunkedArrayStore:
     def verify(self, start: int = 0) -> None:
         """Check the digest of every referenced chunk holding rows at or after ``start``
         (raises ``CheckpointError`` naming the first missing or damaged one)."""
+        self.held.check()
         first = 0
         for c in self._chunks:
             first, last = first + c["rows"], first

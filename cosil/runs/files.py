@@ -19,6 +19,7 @@ import errno
 import json
 import os
 import stat
+import weakref
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,7 @@ from cosil.runs.atomic import RunDirError, describe_os_error
 
 __all__ = [
     "JSON_LIMIT",
+    "HeldDir",
     "TABLE_LIMIT",
     "UnreadableFile",
     "check_dir",
@@ -141,6 +143,38 @@ def open_dir(path: str | os.PathLike[str], *, create: bool = False) -> int:
         if exc.errno in (errno.ELOOP, errno.ENOTDIR):
             raise _link_error(path) from None
         raise RunDirError(f"cannot open {path}: {describe_os_error(exc)}", path) from None
+
+
+class HeldDir:
+    """A directory opened once (see :func:`open_dir`) and written into through its descriptor.
+    :meth:`check` refuses to go on if its path no longer names it (a link or another directory
+    swapped in while the run was writing)."""
+
+    def __init__(self, path: str | os.PathLike[str], *, create: bool = False) -> None:
+        self.path = Path(path)
+        self.fd = open_dir(self.path, create=create)
+        info = os.fstat(self.fd)
+        self._id = (info.st_dev, info.st_ino)
+        self._finalizer = weakref.finalize(self, os.close, self.fd)
+
+    def check(self) -> int:
+        """The descriptor, once ``path`` is checked to still name this directory."""
+        try:
+            info = os.lstat(self.path)
+            same = not stat.S_ISLNK(info.st_mode) and (info.st_dev, info.st_ino) == self._id
+        except OSError:
+            same = False
+        if not same:
+            raise RunDirError(
+                f"{self.path} was replaced (by a symbolic link or another directory) while "
+                "cosil was writing into it; cosil never writes through links: put the "
+                "directory back, then resume",
+                self.path,
+            )
+        return self.fd
+
+    def close(self) -> None:
+        self._finalizer()
 
 
 def check_dir(path: str | os.PathLike[str], *, create: bool = False) -> Path:

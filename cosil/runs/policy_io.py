@@ -12,6 +12,7 @@ import numpy as np
 from cosil.agents import SACConfig, act
 from cosil.agents.networks import GaussianPolicy
 from cosil.runs.checkpoint import load_tree, save_tree
+from cosil.runs.files import HeldDir
 
 
 def policy_path(run_dir: str | Path, design_id: int) -> Path:
@@ -29,7 +30,7 @@ def save_policy(
 ) -> Path:
     """Write the policy trained on design ``design_id`` (atomically)."""
     path = policy_path(run_dir, design_id)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    held = HeldDir(path.parent, create=True)  # a link under policies/ is refused
     params = jax.tree_util.tree_map(np.asarray, policy)
     tree = {
         "policy": params,
@@ -37,7 +38,10 @@ def save_policy(
         "act_dim": int(act_dim),
         "design": np.asarray(design),
     }
-    save_tree(path, tree)
+    try:
+        save_tree(path, tree, dir_fd=held.check())
+    finally:
+        held.close()
     return path
 
 
