@@ -41,6 +41,7 @@ from typing import Any, BinaryIO
 import numpy as np
 
 from cosil.runs.atomic import TMP_SUFFIX, atomic_write, describe_os_error, ensure_dir
+from cosil.runs.files import HeldDir
 from cosil.runs.tree import MalformedTree, decode_tree, encode_tree
 
 __all__ = [
@@ -122,10 +123,12 @@ def save_tree(
     tree: Any,
     *,
     meta: dict[str, Any] | None = None,
+    dir_fd: int | None = None,
 ) -> str:
     """Atomically write ``tree`` to ``path``; returns the file's SHA-256 hex digest.
 
     ``meta`` is a small JSON-able dict readable without loading the arrays (``read_meta``).
+    ``dir_fd``: the directory held open to write in (see :func:`atomic_write`).
     """
     header, arrays = _build_header(tree, meta)
 
@@ -144,7 +147,7 @@ def save_tree(
         f.write(digest)
         return digest.hex()
 
-    return atomic_write(path, write)
+    return atomic_write(path, write, dir_fd=dir_fd)
 
 
 def _read_header(f: BinaryIO, path: Path) -> tuple[dict[str, Any], int]:
@@ -158,8 +161,8 @@ def _read_header(f: BinaryIO, path: Path) -> tuple[dict[str, Any], int]:
     raw = f.read(hlen)
     try:
         header = json.loads(raw)
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise CheckpointError(f"{path} has a damaged header: {exc}") from None
+    except (ValueError, RecursionError) as exc:  # a 5000-digit integer is a ValueError too
+        raise CheckpointError(f"{path} has a damaged header: {str(exc)[:200]}") from None
     if not isinstance(header, dict) or header.get("format") != FORMAT_VERSION:
         raise CheckpointError(
             f"{path}: unsupported checkpoint format "
@@ -264,10 +267,14 @@ def _expected_size(header: dict[str, Any], header_end: int, path: Path) -> int:
     ends = [header_end]
     for e in entries if isinstance(entries, list) else []:
         off, n = (e.get("offset"), e.get("nbytes")) if isinstance(e, dict) else (None, None)
-        if type(off) is not int or type(n) is not int:
+        if type(off) is not int or type(n) is not int or not 0 <= off < _BIG or not 0 <= n < _BIG:
             raise CheckpointError(f"{path} holds a malformed array entry: {str(e)[:80]}")
         ends.append(off + n)
     return max(ends)
+
+
+_NUMERIC = "biufc"  # bool, integers, floats, complex: no strings, void, dates or objects
+_BIG = 1 << 62  # no file offset, size or array side is this large
 
 
 def _arrays(entries: Any, buf: np.ndarray, size: int) -> list[np.ndarray]:
@@ -277,10 +284,10 @@ def _arrays(entries: Any, buf: np.ndarray, size: int) -> list[np.ndarray]:
     arrays = []
     for e in entries:
         dtype = np.dtype(str(e["dtype"]))
-        if dtype.hasobject or dtype.fields is not None or dtype.itemsize == 0:
+        if dtype.kind not in _NUMERIC or dtype.itemsize == 0:
             raise MalformedTree(f"array dtype {dtype} is not allowed (plain numeric dtypes only)")
         off, n, shape = e["offset"], e["nbytes"], tuple(e["shape"])
-        if not all(type(v) is int and v >= 0 for v in (off, n, *shape)):
+        if len(shape) > 32 or not all(type(v) is int and 0 <= v < _BIG for v in (off, n, *shape)):
             raise MalformedTree(f"array entry {str(e)[:80]} has a non-integer or negative field")
         if off + n > size - _DIGEST_LEN or n != int(np.prod(shape)) * dtype.itemsize:
             raise MalformedTree(f"array entry {str(e)[:80]} does not fit the file")
@@ -319,11 +326,14 @@ class CheckpointManager:
         if not isinstance(keep, int) or keep < 1:
             raise ValueError(f"keep = {keep!r}; allowed: an int >= 1")
         self.keep = keep
-        self.directory = ensure_dir(Path(run_dir) / subdir)
+        ensure_dir(run_dir)
+        self.directory = Path(run_dir) / subdir
+        self.held = HeldDir(self.directory, create=True)  # written through its descriptor
         # Temp files of a write interrupted by a crash are never trusted; reclaim their space.
-        for stale in self.directory.glob(f".ckpt-*{TMP_SUFFIX}"):
-            with contextlib.suppress(OSError):
-                stale.unlink()
+        for name in os.listdir(self.held.fd):
+            if name.startswith(".ckpt-") and name.endswith(TMP_SUFFIX):
+                with contextlib.suppress(OSError):
+                    os.unlink(name, dir_fd=self.held.fd)
 
     def path_for(self, step: int) -> Path:
         return self.directory / f"ckpt-{step:06d}.cosil"
@@ -331,10 +341,10 @@ class CheckpointManager:
     def list_checkpoints(self) -> list[tuple[int, Path]]:
         """All checkpoint files (verified or not), newest (highest step) first."""
         found = []
-        for p in self.directory.iterdir():
-            m = _NAME.match(p.name)
+        for name in os.listdir(self.held.check()):
+            m = _NAME.match(name)
             if m:
-                found.append((int(m.group(1)), p))
+                found.append((int(m.group(1)), self.directory / name))
         return sorted(found, key=lambda sp: sp[0], reverse=True)
 
     def _valid(self) -> Iterator[tuple[int, Path]]:
@@ -361,13 +371,13 @@ class CheckpointManager:
         if not isinstance(step, int) or isinstance(step, bool) or step < 0:
             raise ValueError(f"step = {step!r}; allowed: an int >= 0")
         path = self.path_for(step)
-        save_tree(path, tree, meta={"step": step, **(meta or {})})
+        save_tree(path, tree, meta={"step": step, **(meta or {})}, dir_fd=self.held.check())
         rest = [(s, p) for s, p in self.list_checkpoints() if s != step]
         newer = [p for s, p in rest if s > step]
         older = [p for s, p in rest if s < step]
         for p in newer + older[self.keep - 1 :]:
             with contextlib.suppress(FileNotFoundError):
-                p.unlink()
+                os.unlink(p.name, dir_fd=self.held.check())
         return path
 
     def load_latest(

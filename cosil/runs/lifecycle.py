@@ -21,10 +21,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import jax
 import numpy as np
 
 from cosil.coadapt.config import CoDesignConfig
-from cosil.coadapt.learner import make_env
+from cosil.coadapt.learner import learner_for, make_env
 from cosil.coadapt.online import buffer_bytes
 from cosil.coadapt.presets import bootstrap_config
 from cosil.runs.atomic import RunDirError, atomic_write_json, describe_os_error
@@ -113,7 +114,9 @@ def resume(
         _check_designs(run_dir, designs)
         checkpoint, rejected = None, []
         if not restart:
-            checkpoint, rejected = usable_checkpoint(run_dir.path, session.run.P.capacity)
+            checkpoint, rejected = usable_checkpoint(
+                run_dir.path, session.run.P.capacity, session.run
+            )
         if checkpoint is None:
             _start_over(session, rejected, restart)
         else:
@@ -151,19 +154,20 @@ def _start_over(session: Session, rejected: list, restart: bool) -> None:
     """No usable checkpoint: start afresh if none was ever written or the user asked;
     refuse if checkpoints exist but none is usable (they are evidence to look at)."""
     run_dir, rows = session.run_dir, session.episodes.n_rows
-    if rejected and not restart:
+    if (rejected or rows) and not restart:
         why = "; ".join(f"{p.name}: {reason}" for p, reason in rejected)
         reason = (
             f"no usable checkpoint in {run_dir.checkpoints_dir} ({why}); nothing was changed. "
-            f"`cosil resume {run_dir.path} --restart` starts it over"
-        )
+            if rejected
+            else f"{run_dir.metrics_path} has {rows} episode rows but no checkpoint covers "
+            f"them (deleted, or the run was killed before its first one); nothing was changed. "
+        ) + f"`cosil resume {run_dir.path} --restart` starts it over"
         session.logger.error(reason)
         close_run_logger(session.logger)
         run_dir.set_status("failed", "no usable checkpoint")
         raise NoUsableCheckpoint(reason, run_dir.path)
-    if rows:  # asked for, or killed before its first checkpoint: nothing could continue them
-        why = "as asked" if restart else "(no checkpoint was written yet)"
-        session.logger.warning(f"starting from episode 0 {why}: {rows} episode rows dropped")
+    if rows:  # asked for: nothing could continue them
+        session.logger.warning(f"starting from episode 0 as asked: {rows} episode rows dropped")
     session.episodes.truncate_to(0)
     session.design_log.truncate_to(0)
     session.diagnostics.truncate_to(0)
@@ -271,7 +275,8 @@ def _finished_bootstrap(path: Path, want: CoDesignConfig) -> Checkpoint:
             raise UnusableEntry(str(exc)) from None
         if run_dir.status != "completed":  # stopped (a signal): the run stops with it
             raise RunDirError(f"the shared bootstrap {path} was stopped; run again to go on", path)
-    checkpoint, rejected = usable_checkpoint(path, want.schedule.buffer_capacity)
+    agent = learner_for(want).init_expert(jax.random.PRNGKey(0))  # what an adopter restores
+    checkpoint, rejected = usable_checkpoint(path, want.schedule.buffer_capacity, agent=agent)
     if checkpoint is None or not checkpoint.state["progress"]["done"]:
         raise UnusableEntry(f"no usable final checkpoint ({rejected})")
     return checkpoint

@@ -25,6 +25,7 @@ from cosil.runs.atomic import RunDirError, atomic_write_json
 from cosil.runs.cache import cached_expert
 from cosil.runs.checkpoint import CheckpointError, CheckpointManager
 from cosil.runs.chunks import ChunkedArrayStore
+from cosil.runs.files import TABLE_LIMIT, loads_json, read_text
 from cosil.runs.metrics import DesignLog, EpisodeLog, TBWriter
 from cosil.runs.policy_io import save_policy
 from cosil.runs.progress import RunProgress
@@ -32,6 +33,7 @@ from cosil.runs.rundir import RunDir
 from cosil.runs.runlog import FILE_ONLY, close_run_logger, setup_run_logger
 from cosil.runs.signals import GracefulStop
 from cosil.runs.state import restore_run, run_state
+from cosil.runs.statecheck import check_counts, check_state
 
 
 @dataclass
@@ -44,18 +46,29 @@ class Checkpoint:
     meta: dict[str, Any]
 
 
-def usable_checkpoint(run_path: Path, p_capacity: int) -> tuple[Checkpoint | None, list]:
-    """The newest checkpoint of ``run_path`` that verifies and whose P chunks (the last
-    ``p_capacity`` rows, what a restore reads) are intact; and ``(path, why)`` of each one
-    rejected on the way."""
+def usable_checkpoint(
+    run_path: Path, p_capacity: int, run: CoDesignRun | None = None, agent: Any = None
+) -> tuple[Checkpoint | None, list]:
+    """The newest checkpoint of ``run_path`` that verifies, holds a run state (one ``run`` can
+    be restored from, if given, with ``agent``'s networks if given; see :func:`check_state`)
+    and whose P chunks (the last ``p_capacity`` rows, what a restore reads) are intact; and
+    ``(path, why)`` of each one rejected on the way."""
     manager = CheckpointManager(run_path)
     accepted: dict[str, Any] = {}
 
     def chunks_intact(step: int, tree: Any, meta: dict[str, Any]) -> None:
+        try:
+            check_state(tree, run, agent)
+        except ValueError as exc:
+            raise CheckpointError(f"{manager.path_for(step)}: {exc}") from None
         needed = ("p_manifest", "metrics_rows", "design_rows", "config")
         missing = [k for k in needed if not isinstance(meta, dict) or k not in meta]
         if missing:
             raise CheckpointError(f"its record lacks {missing}")
+        try:
+            check_counts(meta, ("metrics_rows", "design_rows", "diagnostics_rows", "episode"))
+        except ValueError as exc:
+            raise CheckpointError(f"{manager.path_for(step)}: {exc}") from None
         try:
             store = ChunkedArrayStore(run_path / "buffers" / "P", meta["p_manifest"])
         except (KeyError, TypeError, ValueError) as exc:
@@ -193,6 +206,7 @@ class Session:
                     f"the file, or start over with cosil resume {self.run_dir.path} --restart",
                     log.path,
                 )
+        self.episodes.check_rows(checkpoint.meta["metrics_rows"])
         manifest = checkpoint.meta["p_manifest"]
         self.p_store = ChunkedArrayStore(self.run_dir.buffers_dir / "P", manifest)
         n = manifest["n_rows"]
@@ -218,16 +232,14 @@ class Session:
         for chunk in manifest["chunks"]:
             _copy_plain(path / "buffers" / "P" / chunk["file"], own / chunk["file"])
         self.p_store = ChunkedArrayStore(own, manifest)
-        with open(path / "metrics.csv", newline="") as f:
-            for row in list(csv.DictReader(f))[: meta["metrics_rows"]]:
-                self.episodes.append(row)
+        for row in _table(path / "metrics.csv")[: meta["metrics_rows"]]:
+            self.episodes.append(row)
         if (path / "diagnostics.csv").is_file():
-            with open(path / "diagnostics.csv", newline="") as f:
-                for row in list(csv.DictReader(f))[: meta.get("diagnostics_rows", 0)]:
-                    self.diagnostics.append({k: row.get(k) or None for k in DIAGNOSTIC_FIELDS})
-        lines = (path / "designs.jsonl").read_text().splitlines()[: meta["design_rows"]]
-        for line in lines:
-            record = json.loads(line)
+            for row in _table(path / "diagnostics.csv")[: meta.get("diagnostics_rows", 0)]:
+                self.diagnostics.append({k: row.get(k) or None for k in DIAGNOSTIC_FIELDS})
+        lines = read_text(path / "designs.jsonl", TABLE_LIMIT).splitlines()[: meta["design_rows"]]
+        for n, line in enumerate(lines, 1):
+            record = loads_json(line, f"{path / 'designs.jsonl'} line {n}")
             fields = ("design_id", "design", "score", "episodes", "optimiser")
             values = [record.pop(k) for k in fields]
             self.design_log.append(*values, **record)
@@ -269,6 +281,10 @@ class Session:
             self.run_dir.set_status("running", "stopped; continue with cosil resume")
         close_run_logger(self.logger)
         return designs
+
+
+def _table(path: Path) -> list[dict[str, str]]:
+    return list(csv.DictReader(read_text(path, TABLE_LIMIT).splitlines()))
 
 
 def _copy_plain(src: Path, dst: Path) -> None:
