@@ -58,7 +58,7 @@ def test_links_fifos_and_bootstrap_only_files_are_refused(tmp_path):
     target = tmp_path / "real.jsonl"
     write_designs(target, records())
     (tmp_path / "link.jsonl").symlink_to(target)
-    with pytest.raises(ValueError, match="symbolic link"):
+    with pytest.raises(ValueError, match="link"):
         read_design_sequence(tmp_path / "link.jsonl")
     os.mkfifo(tmp_path / "fifo.jsonl")
     with pytest.raises(ValueError, match="not a regular file"):

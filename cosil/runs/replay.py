@@ -12,10 +12,7 @@ import math
 import os
 from pathlib import Path
 
-from cosil.runs.atomic import RunDirError, open_nofollow
-
-#: a designs.jsonl of 10^5 designs is a few MB; anything far larger is not one
-MAX_BYTES = 64 * 2**20
+from cosil.runs.files import TABLE_LIMIT, UnreadableFile, read_bytes
 
 
 def read_design_sequence(path: str | os.PathLike[str]) -> tuple[tuple[float, ...], ...]:
@@ -24,13 +21,9 @@ def read_design_sequence(path: str | os.PathLike[str]) -> tuple[tuple[float, ...
     that is not such a record (a torn last line included), and for a file with none."""
     path = Path(path)
     try:
-        fd = open_nofollow(path, os.O_RDONLY)
-    except (OSError, RunDirError) as exc:
-        raise ValueError(f"--design-sequence: {exc}") from exc
-    with os.fdopen(fd, "rb") as f:
-        data = f.read(MAX_BYTES + 1)
-    if len(data) > MAX_BYTES:
-        raise ValueError(f"--design-sequence {path}: larger than {MAX_BYTES} bytes")
+        data = read_bytes(path, TABLE_LIMIT)
+    except (OSError, UnreadableFile) as exc:  # absent, a link, a FIFO, too large ...
+        raise ValueError(f"--design-sequence: {exc}") from None
     designs = []
     for number, line in enumerate(data.decode("utf-8", "replace").split("\n"), start=1):
         if line.strip():
