@@ -22,10 +22,13 @@ demo: $(STAMP)
 	$(BIN)/cosil report $(DEMO_RUN) --out $(DEMO_RUN)/report
 	@echo "results: $(DEMO_RUN)/ (open $(DEMO_RUN)/report/index.html)"
 
+# Whole modules per worker (their module fixtures run once), in conftest's order (slow first).
+PYTEST_PARALLEL := -n auto --maxprocesses 4 --dist loadscope --no-loadscope-reorder
+
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/lint-imports
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q $(PYTEST_PARALLEL)
 
 lint: $(STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .

@@ -1,14 +1,33 @@
 import os
+import shutil
 import sys
 import tempfile
 import warnings
 
 os.environ.setdefault("MUJOCO_GL", "egl")
-# One persistent XLA compilation cache for the session (subprocesses included): the smoke runs
-# of a test reuse what an earlier one compiled instead of compiling it again.
-os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="cosil-jax-cache-"))
-os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+# One persistent XLA compilation cache for the session, never the user's own: the subprocesses
+# of the tests (trainings killed and resumed, sweeps) and pytest-xdist's workers load what an
+# earlier process compiled instead of compiling it again. An xdist worker inherits the
+# controller's; only the process that made it removes it. Every compilation is kept (a smoke
+# run compiles ~90 functions, most under a second: together they are most of its cost).
+_OWN_CACHE = "PYTEST_XDIST_WORKER" not in os.environ
+if _OWN_CACHE:
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="cosil-jax-cache-")
+os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "examples"))
 # The stock Gymnasium HalfCheetah asset uses a deprecated compiler attribute (tests compare
 # against it); cosil itself applies the total mass on the compiled model instead.
 warnings.filterwarnings("ignore", message=".*settotalmass.*")
+
+
+def pytest_unconfigure(config) -> None:
+    if _OWN_CACHE:
+        shutil.rmtree(os.environ["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Modules with ``slow`` tests first, the rest in their order: under pytest-xdist (``make
+    test``: whole modules per worker, in this order) the long ones start at once and the short
+    ones fill in around them, so the workers end together."""
+    slow = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.path not in slow)

@@ -35,6 +35,7 @@ def test_add_row_is_a_ring_inside_jit() -> None:
 
 
 def test_add_rows_ignores_rows_past_n_and_wraps() -> None:
+    add_rows.clear_cache()  # what tests run before this one compiled (another order, xdist)
     buf = empty_buffer(5, SHAPES)
     buf = add_rows(buf, rows(0, 4), jnp.int32(3))  # the 4th row is padding
     buf = add_rows(buf, rows(10, 4), jnp.int32(4))  # wraps: 3, 4, then 0, 1

@@ -35,6 +35,7 @@ def leaves_equal(a, b) -> bool:
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "robot, method",
     [("halfcheetah", m) for m in METHODS] + [(r, "cosil") for r in ("walker", "humanoid", "go1")],

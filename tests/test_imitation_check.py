@@ -159,6 +159,7 @@ def flipped_il_reward(monkeypatch):
     jax.clear_caches()
 
 
+@pytest.mark.slow
 def test_coil_gets_more_expert_like_and_q_il_ranks_expert_transitions_first():
     check = imitation_check(seed=0)
     assert check.gait_distance > 1.5 > 3 * check.random_distance, "the gait is not competent"

@@ -94,6 +94,7 @@ def kill_when(cmd: list[str], run_dir: Path, ready, timeout: float = 300) -> boo
     return False
 
 
+@pytest.mark.slow
 def test_sigkill_at_random_points_then_resume_is_bit_exact(reference, tmp_path):
     # Kills at polled points (the chosen points, checkpoint writes included, are made to fire
     # by the kill tests below).
@@ -116,6 +117,7 @@ def test_sigkill_at_random_points_then_resume_is_bit_exact(reference, tmp_path):
     assert_same_results(reference, run_dir)
 
 
+@pytest.mark.slow
 def test_sigterm_checkpoints_and_exits_cleanly_then_a_corrupt_newest_checkpoint_falls_back(
     reference, tmp_path
 ):
@@ -283,6 +285,7 @@ def resume_and_compare(reference: Path, run_dir: Path) -> None:
     assert_same_results(reference, run_dir)
 
 
+@pytest.mark.slow
 def test_sigkill_during_the_expert_training_then_resume(reference, tmp_path):
     cache, run_dir = tmp_path / "cache", tmp_path / "run"
     kill_at("expert", 2, run_dir, cache, tmp_path)  # the expert's second episode
@@ -295,6 +298,7 @@ def test_sigkill_during_the_expert_training_then_resume(reference, tmp_path):
     assert expert_cache_path(cfg).exists()
 
 
+@pytest.mark.slow
 def test_sigkill_during_the_shared_bootstrap_run_then_resume(reference, tmp_path):
     cache, run_dir = tmp_path / "cache", tmp_path / "run"
     kill_at("bootstrap", 2, run_dir, cache, tmp_path)  # its second episode
@@ -308,6 +312,7 @@ def test_sigkill_during_the_shared_bootstrap_run_then_resume(reference, tmp_path
     assert (boot / "status").read_text().startswith("completed")
 
 
+@pytest.mark.slow
 def test_sigkill_inside_a_checkpoint_write_then_resume(reference, tmp_path):
     cache, run_dir = tmp_path / "cache", tmp_path / "run"
     # The 6th checkpoint of the run: at the end of its first own design (episode 6), after

@@ -33,6 +33,9 @@ ROBOTS, METHODS, SEEDS = ("walker",), ("cosil", "coadapt"), (0, 1)
 NAMES = [f"{r}-{m}-seed{s}" for r in ROBOTS for m in METHODS for s in SEEDS]
 # The smoke preset, one optimised design after the bootstrap one: every step of Algorithm 1.
 FAST = ["--designs", "1"]
+# A guard against a hang, not a speed limit: under `make test` the sweep's 2 workers share the
+# 2 cores with another test process, and on a loaded machine a sweep can take many minutes.
+HANG_S = 1800
 
 
 def sweep_cmd(out: Path, *extra: str) -> list[str]:
@@ -94,7 +97,7 @@ def assert_experts_trained_once(out: Path) -> None:
         assert ("expert demonstrations from the cache" in log) == ("-cosil-" in name), name
 
 
-def wait_for(predicate, proc: subprocess.Popen, timeout: float = 300) -> None:
+def wait_for(predicate, proc: subprocess.Popen, timeout: float = HANG_S) -> None:
     deadline = time.monotonic() + timeout
     while not predicate():
         assert proc.poll() is None, "the sweep finished before it could be killed"
@@ -149,7 +152,7 @@ def local_sweep(tmp_path_factory) -> dict:
     }
     start = time.monotonic()
     rerun = subprocess.run(
-        sweep_cmd(out, "--parallel", "2"), capture_output=True, text=True, env=env(), timeout=600
+        sweep_cmd(out, "--parallel", "2"), capture_output=True, text=True, env=env(), timeout=HANG_S
     )
     assert rerun.returncode == 0, rerun.stdout + rerun.stderr
     return {
@@ -161,6 +164,7 @@ def local_sweep(tmp_path_factory) -> dict:
 
 
 # ----------------------------------------------------------------- real sweeps
+@pytest.mark.slow
 def test_local_sweep_completes_with_two_workers(local_sweep):
     out = local_sweep["out"]
     assert_all_completed(out)
@@ -185,6 +189,7 @@ def test_local_sweep_completes_with_two_workers(local_sweep):
     assert "best score" in console and f"{len(NAMES)}/{len(NAMES)} completed" in console
 
 
+@pytest.mark.slow
 def test_killed_sweep_rerun_finishes_without_redoing_finished_runs(local_sweep):
     out, killed = local_sweep["out"], local_sweep["killed"]
     finished = killed["finished"]
@@ -273,6 +278,7 @@ def ray_head():
         shutil.rmtree(temp_dir, ignore_errors=True)
 
 
+@pytest.mark.slow
 def test_ray_sweep_on_loopback_matches_the_local_engine(local_sweep, ray_head, tmp_path):
     out = tmp_path / "sweep"
     done = subprocess.run(
@@ -280,7 +286,7 @@ def test_ray_sweep_on_loopback_matches_the_local_engine(local_sweep, ray_head, t
         capture_output=True,
         text=True,
         env=env(),
-        timeout=600,
+        timeout=HANG_S,
     )
     assert done.returncode == 0, done.stdout + done.stderr
     assert "ray at 127.0.0.1" in done.stdout
