@@ -375,7 +375,9 @@ def test_cli_report_from_a_sweep_dir_overwrites_only_its_own_files(
     out.mkdir()
     (out / "mine.txt").write_text("keep me")
     for _ in range(2):  # a second report into the same OUT replaces the first
-        args = _parser().parse_args(["report", str(sweep), "--out", str(out), "--no-render"])
+        # 200 resamples per interval (not 2000): what is tested here is which files it writes.
+        argv = ["report", str(sweep), "--out", str(out), "--no-render", "--bootstrap-reps", "200"]
+        args = _parser().parse_args(argv)
         assert args.run(args) == 0
     assert (out / "mine.txt").read_text() == "keep me"
     assert (out / "index.html").is_file() and (out / f"{ROBOT}-sorted.png").is_file()
