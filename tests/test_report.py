@@ -126,6 +126,7 @@ def drawn(sweep: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[report
             video_steps=8,
             video_size=(96, 72),
             policy_loader=sine_loader,
+            bootstrap_reps=200,  # the intervals' values are test_analysis_report's
         )
     return rep, RecordingFigure.made
 
@@ -328,6 +329,7 @@ def test_missing_gl_gives_a_note_naming_the_package_and_the_rest_is_written(
         video_steps=4,
         video_size=(64, 48),
         policy_loader=sine_loader,
+        bootstrap_reps=200,
     )
     page = (tmp_path / "index.html").read_text()
     assert "libegl1" in page and "MUJOCO_GL" in page
