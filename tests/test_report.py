@@ -127,6 +127,7 @@ def drawn(sweep: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[report
             video_steps=8,
             video_size=(96, 72),
             policy_loader=sine_loader,
+            bootstrap_reps=200,  # the intervals' values are test_analysis_report's
         )
     return rep, RecordingFigure.made
 
@@ -329,6 +330,7 @@ def test_missing_gl_gives_a_note_naming_the_package_and_the_rest_is_written(
         video_steps=4,
         video_size=(64, 48),
         policy_loader=sine_loader,
+        bootstrap_reps=200,
     )
     page = (tmp_path / "index.html").read_text()
     assert "libegl1" in page and "MUJOCO_GL" in page
@@ -376,7 +378,9 @@ def test_cli_report_from_a_sweep_dir_overwrites_only_its_own_files(
     out.mkdir()
     (out / "mine.txt").write_text("keep me")
     for _ in range(2):  # a second report into the same OUT replaces the first
-        args = _parser().parse_args(["report", str(sweep), "--out", str(out), "--no-render"])
+        # 200 resamples per interval (not 2000): what is tested here is which files it writes.
+        argv = ["report", str(sweep), "--out", str(out), "--no-render", "--bootstrap-reps", "200"]
+        args = _parser().parse_args(argv)
         assert args.run(args) == 0
     assert (out / "mine.txt").read_text() == "keep me"
     assert (out / "index.html").is_file() and (out / f"{ROBOT}-sorted.png").is_file()
