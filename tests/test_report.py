@@ -467,7 +467,7 @@ def test_cli_outputs_default_to_files_named_after_the_run(
     assert args.run(args) == 0
     assert (tmp_path / f"{run.name}-design{best}.mp4").stat().st_size > 0
     for dirs, name in [([str(run)], f"{run.name}-report"), ([str(run), str(sweep)], "report")]:
-        args = _parser().parse_args(["report", *dirs, "--no-render"])
+        args = _parser().parse_args(["report", *dirs, "--no-render", "--bootstrap-reps", "200"])
         assert args.run(args) == 0
         assert (tmp_path / name / "index.html").is_file()
     parser = argparse.ArgumentParser(prog="cosil")
