@@ -51,6 +51,7 @@ def test_rows_no_checkpoint_covers_are_a_refusal_not_a_silent_restart(run, capsy
     before = (run / "metrics.csv").read_bytes()
     err = error_of(capsys, ["resume", str(run)])
     assert "metrics.csv has 9 episode rows but no checkpoint covers them" in err
+    assert "3 designs finished" in err
     assert "--restart" in err
     assert (run / "metrics.csv").read_bytes() == before
 

@@ -154,20 +154,25 @@ def _start_over(session: Session, rejected: list, restart: bool) -> None:
     """No usable checkpoint: start afresh if none was ever written or the user asked;
     refuse if checkpoints exist but none is usable (they are evidence to look at)."""
     run_dir, rows = session.run_dir, session.episodes.n_rows
-    if (rejected or rows) and not restart:
+    # Every design's end writes a checkpoint: finished designs without one mean checkpoints
+    # were lost (deleted), not a run killed before its first one, which starts over.
+    designs = session.design_log.n_rows
+    if (rejected or designs) and not restart:
         why = "; ".join(f"{p.name}: {reason}" for p, reason in rejected)
         reason = (
             f"no usable checkpoint in {run_dir.checkpoints_dir} ({why}); nothing was changed. "
             if rejected
             else f"{run_dir.metrics_path} has {rows} episode rows but no checkpoint covers "
-            f"them (deleted, or the run was killed before its first one); nothing was changed. "
+            f"them, although {designs} designs finished (each writes one): were the "
+            "checkpoints deleted? Nothing was changed. "
         ) + f"`cosil resume {run_dir.path} --restart` starts it over"
         session.logger.error(reason)
         close_run_logger(session.logger)
         run_dir.set_status("failed", "no usable checkpoint")
         raise NoUsableCheckpoint(reason, run_dir.path)
-    if rows:  # asked for: nothing could continue them
-        session.logger.warning(f"starting from episode 0 as asked: {rows} episode rows dropped")
+    if rows:  # asked for, or killed before its first checkpoint: nothing could continue them
+        why = "as asked" if restart else "(no checkpoint was written yet)"
+        session.logger.warning(f"starting from episode 0 {why}: {rows} episode rows dropped")
     session.episodes.truncate_to(0)
     session.design_log.truncate_to(0)
     session.diagnostics.truncate_to(0)
