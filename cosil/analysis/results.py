@@ -23,7 +23,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cosil.analysis.runfiles import read_diagnostics, read_expert, whole_lines
+from cosil.analysis.runfiles import (
+    check_design_record,
+    read_diagnostics,
+    read_expert,
+    top_fraction,
+    whole_lines,
+)
 from cosil.coadapt.score import design_score
 from cosil.runs.atomic import describe_os_error
 from cosil.runs.files import loads_json, read_json, read_text
@@ -220,48 +226,9 @@ def _read_design_lines(path: Path) -> list[dict[str, Any]]:
     for n, line in enumerate(whole_lines(path), 1):
         if line.strip():
             record = loads_json(line, f"{path} line {n}")
-            _check_design_record(record, path, n)
+            check_design_record(record, path, n)
             records.append(record)
     return records
-
-
-def _check_design_record(record: Any, path: Path, n: int) -> None:
-    """A design record is an object with an integer ``design_id`` and a list of numbers."""
-    if not isinstance(record, dict):
-        raise ValueError(f"{path} line {n}: a {type(record).__name__}; allowed: a JSON object")
-    did, design = record.get("design_id"), record.get("design")
-    if not isinstance(did, int) or isinstance(did, bool) or did < 0:
-        raise ValueError(f"{path} line {n}: design_id = {did!r}; allowed: an integer >= 0")
-    if not isinstance(design, list) or not design or not all(map(_finite, design)):
-        shown = str(design)[:80]
-        raise ValueError(f"{path} line {n}: design = {shown}; allowed: a list of finite numbers")
-    score, episodes = record.get("score"), record.get("episodes")
-    if score is not None and not _finite(score):
-        raise ValueError(
-            f"{path} line {n}: score = {score!r:.80}; allowed: a finite number or null"
-        )
-    if episodes is not None and (not _int(episodes) or episodes < 0):
-        raise ValueError(
-            f"{path} line {n}: episodes = {episodes!r:.80}; allowed: an integer >= 0 or null"
-        )
-
-
-def _int(x: Any) -> bool:
-    return isinstance(x, int) and not isinstance(x, bool)
-
-
-def _finite(x: Any) -> bool:
-    """A JSON number a float holds (a 400-digit integer is none)."""
-    return (_int(x) and abs(x) < 1e300) or (isinstance(x, float) and math.isfinite(x))
-
-
-def _top_fraction(config: dict[str, Any], path: Path) -> float:
-    top = config.get("score_top_fraction", 0.2)
-    if not _finite(top) or not 0 < top <= 1:
-        raise ValueError(
-            f"{path}: score_top_fraction = {str(top)[:80]}; allowed: a number in (0, 1]"
-        )
-    return float(top)
 
 
 def _join_design(
@@ -322,7 +289,7 @@ def load_run(path: str | Path) -> RunData:
                 f"{path / 'config.json'}: field {key!r} = {config.get(key)!r}; expected a string"
             )
     cols = _read_metrics(path / "metrics.csv")
-    top = _top_fraction(config, path / "config.json")
+    top = top_fraction(config, path / "config.json")
     notes: list[str] = []
     designs: list[DesignRecord] = []
     records = _read_design_lines(path / "designs.jsonl")

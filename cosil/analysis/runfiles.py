@@ -6,6 +6,9 @@ episode (``design_id``, ``episode``, then the learner's diagnostics, see
 :data:`DIAGNOSTIC_COLUMNS`); an empty cell is "not available" and reads as NaN, and so does a
 cell that is not a number (diagnostics must never stop a report; such cells are counted in a
 note). A torn last line of a live run is left out, as for ``metrics.csv``.
+
+Also the checks of what the report must be able to compute with: a ``designs.jsonl`` record
+(:func:`check_design_record`) and the config's ``score_top_fraction`` (:func:`top_fraction`).
 """
 
 from __future__ import annotations
@@ -24,9 +27,11 @@ from cosil.runs.files import TABLE_LIMIT, UnreadableFile, read_json, read_text
 
 __all__ = [
     "DIAGNOSTIC_COLUMNS",
+    "check_design_record",
     "expert_summary",
     "read_diagnostics",
     "read_expert",
+    "top_fraction",
     "whole_lines",
 ]
 
@@ -110,3 +115,42 @@ def expert_summary(expert: dict[str, Any] | None) -> dict[str, float | None]:
         "expert_demo_return_mean": float(np.mean(demos)) if demos else None,
         "expert_last_training_return": training[-1] if training else None,
     }
+
+
+def check_design_record(record: Any, path: Path, n: int) -> None:
+    """A design record is an object with an integer ``design_id`` and a list of numbers."""
+    if not isinstance(record, dict):
+        raise ValueError(f"{path} line {n}: a {type(record).__name__}; allowed: a JSON object")
+    did, design = record.get("design_id"), record.get("design")
+    if not isinstance(did, int) or isinstance(did, bool) or did < 0:
+        raise ValueError(f"{path} line {n}: design_id = {did!r}; allowed: an integer >= 0")
+    if not isinstance(design, list) or not design or not all(map(_finite, design)):
+        shown = str(design)[:80]
+        raise ValueError(f"{path} line {n}: design = {shown}; allowed: a list of finite numbers")
+    score, episodes = record.get("score"), record.get("episodes")
+    if score is not None and not _finite(score):
+        raise ValueError(
+            f"{path} line {n}: score = {score!r:.80}; allowed: a finite number or null"
+        )
+    if episodes is not None and (not _int(episodes) or episodes < 0):
+        raise ValueError(
+            f"{path} line {n}: episodes = {episodes!r:.80}; allowed: an integer >= 0 or null"
+        )
+
+
+def _int(x: Any) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _finite(x: Any) -> bool:
+    """A JSON number a float holds (a 400-digit integer is none)."""
+    return (_int(x) and abs(x) < 1e300) or (isinstance(x, float) and math.isfinite(x))
+
+
+def top_fraction(config: dict[str, Any], path: Path) -> float:
+    top = config.get("score_top_fraction", 0.2)
+    if not _finite(top) or not 0 < top <= 1:
+        raise ValueError(
+            f"{path}: score_top_fraction = {str(top)[:80]}; allowed: a number in (0, 1]"
+        )
+    return float(top)
