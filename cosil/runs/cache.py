@@ -35,7 +35,8 @@ from cosil.coadapt.expert import train_expert
 from cosil.coadapt.fields import dependent
 from cosil.coadapt.learner import learner_for, make_env
 from cosil.imitation import Demonstrations
-from cosil.runs.atomic import atomic_write_bytes, open_nofollow
+from cosil.runs.atomic import open_nofollow
+from cosil.runs.files import check_dir, write_in_dir
 
 
 def key_fields(kind: str) -> tuple[str, ...]:
@@ -122,8 +123,7 @@ def _save(path: Path, demos: Demonstrations, info: dict) -> None:
         returns=demos.returns,
         info=json.dumps(info),
     )
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(path, buf.getvalue())
+    write_in_dir(path, buf.getvalue())  # never through a link in place of experts/
 
 
 def _load_expert(path: Path, wanted: dict[str, Any], width: int) -> tuple[Demonstrations, dict]:
@@ -162,8 +162,10 @@ def _load_expert(path: Path, wanted: dict[str, Any], width: int) -> tuple[Demons
 
 @contextlib.contextmanager
 def locked(path: Path) -> Iterator[None]:
-    """An exclusive lock, so concurrent runs compute a shared part once."""
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """An exclusive lock, so concurrent runs compute a shared part once (its directory is
+    checked first: a link planted there is refused before any work)."""
+    path.parent.parent.mkdir(parents=True, exist_ok=True)
+    check_dir(path.parent, create=True)
     fd = open_nofollow(path.with_name(path.name + ".lock"), os.O_RDWR | os.O_CREAT)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)

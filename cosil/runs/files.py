@@ -23,7 +23,7 @@ import weakref
 from pathlib import Path
 from typing import Any
 
-from cosil.runs.atomic import RunDirError, describe_os_error
+from cosil.runs.atomic import RunDirError, atomic_write, describe_os_error
 
 __all__ = [
     "JSON_LIMIT",
@@ -37,6 +37,7 @@ __all__ = [
     "read_bytes",
     "read_json",
     "read_text",
+    "write_in_dir",
 ]
 
 #: Size caps: a config, status or meta file is a few KiB; a paper run's tables a few MiB.
@@ -175,6 +176,18 @@ class HeldDir:
 
     def close(self) -> None:
         self._finalizer()
+
+
+def write_in_dir(path: str | os.PathLike[str], data: bytes) -> None:
+    """Atomically write ``data`` to ``path``, creating its directory (and parents) if need be,
+    through a descriptor of that directory: a link under the directory's name is refused."""
+    parent = Path(path).parent
+    parent.parent.mkdir(parents=True, exist_ok=True)
+    held = HeldDir(parent, create=True)
+    try:
+        atomic_write(path, lambda f: f.write(data), dir_fd=held.check())
+    finally:
+        held.close()
 
 
 def check_dir(path: str | os.PathLike[str], *, create: bool = False) -> Path:

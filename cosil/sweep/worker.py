@@ -51,7 +51,7 @@ def _prepare(payload: dict[str, Any]) -> list[str]:
 
 def worker_main(argv: list[str]) -> int:
     """Entry of a job's child process: ``argv[0]`` is the job as JSON."""
-    from cosil.runs.atomic import atomic_write_json
+    from cosil.runs.files import write_in_dir
 
     job = Job.from_dict(json.loads(argv[0]))
     start = time.time()
@@ -63,7 +63,7 @@ def worker_main(argv: list[str]) -> int:
     else:
         raise ValueError(f"job kind = {job.kind!r}; allowed: run, prepare")
     result["wall_time"] = time.time() - start
-    Path(job.result_path).parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(job.result_path, result)
+    # never through a link in place of .sweep/results
+    write_in_dir(job.result_path, (json.dumps(result, allow_nan=False) + "\n").encode())
     print(f"# done: {json.dumps(result)}", flush=True)
     return 0

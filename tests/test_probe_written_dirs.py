@@ -1,0 +1,38 @@
+"""Directories cosil creates and writes shared files into (the expert cache's ``experts/``, a
+sweep's ``.sweep/results``): a link planted under the directory's name is refused and nothing
+is written where it points."""
+
+from __future__ import annotations
+
+import pytest
+
+from cosil.coadapt.presets import make_config
+from cosil.runs.atomic import RunDirError
+from cosil.runs.cache import cached_expert
+from cosil.runs.files import write_in_dir
+
+
+def test_write_in_dir_creates_the_directory_and_writes(tmp_path):
+    write_in_dir(tmp_path / ".sweep" / "results" / "run.json", b"{}\n")
+    assert (tmp_path / ".sweep" / "results" / "run.json").read_bytes() == b"{}\n"
+
+
+def test_write_in_dir_refuses_a_link_in_place_of_the_directory(tmp_path):
+    target = tmp_path / "elsewhere"
+    target.mkdir()
+    (tmp_path / ".sweep").mkdir()
+    (tmp_path / ".sweep" / "results").symlink_to(target)
+    with pytest.raises(RunDirError, match="link"):
+        write_in_dir(tmp_path / ".sweep" / "results" / "run.json", b"{}\n")
+    assert list(target.iterdir()) == []
+
+
+def test_the_expert_cache_never_writes_through_a_linked_experts_dir(tmp_path):
+    target = tmp_path / "elsewhere"
+    target.mkdir()
+    (tmp_path / "cache").mkdir()
+    (tmp_path / "cache" / "experts").symlink_to(target)
+    config = make_config("halfcheetah", "cosil", "smoke", cache_dir=str(tmp_path / "cache"))
+    with pytest.raises(RunDirError, match="link"):
+        cached_expert(config, lambda _m: None)
+    assert list(target.iterdir()) == []
