@@ -36,3 +36,19 @@ def test_the_expert_cache_never_writes_through_a_linked_experts_dir(tmp_path):
     with pytest.raises(RunDirError, match="link"):
         cached_expert(config, lambda _m: None)
     assert list(target.iterdir()) == []
+
+
+def test_a_report_never_writes_through_a_linked_out_dir(tmp_path):
+    """A colleague's run folder may hold ``report -> ~/somewhere``; ``cosil report RUN --out
+    RUN/report`` (as ``make demo`` does) must refuse it before any work."""
+    from test_report import fabricate_run
+
+    from cosil.analysis import report
+
+    run = fabricate_run(tmp_path / "runs" / "cosil-s0", "cosil", 0, 2)
+    target = tmp_path / "elsewhere"
+    target.mkdir()
+    (run / "report").symlink_to(target)
+    with pytest.raises(ValueError, match="symbolic link"):
+        report.build_report([run], run / "report", strips=False, videos=False)
+    assert list(target.iterdir()) == []

@@ -79,6 +79,7 @@ from cosil.analysis.style import method_label, ordered_methods
 from cosil.analysis.video import record_video
 from cosil.envs.base import RenderingUnavailable
 from cosil.runs.atomic import atomic_write_text
+from cosil.runs.files import check_dir
 
 __all__ = ["Report", "build_report"]
 
@@ -187,11 +188,14 @@ def build_report(
         bootstrap_reps=bootstrap_reps,
         drop_episodes=drop_episodes,
     )
-    runs = [load_run(p) for p in discover_runs(dirs)]
     out = Path(out)
+    if out.is_symlink():
+        raise ValueError(f"--out {out} is a symbolic link; cosil never writes through links")
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} exists and is not a directory")
-    out.mkdir(parents=True, exist_ok=True)
+    runs = [load_run(p) for p in discover_runs(dirs)]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    check_dir(out, create=True)  # refuses a link planted meanwhile
     opts = _Options(
         include_bootstrap, strips, videos, max_strip_designs, tile, video_steps, video_size,
         bootstrap_reps, drop_episodes, stats_seed, paired_reference,
