@@ -235,3 +235,17 @@ def test_demo_update_every_0_updates_only_at_design_changes(cache):
     for episode in range(1, 5):
         run.progress.design_episode = periodic.progress.design_episode = episode
         assert not run._demo_update_due() and periodic._demo_update_due()
+
+
+def test_reset_il_norm_restarts_the_imitation_statistics_at_each_design_change(cache):
+    """``--reset-il-norm``: after the SAIL critic is pre-trained anew, the population's r_IL
+    statistics hold only what the population updates since then folded in (and the run goes
+    on: the fresh state is donated like any other)."""
+    counts = {}
+    for reset in (False, True):
+        run = smoke("walker", "cosil", cache, reset_il_norm=reset)
+        run.run()
+        counts[reset] = int(run.population.norm["il"].count_words[0])
+    batch, pop = run.config.sac.batch_size, run.config.schedule.pop_updates
+    assert counts[True] == pop * batch  # the last design's population updates only
+    assert counts[False] > counts[True]

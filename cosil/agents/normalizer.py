@@ -85,8 +85,10 @@ class NormalizerState:
 
 
 def init_normalizer() -> NormalizerState:
-    zeros = jnp.zeros((2,), jnp.float32)
-    return NormalizerState(jnp.zeros((2,), jnp.uint32), zeros, zeros)
+    # three buffers of their own: an update donates its state, and one buffer may not be
+    # donated twice
+    zeros = [jnp.zeros((2,), dtype) for dtype in (jnp.uint32, jnp.float32, jnp.float32)]
+    return NormalizerState(*zeros)
 
 
 def normalizer_state(count: int, mean: float, m2: float) -> NormalizerState:
