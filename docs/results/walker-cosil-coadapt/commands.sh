@@ -3,6 +3,9 @@
 # skipping finished runs. Frozen code: ~/studies/walker/code (git archive of the commit in
 # code/COMMIT), installed (not editable) in ~/studies/walker/venv.
 set -u
+# Started with setsid, the study is a scheduling group of its own, where nice alone does not
+# yield to other work; lower the group's weight too (Linux autogroups).
+echo 19 > /proc/self/autogroup 2>/dev/null || true
 cd ~/studies/walker
 COSIL=~/studies/walker/venv/bin/cosil
 COMMON=(--preset paper --parallel 2 --cache-dir cache

@@ -6,6 +6,9 @@
 # The code that runs it must compute what the main comparison's code computed (check: a smoke
 # run's metrics.csv of both identical) so that the cache entries and the comparison stay valid.
 set -u
+# Started with setsid, the study is a scheduling group of its own, where nice alone does not
+# yield to other work; lower the group's weight too (Linux autogroups).
+echo 19 > /proc/self/autogroup 2>/dev/null || true
 cd ~/studies/walker
 COSIL=${COSIL:-~/studies/walker/venv-replay/bin/cosil}
 COMMON=(--preset paper --cache-dir cache
