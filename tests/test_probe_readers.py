@@ -43,7 +43,7 @@ def error_of(capsys, argv: list[str]) -> str:
     with no_hang():
         code = cli_main(argv)
     err = capsys.readouterr().err
-    assert code in (1, 2), err
+    assert code == 2, err  # a refusal, as every command's bad input
     assert "Traceback" not in err, err
     assert err.splitlines()[-1].startswith("cosil: error:"), err  # after the run log's lines
     return err

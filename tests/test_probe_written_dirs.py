@@ -52,3 +52,24 @@ def test_a_report_never_writes_through_a_linked_out_dir(tmp_path):
     with pytest.raises(ValueError, match="symbolic link"):
         report.build_report([run], run / "report", strips=False, videos=False)
     assert list(target.iterdir()) == []
+
+
+def test_tensorboard_never_writes_through_a_tb_dir_swapped_for_a_link(tmp_path):
+    """The event file is held open from the start: a ``tb`` swapped for a link mid-run gets
+    nothing written where it points."""
+    import os
+
+    from cosil.runs.metrics import TBWriter
+
+    target = tmp_path / "elsewhere"
+    target.mkdir()
+    writer = TBWriter(tmp_path / "run" / "tb", flush_secs=1)
+    writer.scalar("a", 1.0, 0)
+    writer.flush()
+    os.rename(tmp_path / "run" / "tb", tmp_path / "run" / "tb-old")
+    (tmp_path / "run" / "tb").symlink_to(target)
+    for step in range(1, 5):
+        writer.scalar("a", float(step), step)
+    writer.close()
+    assert list(target.iterdir()) == []
+    assert len(list((tmp_path / "run" / "tb-old").iterdir())) == 1

@@ -235,12 +235,15 @@ else:
             return getattr(os, name)
 
         @staticmethod
-        def replace(src, dst):
-            if Path(dst).resolve().parent == checkpoints:
+        def replace(src, dst, *, src_dir_fd=None, dst_dir_fd=None):
+            # renames inside a held directory name it by its descriptor
+            held = dst_dir_fd is not None
+            where = Path(os.readlink(f"/proc/self/fd/{dst_dir_fd}")) if held else Path(dst)
+            if (where if held else where.resolve().parent) == checkpoints:
                 renames[0] += 1
                 if renames[0] == n:
                     hang(f"{src} -> {dst}")
-            return os.replace(src, dst)
+            return os.replace(src, dst, src_dir_fd=src_dir_fd, dst_dir_fd=dst_dir_fd)
 
     atomic.os = Os()
 

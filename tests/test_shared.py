@@ -64,6 +64,7 @@ OTHER = {
     "preset": {"preset": "quick"},
     "markers": {"markers": ("foot", "knee")},
     "sail_betas": {"sail_betas": (0.6, 0.9)},
+    "design_sequence": {"design_sequence": ((0.4, 0.45, 0.5, 0.2),) * 2},
 }
 
 

@@ -4,6 +4,7 @@ killed and rerun, and the scheduler's retry and shared-preparation bookkeeping."
 from __future__ import annotations
 
 import argparse
+import atexit
 import csv
 import json
 import os
@@ -46,8 +47,14 @@ def sweep_cmd(out: Path, *extra: str) -> list[str]:
     ]  # fmt: skip
 
 
+#: The sweeps' own temporary directory: their core locks (which pin each worker to a core) are
+#: then this suite's, not shared with a sweep the machine may be running meanwhile.
+SWEEP_TMP = tempfile.mkdtemp(prefix="cosil-test-sweep-")
+atexit.register(shutil.rmtree, SWEEP_TMP, True)
+
+
 def env() -> dict[str, str]:
-    return {**os.environ, "CI": "true"}
+    return {**os.environ, "CI": "true", "TMPDIR": SWEEP_TMP}
 
 
 def run_results(run_dir: Path) -> tuple[list, list[str]]:

@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
         )
     except RunDirError as exc:
         print(f"cosil: error: {exc}", file=sys.stderr)
-        return 1
+        return 2
     for note in report.notes:
         print(f"note: {note}", file=sys.stderr)
     print(
