@@ -91,7 +91,8 @@ def test_cache_keys_hold_exactly_the_fields_that_declare_a_dependence():
     base = make_config("walker", "cosil", "smoke")
     flat = base.to_dict()
     for leaf in leaves(CoDesignConfig):
-        other = base.replace(**OTHER.get(leaf.name, {leaf.name: changed(leaf, flat[leaf.name])}))
+        change = OTHER.get(leaf.name) or {leaf.name: changed(leaf, flat[leaf.name])}
+        other = base.replace(**change)
         assert other.to_dict()[leaf.name] != flat[leaf.name], leaf.name
         expert_changed = expert_cache_path(other).name != expert_cache_path(base).name
         bootstrap_changed = bootstrap_dir(other).name != bootstrap_dir(base).name
