@@ -239,10 +239,11 @@ else:
             # renames inside a held directory name it by its descriptor
             held = dst_dir_fd is not None
             where = Path(os.readlink(f"/proc/self/fd/{dst_dir_fd}")) if held else Path(dst)
-            if (where if held else where.resolve().parent) == checkpoints:
+            where = where if held else where.resolve().parent
+            if where == checkpoints:
                 renames[0] += 1
                 if renames[0] == n:
-                    hang(f"{src} -> {dst}")
+                    hang(f"{where / Path(src).name} -> {where / Path(dst).name}")
             return os.replace(src, dst, src_dir_fd=src_dir_fd, dst_dir_fd=dst_dir_fd)
 
     atomic.os = Os()
