@@ -72,11 +72,12 @@ def zeros() -> jax.Array:
 
 
 def accumulate(acc: jax.Array, metrics: Mapping[str, jax.Array]) -> jax.Array:
-    """``acc`` plus one update call's metrics (traced; keys absent from ``metrics`` skip)."""
-    for i, key in enumerate(UPDATE_KEYS):
-        if key in metrics:
-            acc = acc.at[0, i].add(metrics[key].astype(jnp.float32)).at[1, i].add(1.0)
-    return acc
+    """``acc`` plus one update call's metrics (traced; keys absent from ``metrics`` add 0 to
+    both rows). One add over the whole array: a scatter per key costs a kernel each."""
+    zero = jnp.zeros((), jnp.float32)
+    values = [jnp.asarray(metrics[k], jnp.float32) if k in metrics else zero for k in UPDATE_KEYS]
+    present = np.asarray([k in metrics for k in UPDATE_KEYS], np.float32)
+    return acc + jnp.stack([jnp.stack(values), jnp.asarray(present)])
 
 
 def episode_means(acc: jax.Array, prefix: str = "online_") -> dict[str, float | None]:
