@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import os
+import re
 from collections import namedtuple
 from pathlib import Path
 
@@ -147,6 +148,11 @@ def test_unsupported_values_name_their_path(tmp_path: Path) -> None:
         save_tree(tmp_path / "x.cosil", {"a": [1, object()]})
     with pytest.raises(TypeError, match="object"):
         save_tree(tmp_path / "x.cosil", {"a": np.array([None])})
+    # Kinds a checkpoint could not load back are refused when saving, naming the path.
+    for bad in (np.array(["text"]), np.array(["2026-01-01"], "datetime64[D]"), np.zeros(2, "V4")):
+        message = rf"tree\['b'\].*{re.escape(str(bad.dtype))}.*plain numeric"
+        with pytest.raises(TypeError, match=message):
+            save_tree(tmp_path / "x.cosil", {"b": bad})
     assert list(tmp_path.iterdir()) == []
 
 

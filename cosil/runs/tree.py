@@ -29,11 +29,16 @@ def _is_jax_array(x: Any) -> bool:
     )
 
 
+#: Array kinds a checkpoint holds: bool, integers, floats, complex (no strings, void, dates
+#: or objects). Saving checks what loading checks, so that every checkpoint written loads.
+NUMERIC_KINDS = "biufc"
+
+
 def _check_dtype(dtype: np.dtype, where: str) -> None:
-    if dtype.hasobject or dtype.fields is not None:
+    if dtype.kind not in NUMERIC_KINDS or dtype.itemsize == 0:
         raise TypeError(
             f"{where}: arrays of dtype {dtype} cannot be checkpointed "
-            "(object and structured dtypes have no faithful raw form)"
+            "(plain numeric dtypes only: bool, integer, float, complex)"
         )
 
 
