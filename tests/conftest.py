@@ -14,6 +14,15 @@ _OWN_CACHE = "PYTEST_XDIST_WORKER" not in os.environ
 if _OWN_CACHE:
     os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="cosil-jax-cache-")
 os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
+# XLA's CPU backend without LLVM optimisation, for this session and its subprocesses only:
+# compiling is most of the suite's CPU time and O0 compiles in about half of it. The tests
+# compare runs with each other (kill/resume, scan == loop, fused == separate), all compiled
+# the same way, or with tolerances; nothing here measures speed. An XLA_FLAGS of the user's
+# own comes first and wins.
+if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (
+        os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0"
+    ).strip()
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "examples"))
 # The stock Gymnasium HalfCheetah asset uses a deprecated compiler attribute (tests compare
 # against it); cosil itself applies the total mass on the compiled model instead.
