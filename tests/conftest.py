@@ -15,7 +15,8 @@ if _OWN_CACHE:
     os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="cosil-jax-cache-")
 os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
 # XLA's CPU backend without LLVM optimisation, for this session and its subprocesses only:
-# compiling is most of the suite's CPU time and O0 compiles in about half of it. The tests
+# compiling is most of the suite's CPU time and O0 compiles in about half of it (the code it
+# makes runs slower; the suite still gains, see README "Development"). The tests
 # compare runs with each other (kill/resume, scan == loop, fused == separate), all compiled
 # the same way, or with tolerances; nothing here measures speed. An XLA_FLAGS of the user's
 # own comes first and wins.
