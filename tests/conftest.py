@@ -4,6 +4,8 @@ import sys
 import tempfile
 import warnings
 
+import pytest
+
 os.environ.setdefault("MUJOCO_GL", "egl")
 # One persistent XLA compilation cache for the session, never the user's own: the subprocesses
 # of the tests (trainings killed and resumed, sweeps) and pytest-xdist's workers load what an
@@ -41,3 +43,12 @@ def pytest_collection_modifyitems(config, items) -> None:
     ones fill in around them, so the workers end together."""
     slow = {item.path for item in items if item.get_closest_marker("slow")}
     items.sort(key=lambda item: item.path not in slow)
+
+
+@pytest.fixture
+def hostile_writer(monkeypatch):
+    """Let ``save_tree`` write arrays cosil itself refuses to save (strings, dates, void), as a
+    file from elsewhere could hold them: the probes check that loading refuses them."""
+    import cosil.runs.tree
+
+    monkeypatch.setattr(cosil.runs.tree, "_check_dtype", lambda dtype, where: None)

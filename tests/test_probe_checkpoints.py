@@ -90,7 +90,9 @@ def plant_hostile(run: Path) -> dict[int, str]:
     return {step: why for step, (_, _, why) in hostile.items()}
 
 
-def test_hostile_checkpoints_with_valid_digests_fall_back_to_the_intact_one(run, capsys) -> None:
+def test_hostile_checkpoints_with_valid_digests_fall_back_to_the_intact_one(
+    run, capsys, hostile_writer
+) -> None:
     hostile = plant_hostile(run)
     before = (run / "metrics.csv").read_bytes()
     code = cli_main(["resume", str(run)])
@@ -104,7 +106,9 @@ def test_hostile_checkpoints_with_valid_digests_fall_back_to_the_intact_one(run,
 
 
 @pytest.mark.parametrize("dtype", ["<U2", "|V8", "<M8[s]"])
-def test_arrays_that_are_not_numbers_are_refused_naming_the_file(tmp_path, dtype) -> None:
+def test_arrays_that_are_not_numbers_are_refused_naming_the_file(
+    tmp_path, dtype, hostile_writer
+) -> None:
     path = tmp_path / "ckpt-000001.cosil"
     save_tree(path, {"x": np.zeros(3, dtype)})
     with pytest.raises(CheckpointError, match=r"ckpt-000001.cosil .*not allowed"):

@@ -87,7 +87,7 @@ def test_video_on_policy_files_with_bad_parameters_is_one_error_line(run, tmp_pa
     assert not out.exists()
 
 
-def test_a_policy_of_the_wrong_shape_or_dtype_is_refused(tmp_path) -> None:
+def test_a_policy_of_the_wrong_shape_or_dtype_is_refused(tmp_path, hostile_writer) -> None:
     from cosil.runs.policy_io import load_policy
 
     write_policy(tmp_path, good_params(5))
