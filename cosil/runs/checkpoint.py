@@ -42,7 +42,7 @@ import numpy as np
 
 from cosil.runs.atomic import TMP_SUFFIX, atomic_write, describe_os_error, ensure_dir
 from cosil.runs.files import HeldDir
-from cosil.runs.tree import NUMERIC_KINDS, MalformedTree, decode_tree, encode_tree
+from cosil.runs.tree import MalformedTree, decode_tree, encode_tree, is_numeric
 
 __all__ = [
     "CheckpointError",
@@ -283,7 +283,7 @@ def _arrays(entries: Any, buf: np.ndarray, size: int) -> list[np.ndarray]:
     arrays = []
     for e in entries:
         dtype = np.dtype(str(e["dtype"]))
-        if dtype.kind not in NUMERIC_KINDS or dtype.itemsize == 0:
+        if not is_numeric(dtype):
             raise MalformedTree(f"array dtype {dtype} is not allowed (plain numeric dtypes only)")
         off, n, shape = e["offset"], e["nbytes"], tuple(e["shape"])
         if len(shape) > 32 or not all(type(v) is int and 0 <= v < _BIG for v in (off, n, *shape)):

@@ -30,12 +30,18 @@ def _is_jax_array(x: Any) -> bool:
 
 
 #: Array kinds a checkpoint holds: bool, integers, floats, complex (no strings, void, dates
-#: or objects). Saving checks what loading checks, so that every checkpoint written loads.
+#: or objects). Saving checks what loading checks (:func:`is_numeric`): every checkpoint
+#: written loads.
 NUMERIC_KINDS = "biufc"
 
 
+def is_numeric(dtype: np.dtype) -> bool:
+    """Whether a checkpoint may hold arrays of ``dtype`` (checked on saving and on loading)."""
+    return dtype.kind in NUMERIC_KINDS and dtype.itemsize > 0
+
+
 def _check_dtype(dtype: np.dtype, where: str) -> None:
-    if dtype.kind not in NUMERIC_KINDS or dtype.itemsize == 0:
+    if not is_numeric(dtype):
         raise TypeError(
             f"{where}: arrays of dtype {dtype} cannot be checkpointed "
             "(plain numeric dtypes only: bool, integer, float, complex)"
