@@ -87,8 +87,9 @@ class Case:
                 self.C.stage = self.C.stage.replace(ptr=jnp.int32(0), size=jnp.int32(0))
             key = np.asarray([i, 7], np.uint32)
             self.agent, self.sail, self.C.stage, action, self.diag = individual_step(
-                self.agent, self.sail, self.C.buf, self.C.stage, None, self.demos,
-                self.host_rows[i % 8], key, self.diag, self.s, True, self.imitate, True,
+                self.agent, self.sail, self.C.buf, self.C.stage, None,
+                self.demos if self.imitate else None,
+                self.host_rows[i % 8], key, self.diag, self.s, True, self.imitate,
             )  # fmt: skip
             np.asarray(action)  # the loop needs the action on the host for the env
         return (clock() - t) / n

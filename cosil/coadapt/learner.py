@@ -56,7 +56,7 @@ class StepSettings:
 
 
 @partial(
-    jax.jit, static_argnames=("s", "update", "imitate", "act_next"), donate_argnums=(0, 1, 3, 8)
+    jax.jit, static_argnames=("s", "update", "imitate"), donate_argnums=(0, 1, 3, 8)
 )
 def individual_step(
     agent: SACState,
@@ -71,13 +71,13 @@ def individual_step(
     s: StepSettings,
     update: bool,
     imitate: bool,
-    act_next: bool,
-) -> tuple[SACState, SailState | None, DeviceBuffer, jax.Array | None, jax.Array]:
+) -> tuple[SACState, SailState | None, DeviceBuffer, jax.Array, jax.Array]:
     """One env step of the individual agent in one compiled call (Algorithm 1, lines 6-11):
     the transition joins C (its staging part, ``stage``); ``update``: k updates on batches
     sampled on the device from all of C (and P), their metrics added into ``diag``
-    (:func:`~cosil.coadapt.diagnostics.accumulate`); ``act_next``: the action for
-    ``row["next_obs"]`` from the updated policy. ``row``: the transition as one vector
+    (:func:`~cosil.coadapt.diagnostics.accumulate`); then the action for ``row["next_obs"]``
+    from the updated policy, always (it costs a forward pass; a variant without it would be
+    one more compilation of the whole update). ``row``: the transition as one vector
     (:func:`~cosil.agents.device_replay.pack_row`). Returns the new ``stage`` and ``diag``;
     C is only read."""
     row = unpack_row(row, stage)
@@ -94,7 +94,7 @@ def individual_step(
         else:
             agent, metrics = sac_update_many(agent, batches, s.sac_rl_only)
         diag = accumulate(diag, metrics)
-    action = act(agent, row["next_obs"], k_act, s.sac) if act_next else None
+    action = act(agent, row["next_obs"], k_act, s.sac)
     return agent, sail, stage, action, diag
 
 

@@ -96,10 +96,16 @@ def train_episode(
             update = len(C) + 1 >= learner.sac.batch_size
         last = terminated or steps[0] == schedule.max_episode_steps
         act_next = not last and online.steps >= schedule.random_steps
-        online.agent, online.sail, C.stage, action, diag[0] = individual_step(
-            online.agent, online.sail, C.buf, C.stage, mix.buf if mix else None, device_demos,
-            row, keys[steps[0] - 1], diag[0], settings, update, imitate and update, act_next,
+        # SAIL and D go in only where they are used: every other step (expert, bootstrap,
+        # no update) is then one compiled variant for every run of these shapes.
+        uses_il = imitate and update
+        online.agent, sail, C.stage, action, diag[0] = individual_step(
+            online.agent, online.sail if uses_il else None, C.buf, C.stage,
+            mix.buf if mix else None, device_demos if uses_il else None,
+            row, keys[steps[0] - 1], diag[0], settings, update, uses_il,
         )  # fmt: skip
+        if uses_il:
+            online.sail = sail
         C.staged_one()
         if update:
             online.updates += settings.k
