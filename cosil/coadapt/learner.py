@@ -55,9 +55,7 @@ class StepSettings:
     counts: tuple[int, ...]  # batch rows from C (and P)
 
 
-@partial(
-    jax.jit, static_argnames=("s", "update", "imitate"), donate_argnums=(0, 1, 3, 8)
-)
+@partial(jax.jit, static_argnames=("s", "update", "imitate"), donate_argnums=(0, 1, 3, 8))
 def individual_step(
     agent: SACState,
     sail: SailState | None,
