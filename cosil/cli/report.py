@@ -9,13 +9,14 @@ from pathlib import Path
 from typing import Any
 
 from cosil.analysis.intervals import DEFAULT_REPS
-from cosil.analysis.report import build_report
 from cosil.analysis.summary import BASELINE, DROP_EPISODES
 from cosil.cli.sizes import check_out_dir, frame_size
 from cosil.runs.atomic import RunDirError
 
 
 def run(args: argparse.Namespace) -> int:
+    from cosil.analysis.report import build_report  # here: Matplotlib is for this command only
+
     start = time.perf_counter()
     out = args.out or default_out(args.dirs)
     check_out_dir(out, "--out")

@@ -13,7 +13,6 @@ import time
 from dataclasses import dataclass, field
 from typing import Literal
 
-import cma
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -100,6 +99,8 @@ class CMAES:
         opts: dict[str, object] = {"bounds": [0.0, 1.0], "seed": seed, "verbose": -9}
         if self.config.population is not None:
             opts["popsize"] = self.config.population
+        import cma  # here, not at the top: it imports SciPy's statistics (1.5 s a process)
+
         es = cma.CMAEvolutionStrategy(u0, self.config.sigma0, opts)
 
         lo_j, hi_j = jnp.asarray(lo), jnp.asarray(hi)
