@@ -6,10 +6,12 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test lint format bench clean
 
+# --no-compile: Python byte-compiles a module when it is first imported, so the install skips
+# compiling the ~15,000 modules of the dependencies (Ray's, SciPy's, ...) that cosil never imports.
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e ".[dev]"
+	$(BIN)/pip install --quiet --no-compile -e ".[dev]"
 	touch $(STAMP)
 
 DEMO_RUN := runs/quick-halfcheetah

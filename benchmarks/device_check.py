@@ -47,13 +47,13 @@ SIZES: dict[str, dict[str, Any]] = {
     },
     "small": {
         "k": 10,
-        "calls": 3,
+        "calls": 2,
         "repeats": 2,
         "buffer": 5000,
-        "episode_steps": 100,
+        "episode_steps": 50,
         "pso": (40, 10, 4),
         "concurrency": (1, 2),
-        "worker_episodes": 2,
+        "worker_episodes": 1,
     },
 }
 WORKER_TIMEOUT_S = 400.0

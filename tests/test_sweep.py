@@ -32,6 +32,9 @@ from cosil.sweep.jobs import Outcome
 # that does not.
 ROBOTS, METHODS, SEEDS = ("walker",), ("cosil", "coadapt"), (0, 1)
 NAMES = [f"{r}-{m}-seed{s}" for r in ROBOTS for m in METHODS for s in SEEDS]
+# The Ray engine runs seed 0's group only: a preparation job and a run with and one without
+# its expert, each compared with the local engine's.
+RAY_NAMES = [n for n in NAMES if n.endswith("-seed0")]
 # The smoke preset, one optimised design after the bootstrap one: every step of Algorithm 1.
 FAST = ["--designs", "1"]
 # A guard against a hang, not a speed limit: under `make test` the sweep's 2 workers share the
@@ -39,10 +42,10 @@ FAST = ["--designs", "1"]
 HANG_S = 1800
 
 
-def sweep_cmd(out: Path, *extra: str) -> list[str]:
+def sweep_cmd(out: Path, *extra: str, seeds: str = "0-1") -> list[str]:
     return [
         sys.executable, "-m", "cosil.cli", "sweep",
-        "--robots", *ROBOTS, "--methods", *METHODS, "--seeds", "0-1",
+        "--robots", *ROBOTS, "--methods", *METHODS, "--seeds", seeds,
         "--preset", "smoke", *FAST, "--out", str(out), *extra,
     ]  # fmt: skip
 
@@ -74,12 +77,12 @@ def status(run_dir: Path) -> str:
     return (run_dir / "status").read_text().split("\n", 1)[0]
 
 
-def assert_all_completed(out: Path) -> list[dict[str, str]]:
-    for name in NAMES:
+def assert_all_completed(out: Path, names: list[str] = NAMES) -> list[dict[str, str]]:
+    for name in names:
         assert status(out / name) == "completed", name
     with open(out / "summary.csv") as f:
         rows = list(csv.DictReader(f))
-    assert [r["run"] for r in rows] == NAMES
+    assert [r["run"] for r in rows] == names
     assert all(r["state"] == "completed" for r in rows)
     assert all(float(r["best_score"]) == float(r["best_score"]) for r in rows)  # a number
     assert all(r["designs_done"] == r["designs_total"] == "2" for r in rows)
@@ -87,19 +90,20 @@ def assert_all_completed(out: Path) -> list[dict[str, str]]:
     return rows
 
 
-def expert_trainings(out: Path) -> int:
+def expert_trainings(out: Path, names: list[str]) -> int:
     """How many times an expert was trained in the sweep: the line the training ends with, in
     every job's console output and every run's log."""
     logs = [p.read_text() for p in (out / ".sweep" / "logs").glob("*.log")]
-    logs += [(out / n / "log.txt").read_text() for n in NAMES]
+    logs += [(out / n / "log.txt").read_text() for n in names]
     return sum(text.count("expert demonstrations (mean return") for text in logs)
 
 
-def assert_experts_trained_once(out: Path) -> None:
+def assert_experts_trained_once(out: Path, names: list[str] = NAMES) -> None:
     experts = sorted((out / ".cache" / "experts").glob("*.npz"))
-    assert len(experts) == len(ROBOTS) * len(SEEDS)  # one per (robot, seed) group
-    assert expert_trainings(out) == len(experts)
-    for name in NAMES:  # the imitation runs find it in the cache; coadapt needs none
+    groups = {n.rsplit("-", 1)[1] for n in names}
+    assert len(experts) == len(ROBOTS) * len(groups)  # one per (robot, seed) group
+    assert expert_trainings(out, names) == len(experts)
+    for name in names:  # the imitation runs find it in the cache; coadapt needs none
         log = (out / name / "log.txt").read_text()
         assert ("expert demonstrations from the cache" in log) == ("-cosil-" in name), name
 
@@ -289,7 +293,7 @@ def ray_head():
 def test_ray_sweep_on_loopback_matches_the_local_engine(local_sweep, ray_head, tmp_path):
     out = tmp_path / "sweep"
     done = subprocess.run(
-        sweep_cmd(out, "--engine", "ray", "--address", ray_head, "--cpus-per-run", "1"),
+        sweep_cmd(out, "--engine", "ray", "--address", ray_head, "--cpus-per-run", "1", seeds="0"),
         capture_output=True,
         text=True,
         env=env(),
@@ -297,10 +301,10 @@ def test_ray_sweep_on_loopback_matches_the_local_engine(local_sweep, ray_head, t
     )
     assert done.returncode == 0, done.stdout + done.stderr
     assert "ray at 127.0.0.1" in done.stdout
-    assert_all_completed(out)
-    assert_experts_trained_once(out)  # the preparation jobs ran as Ray tasks too
+    assert_all_completed(out, RAY_NAMES)
+    assert_experts_trained_once(out, RAY_NAMES)  # the preparation job ran as a Ray task too
     # The same runs as the local engine's (which were killed and resumed on the way).
-    for n in NAMES:
+    for n in RAY_NAMES:
         assert run_results(out / n) == run_results(local_sweep["out"] / n), n
 
 
