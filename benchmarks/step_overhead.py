@@ -1,13 +1,16 @@
 """What an env step of the co-design loop costs beyond its update: the compiled individual step
 (the transition into C, batches sampled on the device, the fused update, the next action, the
 diagnostics) against the same fused update called alone, K at a time in one compiled call on
-batches already on the device (its per-update cost with dispatch amortised).
+batches already on the device (its per-update cost with dispatch amortised), and against the
+same update called alone once a call, as the step makes it (``ratio_single``: what the step's
+own work adds; the gap between the two baselines is what calling one update costs).
 
 Both run in one process, interleaved round by round, so the machine's drift (this machine's
 matmul peak moves 40-140 GFLOP/s from run to run) cancels in each round's ratio. HalfCheetah
 paper sizes: 23 obs, 6 actions, 8 marker features, C holding 20 episodes of 1000 steps, P
 200k rows, D 10 episodes. Prints one JSON line last:
-``{"cosil": {"ratio": ..., "step_ms": ..., "update_ms": ...}, "coadapt": {...}, ...}`` with
+``{"cosil": {"ratio": ..., "ratio_single": ..., "step_ms": ..., "update_ms": ...,
+"single_update_ms": ...}, "coadapt": {...}, ...}`` with
 ``cost_ratio`` (CoSIL step / Co-Adaptation step) beside ``flop_ratio`` (XLA's FLOPs of the two
 updates). ``--cpu-time`` with XLA single-threaded
 (``XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"``) reads
@@ -59,7 +62,8 @@ def a_row(rng: np.random.Generator) -> np.ndarray:
 
 class Case:
     """One method: ``steps(n)`` runs n compiled env steps as the loop does (each waits for its
-    action); ``updates(k)`` runs the same fused update k times in one call."""
+    action); ``updates()`` runs the same fused update k times in one call, ``single(n)`` n
+    times one update a call (as the step makes it)."""
 
     def __init__(self, imitate: bool, k: int, seed: int = 0) -> None:
         rng = np.random.default_rng(seed)
@@ -78,6 +82,7 @@ class Case:
         self.host_rows = [np.asarray(r) for r in self.rows]
         self.batches = sample(self.C.buf, jax.random.PRNGKey(2), (k, sac.batch_size))
         self.experts = sample_demos(self.demos, jax.random.PRNGKey(3), (k, sail.batch_size))
+        self.one = jax.tree_util.tree_map(lambda x: x[:1], (self.batches, self.experts))
 
     def steps(self, n: int) -> float:
         """Seconds per compiled env step (stage emptied every T steps, as every episode)."""
@@ -97,14 +102,24 @@ class Case:
     def updates(self) -> float:
         """Seconds per update of the fused update alone (k per compiled call)."""
         t = clock()
+        jax.block_until_ready(self._update(self.batches, self.experts))
+        return (clock() - t) / self.k
+
+    def single(self, n: int) -> float:
+        """Seconds per update of the fused update alone, one a call (each waited for)."""
+        t = clock()
+        for _ in range(n):
+            jax.block_until_ready(self._update(*self.one))
+        return (clock() - t) / n
+
+    def _update(self, batches, experts):
         if self.imitate:
             self.agent, self.sail, m = cosil_update_many(
-                self.agent, self.sail, self.batches, self.experts, self.s.sac, self.s.sail
+                self.agent, self.sail, batches, experts, self.s.sac, self.s.sail
             )
         else:
-            self.agent, m = sac_update_many(self.agent, self.batches, self.s.sac_rl_only)
-        jax.block_until_ready(m)
-        return (clock() - t) / self.k
+            self.agent, m = sac_update_many(self.agent, batches, self.s.sac_rl_only)
+        return m
 
 
 def update_flops(case: Case) -> float:
@@ -120,19 +135,27 @@ def update_flops(case: Case) -> float:
 
 
 def measure(case: Case, rounds: int, n: int) -> dict:
+    """``ratio``: step / update with dispatch amortised (k a call); ``ratio_single``: step /
+    the update alone called once a step, as the step calls it (what the step adds to it)."""
     case.steps(3)
-    case.updates()  # compile both
-    ratios, steps, updates = [], [], []
+    case.updates()
+    case.single(3)  # compile all three
+    ratios, singles, steps, updates, single = [], [], [], [], []
     for _ in range(rounds):
-        step, update = case.steps(n), case.updates()
-        steps.append(step)
-        updates.append(update)
-        ratios.append(step / update)
+        steps.append(case.steps(n))
+        updates.append(case.updates())
+        single.append(case.single(n))
+        ratios.append(steps[-1] / updates[-1])
+        singles.append(steps[-1] / single[-1])
+    ms = lambda xs: round(1e3 * statistics.median(xs), 3)  # noqa: E731
     return {
         "ratio": round(statistics.median(ratios), 3),
         "ratio_range": [round(min(ratios), 3), round(max(ratios), 3)],
-        "step_ms": round(1e3 * statistics.median(steps), 3),
-        "update_ms": round(1e3 * statistics.median(updates), 3),
+        "ratio_single": round(statistics.median(singles), 3),
+        "ratio_single_range": [round(min(singles), 3), round(max(singles), 3)],
+        "step_ms": ms(steps),
+        "update_ms": ms(updates),
+        "single_update_ms": ms(single),
     }
 
 
