@@ -6,12 +6,14 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test lint format bench clean
 
-# --no-compile: Python byte-compiles a module when it is first imported, so the install skips
-# compiling the ~15,000 modules of the dependencies (Ray's, SciPy's, ...) that cosil never imports.
+# pip byte-compiles the ~15,000 modules one at a time; compileall does it on every core. (They
+# must be compiled: where PYTHONDONTWRITEBYTECODE is set, every process would compile again
+# each module it imports.)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet --no-compile -e ".[dev]"
+	$(BIN)/python -m compileall -q -j 0 $(VENV)/lib > /dev/null
 	touch $(STAMP)
 
 DEMO_RUN := runs/quick-halfcheetah
