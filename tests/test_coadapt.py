@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from cosil.coadapt.config import METHODS
+from cosil.coadapt.learner import individual_step
 from cosil.coadapt.loop import CoDesignRun, Hooks
 from cosil.coadapt.presets import make_config
 from cosil.runs.cache import cached_expert, expert_cache_path
@@ -46,9 +47,14 @@ def test_smoke_preset_runs_end_to_end(robot, method, cache):
     episodes = []
     run = smoke(robot, method, cache)
     run.hooks.episode = episodes.append
+    compiled = individual_step._cache_size()  # jit's count of its compiled variants
     designs = run.run()
     c = run.config
     assert run.progress.done
+    # The env step compiles at most 5 ways a run: no update and update for the expert's agent
+    # and the run's, and update with imitation (the next action is always computed, SAIL and
+    # D go in only where used). Fewer where an earlier test compiled the same shapes.
+    assert individual_step._cache_size() - compiled <= 5
     assert [d.design_id for d in designs] == list(
         range(c.schedule.bootstrap_designs + c.schedule.designs)
     )
