@@ -140,23 +140,26 @@ def measure(case: Case, rounds: int, n: int) -> dict:
     case.steps(3)
     case.updates()
     case.single(3)  # compile all three
-    ratios, singles, steps, updates, single = [], [], [], [], []
+    steps, updates, singles = [], [], []
     for _ in range(rounds):
         steps.append(case.steps(n))
         updates.append(case.updates())
-        single.append(case.single(n))
-        ratios.append(steps[-1] / updates[-1])
-        singles.append(steps[-1] / single[-1])
-    ms = lambda xs: round(1e3 * statistics.median(xs), 3)  # noqa: E731
+        singles.append(case.single(n))
+    ratios = [s / u for s, u in zip(steps, updates, strict=True)]
+    ratios_single = [s / u for s, u in zip(steps, singles, strict=True)]
     return {
-        "ratio": round(statistics.median(ratios), 3),
+        "ratio": _median(ratios),
         "ratio_range": [round(min(ratios), 3), round(max(ratios), 3)],
-        "ratio_single": round(statistics.median(singles), 3),
-        "ratio_single_range": [round(min(singles), 3), round(max(singles), 3)],
-        "step_ms": ms(steps),
-        "update_ms": ms(updates),
-        "single_update_ms": ms(single),
+        "ratio_single": _median(ratios_single),
+        "ratio_single_range": [round(min(ratios_single), 3), round(max(ratios_single), 3)],
+        "step_ms": _median(steps, 1e3),
+        "update_ms": _median(updates, 1e3),
+        "single_update_ms": _median(singles, 1e3),
     }
+
+
+def _median(xs: list[float], scale: float = 1.0) -> float:
+    return round(scale * statistics.median(xs), 3)
 
 
 def main() -> None:
