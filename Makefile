@@ -6,14 +6,16 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test lint format bench clean
 
-# pip byte-compiles the ~15,000 modules one at a time; compileall does it on every core. (They
-# must be compiled: where PYTHONDONTWRITEBYTECODE is set, every process would compile again
-# each module it imports.)
+# The install's ~15,000 modules are not byte-compiled up front (pip would take about a minute
+# on one core): the ~2,400 that cosil, its tests and reports import are compiled once, when
+# first imported. So make's commands write bytecode even where PYTHONDONTWRITEBYTECODE is set;
+# with it, every process would compile again each module it imports.
+unexport PYTHONDONTWRITEBYTECODE
+
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet --no-compile -e ".[dev]"
-	$(BIN)/python -m compileall -qq -j 0 $(VENV)/lib || true  # as pip: a file that fails is left
 	touch $(STAMP)
 
 DEMO_RUN := runs/quick-halfcheetah
