@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import jax
 import numpy as np
 import pytest
@@ -44,9 +46,10 @@ def leaves_equal(a, b) -> bool:
 def test_smoke_preset_runs_end_to_end(robot, method, cache):
     # Every method on one robot, every robot with CoSIL: the methods differ only in their
     # config, the robots only in their environment.
-    episodes = []
+    episodes, lines = [], []
     run = smoke(robot, method, cache)
     run.hooks.episode = episodes.append
+    run.hooks.log = lines.append
     compiled = individual_step._cache_size()  # jit's count of its compiled variants
     designs = run.run()
     c = run.config
@@ -74,6 +77,15 @@ def test_smoke_preset_runs_end_to_end(robot, method, cache):
     # Bootstrap designs are plain SAC for every method: no imitation return there.
     boot = c.schedule.bootstrap_designs
     assert all((e.il_return is not None) == (uses_il and e.design_id >= boot) for e in episodes)
+    # Between designs the log says what runs, then what it did and how long each step took.
+    for d in designs[1:]:
+        assert f"design {d.design_id}: preparing (population updates, design choice)" in lines
+        (done,) = [m for m in lines if m.startswith(f"design {d.design_id} ({d.phase}): ")]
+        assert re.search(r"\d+ population updates in \d+ s", done), done
+        if d.phase == "optimised":
+            evaluations = d.optimiser["evaluations"]
+            assert f"{c.design.optimiser} chose it ({evaluations} evaluations) in " in done
+        assert ("SAIL critic pre-trained" in done) == (uses_il and d.design_id >= boot)
 
 
 def test_coadapt_never_builds_imitation_parts(tmp_path):

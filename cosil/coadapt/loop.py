@@ -37,7 +37,7 @@ from cosil.coadapt.online import OnlineAgent, train_episode, transition_buffer
 from cosil.coadapt.score import design_score
 from cosil.design import uses_random_design
 from cosil.design.registry import optimiser_from_config
-from cosil.design.surrogate import design_objective, surrogate_terms
+from cosil.design.surrogate import design_objective, surrogate_split
 from cosil.imitation import Demonstrations
 
 
@@ -101,6 +101,22 @@ class Progress:
     #: whether the current design was opened (population trained, design chosen)
     opened: bool = True
     done: bool = False
+
+
+class PhaseTimes:
+    """The steps between two designs with their wall-clock durations, for one log line."""
+
+    def __init__(self) -> None:
+        self.parts: list[str] = []
+        self._last = time.perf_counter()
+
+    def done(self, what: str) -> None:
+        now = time.perf_counter()
+        self.parts.append(f"{what} in {now - self._last:.0f} s")
+        self._last = now
+
+    def __str__(self) -> str:
+        return "; ".join(self.parts)
 
 
 class CoDesignRun:
@@ -287,16 +303,42 @@ class CoDesignRun:
         reward the individual agent will go on using; otherwise the first imitating design's
         population updates would use an untrained critic (the bootstrap designs never train
         it). Bootstrap designs use plain SAC only, so they are the same for every method (and
-        can be shared between runs)."""
-        config, p = self.config, self.progress
-        imitate = self.learner.use_il and p.design_id >= config.schedule.bootstrap_designs
+        can be shared between runs). The steps and their durations are logged: a run shows
+        nothing else here, for minutes at the paper's sizes."""
+        p = self.progress
+        phases = PhaseTimes()
+        if p.design_id > 0:
+            self.hooks.log(f"design {p.design_id}: preparing (population updates, design choice)")
+        self._train_between_designs(phases)
+        self.key, k_individual = jax.random.split(self.key)
+        self.individual.agent = self.learner.copy_agent(self.population, k_individual)
+        self.individual.updates = 0
+        self.individual.since_update = 0
+        self.recent.clear()
+        self.design, p.phase, p.optimiser, p.surrogate = self._next_design()
+        if p.optimiser and "evaluations" in p.optimiser:
+            phases.done(
+                f"{p.optimiser['name']} chose it ({p.optimiser['evaluations']} evaluations)"
+            )
+        self.env.set_design(self.design)
+        p.opened = True
+        if phases.parts:
+            self.hooks.log(f"design {p.design_id} ({p.phase}): {phases}")
+
+    def _train_between_designs(self, phases: PhaseTimes) -> None:
+        """Lines 14-18 and 22: demonstrations, SAIL pre-training, population updates."""
+        config = self.config
+        imitate = (
+            self.learner.use_il and self.progress.design_id >= config.schedule.bootstrap_designs
+        )
         self.design_diagnostics = {}
         if imitate:
             if config.imitation.update_demos:
-                self._update_demos()
+                phases.done(f"demonstrations updated ({self._update_demos()} replaced)")
             self.individual.sail, m = self.learner.sail_pretrain(
                 self.individual.sail, self.D, self.rng, self.P
             )
+            phases.done(f"SAIL critic pre-trained ({config.sail.pretrain_updates} updates)")
             self.design_diagnostics |= last_values(m, PRETRAIN_KEYS, "pretrain_")
             if config.imitation.reset_il_norm:  # the critic changed: its old scale is stale
                 norm = dict(self.population.norm, il=init_normalizer())
@@ -307,15 +349,8 @@ class CoDesignRun:
                 self.population, self.individual.sail, self.D, self.rng, n_pop,
                 self.P, imitate=imitate,
             )  # fmt: skip
+            phases.done(f"{n_pop} population updates")
             self.design_diagnostics |= last_values(m, UPDATE_KEYS, "pop_")
-        self.key, k_individual = jax.random.split(self.key)
-        self.individual.agent = self.learner.copy_agent(self.population, k_individual)
-        self.individual.updates = 0
-        self.individual.since_update = 0
-        self.recent.clear()
-        self.design, p.phase, p.optimiser, p.surrogate = self._next_design()
-        self.env.set_design(self.design)
-        p.opened = True
 
     # ----------------------------------------------------------------------- Eq. (14)
     def _next_design(self) -> tuple[np.ndarray, str, dict | None, dict | None]:
@@ -365,20 +400,3 @@ class CoDesignRun:
         design = np.clip(np.asarray(result.best_design, np.float64), low, high)
         split = None if eq14 is None else surrogate_split(eq14, design, result.final_positions)
         return design, "optimised", summary, split
-
-
-def surrogate_split(objective: Any, design: np.ndarray, swarm: np.ndarray | None) -> dict:
-    """Which stream chose the design: Eq. 14's (1 - omega_opt) Q_RL and omega_opt Q_IL at
-    ``design``, and their spread (std) over the optimiser's final population."""
-    # one evaluation of the chosen design and the final swarm together
-    designs = design[None] if swarm is None else np.concatenate([design[None], swarm])
-    terms = surrogate_terms(objective, designs)
-    split = {
-        "omega_opt": float(objective.func.omega_opt),
-        "rl_term": float(terms["rl_term"][0]),
-        "il_term": float(terms["il_term"][0]),
-    }
-    if swarm is not None:
-        split["rl_term_swarm_std"] = float(np.std(terms["rl_term"][1:]))
-        split["il_term_swarm_std"] = float(np.std(terms["il_term"][1:]))
-    return split

@@ -154,3 +154,20 @@ def surrogate_terms(objective: Partial, designs: np.ndarray) -> dict[str, np.nda
     rl_term = (1.0 - w) * np.asarray(rl, np.float64)
     il_term = w * np.asarray(il, np.float64) if (il is not None and w > 0) else np.zeros_like(rl)
     return {"rl_term": rl_term, "il_term": il_term}
+
+
+def surrogate_split(objective: Partial, design: np.ndarray, swarm: np.ndarray | None) -> dict:
+    """Which stream chose the design: Eq. 14's (1 - omega_opt) Q_RL and omega_opt Q_IL at
+    ``design``, and their spread (std) over the optimiser's final population."""
+    # one evaluation of the chosen design and the final swarm together
+    designs = design[None] if swarm is None else np.concatenate([design[None], swarm])
+    terms = surrogate_terms(objective, designs)
+    split = {
+        "omega_opt": float(objective.func.omega_opt),
+        "rl_term": float(terms["rl_term"][0]),
+        "il_term": float(terms["il_term"][0]),
+    }
+    if swarm is not None:
+        split["rl_term_swarm_std"] = float(np.std(terms["rl_term"][1:]))
+        split["il_term_swarm_std"] = float(np.std(terms["il_term"][1:]))
+    return split
