@@ -16,16 +16,22 @@ _OWN_CACHE = "PYTEST_XDIST_WORKER" not in os.environ
 if _OWN_CACHE:
     os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="cosil-jax-cache-")
 os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
-# XLA's CPU backend without LLVM optimisation, for this session and its subprocesses only:
-# compiling is most of the suite's CPU time and O0 compiles in about half of it (the code it
-# makes runs slower; the suite still gains, see README "Development"). The tests
-# compare runs with each other (kill/resume, scan == loop, fused == separate), all compiled
-# the same way, or with tolerances; nothing here measures speed. An XLA_FLAGS of the user's
-# own comes first and wins.
-if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (
-        os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0"
-    ).strip()
+# XLA's CPU backend set to compile fast, for this session and its subprocesses only: compiling
+# is most of the suite's CPU time. Without LLVM optimisation (O0) and with XLA's older loop
+# emitters instead of its fusion emitters, a smoke training's compilations take about a quarter
+# of their default time (the code made runs slower; the suite gains, see README
+# "Development"). The tests compare runs with each other (kill/resume, scan == loop, fused ==
+# separate), all compiled the same way, or with tolerances; nothing here measures speed. A flag
+# the user's own XLA_FLAGS names is left as the user set it.
+SUITE_XLA_FLAGS = {
+    "--xla_backend_optimization_level": "0",
+    "--xla_cpu_use_fusion_emitters": "false",
+}
+_flags = os.environ.get("XLA_FLAGS", "")
+for _name, _value in SUITE_XLA_FLAGS.items():
+    if _name not in _flags:
+        _flags = f"{_flags} {_name}={_value}"
+os.environ["XLA_FLAGS"] = _flags.strip()
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "examples"))
 # The stock Gymnasium HalfCheetah asset uses a deprecated compiler attribute (tests compare
 # against it); cosil itself applies the total mass on the compiled model instead.
