@@ -130,8 +130,10 @@ def replay(main: dict[str, list[RunData]], runs: list[RunData]) -> None:
             mean = {k: (sign * v if isinstance(v, float) else v) for k, v in mean.items()}
             if sign < 0:
                 mean["low"], mean["high"] = mean["high"], mean["low"]
+        seeds = mean.get("n_clusters", 0)
         print(f"on {source[method]}'s designs, CoSIL's learning minus Co-Adaptation's, per "
-              f"design: {per_seed}; mean {fmt(mean)}; {notes or ''}")  # fmt: skip
+              f"seed and design: {per_seed}; mean {fmt(mean)}, n designs from {seeds} seeds (the "
+              f"interval resamples seeds) {notes or ''}")  # fmt: skip
 
 
 def main() -> None:
