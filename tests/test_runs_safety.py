@@ -188,3 +188,14 @@ def test_a_fifo_under_a_checkpoint_name_is_skipped_not_waited_on(tmp_path) -> No
     os.mkfifo(manager.path_for(2))  # a newer "checkpoint" that would block open() forever
     with pytest.warns(RuntimeWarning, match="not a regular file"):
         assert manager.load_latest() == (1, {"step": 1})
+
+
+def test_writer_pid_reads_who_holds_the_run_lock_without_taking_it(tmp_path):
+    from cosil.runs.rundir import WriterLock, writer_pid
+
+    assert writer_pid(tmp_path / "missing") is None
+    lock = WriterLock(tmp_path)
+    assert writer_pid(tmp_path) == os.getpid()
+    lock.release()
+    assert writer_pid(tmp_path) is None  # the lock file stays; nobody holds it
+    WriterLock(tmp_path).release()  # asking took nothing: a writer still gets the lock

@@ -23,7 +23,7 @@ import pytest
 from cosil.cli import main as cli_main
 from cosil.cli import sweep as sweep_cli
 from cosil.coadapt.presets import make_config
-from cosil.runs.rundir import RunDir
+from cosil.runs.rundir import RunDir, WriterLock
 from cosil.sweep import SweepSpec, parse_seeds, plan, plan_runs, run_sweep, scheduler
 from cosil.sweep.jobs import Outcome
 
@@ -414,6 +414,7 @@ class ScriptedEngine:
         failing = self.fail.get(job.name, 0) > 0
         self.fail[job.name] = self.fail.get(job.name, 0) - 1
         run.set_status("failed" if failing else "completed", "scripted")
+        run.release()  # as a worker process exits
         self.done.append((job, Outcome(1 if failing else 0, 0.5, "host", [0])))
 
     def wait(self, timeout: float):
@@ -464,6 +465,22 @@ def test_failed_runs_are_retried_up_to_the_limit_across_reruns(tmp_path, monkeyp
         "walker-coadapt-seed0": "skip (completed)",
         "walker-coadapt-seed1": "skip (completed)",
     }
+    # A run another process is writing now shows as running (read without taking its lock).
+    writing = WriterLock(tmp_path / "s" / "walker-coadapt-seed1")
+    plan = run_sweep(spec, console=console, dry_run=True)
+    row = next(r for r in plan.rows if r["run"] == "walker-coadapt-seed1")
+    assert (row["state"], row["detail"]) == ("running", f"none: PID {os.getpid()} is writing it")
+    writing.release()
+    # A config.json from a cosil without a later field reads that field at its default.
+    config_path = tmp_path / "s" / "walker-cosil-seed1" / "config.json"
+    older = json.loads(config_path.read_text())
+    assert older.pop("design_sequence") == []
+    config_path.write_text(json.dumps(older))
+    run_sweep(spec, console=console, dry_run=True)  # no "differs from this sweep's config"
+    config_path.write_text(json.dumps(older | {"episodes_per_design": 99}))  # a changed one
+    with pytest.raises(ValueError, match="episodes_per_design: stored 99"):
+        run_sweep(spec, console=console, dry_run=True)
+    config_path.write_text(json.dumps(older))
     result = run_sweep(spec, console=console, live=False)
     assert engine.jobs == []  # completed runs skipped, the given-up one not retried
     row = next(r for r in result.rows if r["run"] == "walker-cosil-seed0")

@@ -159,6 +159,26 @@ class WriterLock:
             self.fd = -1
 
 
+def writer_pid(run_path: Path) -> int | None:
+    """The PID of the process writing the run now (it holds ``<run>/.lock``), else None.
+
+    Read from the kernel's table of locks (Linux ``/proc/locks``) without touching the lock,
+    so that asking can never make a starting writer fail; None where that table is missing.
+    """
+    try:
+        st = os.stat(run_path / LOCK_NAME, follow_symlinks=False)
+        with open("/proc/locks", encoding="ascii") as f:
+            table = f.read()
+    except OSError:
+        return None
+    here = f"{os.major(st.st_dev):02x}:{os.minor(st.st_dev):02x}:{st.st_ino}"
+    for line in table.splitlines():
+        fields = line.split()  # "1: FLOCK ADVISORY WRITE 7533 08:01:1234 0 EOF"; "->" waits
+        if len(fields) >= 6 and fields[1] == "FLOCK" and fields[5] == here:
+            return int(fields[4])
+    return None
+
+
 def _not_empty(path: Path) -> RunDirError:
     return RunDirError(
         f"run directory {path} already exists and is not empty; to continue that run use "

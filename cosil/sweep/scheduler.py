@@ -14,6 +14,7 @@ from typing import Any
 
 from cosil.coadapt.config import CoDesignConfig
 from cosil.runs.files import read_json
+from cosil.runs.rundir import writer_pid
 from cosil.sweep.engines import make_engine
 from cosil.sweep.jobs import STOP_GRACE_S, Job, Outcome
 from cosil.sweep.lock import SweepLock
@@ -329,9 +330,12 @@ def run_sweep(
 def _dry_run(spec: SweepSpec, runs: list[SweepRun], console: Any) -> SweepResult:
     """Each run's state and what a real invocation would do with it; nothing is written."""
     manifest = Manifest(spec.out / MANIFEST)
-    rows = summary_rows(runs, manifest, spec.retries)
+    # A run another process is writing now (a sweep going on) is running, not interrupted.
+    writers = {run.name: writer_pid(run.path) for run in runs}
+    live = {n: f"none: PID {pid} is writing it" for n, pid in writers.items() if pid is not None}
+    rows = summary_rows(runs, manifest, spec.retries, live=live)
     for row, run in zip(rows, runs, strict=True):
-        row["detail"] = _next_action(run, manifest, spec.retries)
+        row["detail"] = live.get(run.name) or _next_action(run, manifest, spec.retries)
     console.print(render_table(rows, f"sweep {spec.out} (dry run: nothing started)"))
     return SweepResult(rows, stopped=False)
 
