@@ -338,8 +338,8 @@ class CoDesignRun:
             self.individual.sail, m = self.learner.sail_pretrain(
                 self.individual.sail, self.D, self.rng, self.P
             )
+            self.design_diagnostics |= last_values(m, PRETRAIN_KEYS, "pretrain_")  # waits
             phases.done(f"SAIL critic pre-trained ({config.sail.pretrain_updates} updates)")
-            self.design_diagnostics |= last_values(m, PRETRAIN_KEYS, "pretrain_")
             if config.imitation.reset_il_norm:  # the critic changed: its old scale is stale
                 norm = dict(self.population.norm, il=init_normalizer())
                 self.population = self.population.replace(norm=norm)
@@ -349,8 +349,8 @@ class CoDesignRun:
                 self.population, self.individual.sail, self.D, self.rng, n_pop,
                 self.P, imitate=imitate,
             )  # fmt: skip
+            self.design_diagnostics |= last_values(m, UPDATE_KEYS, "pop_")  # waits for them
             phases.done(f"{n_pop} population updates")
-            self.design_diagnostics |= last_values(m, UPDATE_KEYS, "pop_")
 
     # ----------------------------------------------------------------------- Eq. (14)
     def _next_design(self) -> tuple[np.ndarray, str, dict | None, dict | None]:
