@@ -29,7 +29,10 @@ def load(part: str) -> list[RunData]:
     folder = HERE / "runs" / part
     if not folder.is_dir():
         return []
-    return [load_run(p) for p in discover_runs([folder])]
+    try:
+        return [load_run(p) for p in discover_runs([folder])]
+    except ValueError:  # the folder holds no finished run yet (only the sweep's record)
+        return []
 
 
 def by_method(runs: list[RunData]) -> dict[str, list[RunData]]:
