@@ -288,13 +288,17 @@ class CoDesignConfig:
         return fields.flatten(self)
 
     @classmethod
+    def defaults(cls) -> dict[str, Any]:
+        """Every flat field at its default (what a ``config.json`` lacking it means)."""
+        return {leaf.name: leaf.default for leaf in fields.leaves(cls)}
+
+    @classmethod
     def from_dict(cls, values: dict[str, Any]) -> CoDesignConfig:
         """The config with the flat-named ``values`` set, the rest at their defaults; raises
         ``ValueError`` naming an unknown or invalid field, its value and what is allowed."""
-        leaves = fields.leaves(cls)
         values = fields.cast(cls, values)
         # Checked flat before the components are built, so errors name the flat field.
-        validate({leaf.name: leaf.default for leaf in leaves} | values, leaves)
+        validate(cls.defaults() | values, fields.leaves(cls))
         return fields.unflatten(cls, values)
 
     def replace(self, **values: Any) -> CoDesignConfig:

@@ -11,7 +11,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from cosil.coadapt import fields
 from cosil.coadapt.config import METHODS, CoDesignConfig
 from cosil.coadapt.presets import ROBOT_PRESETS, SIZE_PRESETS, make_config
 from cosil.runs.files import read_json
@@ -241,8 +240,7 @@ def _check_existing(run: SweepRun) -> None:
     wanted = jsonable(run.config.to_dict())
     # A field that an older cosil did not write yet counts at its default, as `cosil resume`
     # reads that config.json.
-    defaults = {leaf.name: leaf.default for leaf in fields.leaves(CoDesignConfig)}
-    stored = jsonable({k: defaults[k] for k in set(defaults) - set(stored)}) | stored
+    stored = jsonable(CoDesignConfig.defaults()) | stored
     differ = sorted(
         k for k in set(stored) | set(wanted) if k != "cache_dir" and stored.get(k) != wanted.get(k)
     )

@@ -120,22 +120,18 @@ def replay(main: dict[str, list[RunData]], runs: list[RunData]) -> None:
     if not runs:
         print("not committed yet")
         return
-    source = {"cosil": "coadapt", "coadapt": "cosil"}  # a replay run trains the other's designs
-    for method in ("cosil", "coadapt"):
-        replays = [r for r in runs if r.method == method]
-        refs = main.get(source[method], [])
-        pairs, notes = paired.pair_runs(replays, refs)
+    replays = by_method(runs)
+    # Always CoSIL's learning minus Co-Adaptation's, on the designs one of them chose.
+    for chooser, cosil_runs, coadapt_runs in (
+        ("coadapt", replays.get("cosil", []), main.get("coadapt", [])),
+        ("cosil", main.get("cosil", []), replays.get("coadapt", [])),
+    ):
+        pairs, notes = paired.pair_runs(cosil_runs, coadapt_runs)
         d = paired.per_design(pairs, intervals.DEFAULT_REPS, 0)
-        sign = 1 if method == "cosil" else -1  # always CoSIL's learning minus Co-Adaptation's
-        per_seed = {s["seed"]: [round(sign * v) for v in s["difference"]] for s in d["per_seed"]}
-        mean = d["mean"]
-        if mean["value"] is not None:
-            mean = {k: (sign * v if isinstance(v, float) else v) for k, v in mean.items()}
-            if sign < 0:
-                mean["low"], mean["high"] = mean["high"], mean["low"]
-        seeds = mean.get("n_clusters", 0)
-        print(f"on {source[method]}'s designs, CoSIL's learning minus Co-Adaptation's, per "
-              f"seed and design: {per_seed}; mean {fmt(mean)}, n designs from {seeds} seeds (the "
+        per_seed = {s["seed"]: [round(v) for v in s["difference"]] for s in d["per_seed"]}
+        seeds = d["mean"].get("n_clusters", 0)
+        print(f"on {chooser}'s designs, CoSIL's learning minus Co-Adaptation's, per seed and "
+              f"design: {per_seed}; mean {fmt(d['mean'])}, n designs from {seeds} seeds (the "
               f"interval resamples seeds) {notes or ''}")  # fmt: skip
 
 
