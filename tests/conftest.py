@@ -3,6 +3,7 @@ import shutil
 import sys
 import tempfile
 import warnings
+from pathlib import Path
 
 import pytest
 
@@ -58,3 +59,19 @@ def hostile_writer(monkeypatch):
     import cosil.runs.tree
 
     monkeypatch.setattr(cosil.runs.tree, "_check_dtype", lambda dtype, where: None)
+
+
+@pytest.fixture(scope="module")
+def fabricated(tmp_path_factory) -> Path:
+    """A small fabricated CoSIL run (no training), once per module that asks for it."""
+    from test_report import fabricate_run
+
+    return fabricate_run(tmp_path_factory.mktemp("fab") / "run", "cosil", 0, 2)
+
+
+@pytest.fixture
+def run(fabricated: Path, tmp_path: Path) -> Path:
+    """A copy of ``fabricated`` (without the lock its creator still holds) to damage; a module
+    with runs of its own defines its own ``run``."""
+    shutil.copytree(fabricated, tmp_path / "run", ignore=shutil.ignore_patterns(".lock"))
+    return tmp_path / "run"

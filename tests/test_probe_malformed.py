@@ -4,24 +4,11 @@ and the field, never a traceback."""
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 from test_probe_readers import error_of, report
-from test_report import fabricate_run
-
-
-@pytest.fixture(scope="module")
-def fabricated(tmp_path_factory) -> Path:
-    return fabricate_run(tmp_path_factory.mktemp("fab") / "run", "cosil", 0, 2)
-
-
-@pytest.fixture
-def run(fabricated: Path, tmp_path: Path) -> Path:
-    shutil.copytree(fabricated, tmp_path / "run", ignore=shutil.ignore_patterns(".lock"))
-    return tmp_path / "run"
 
 
 @pytest.mark.parametrize(

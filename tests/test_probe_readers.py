@@ -6,13 +6,11 @@ from __future__ import annotations
 
 import contextlib
 import os
-import shutil
 import signal
 import stat
 from pathlib import Path
 
 import pytest
-from test_report import fabricate_run
 
 from cosil.cli import main as cli_main
 from cosil.runs.files import UnreadableFile, read_bytes, read_json
@@ -47,18 +45,6 @@ def error_of(capsys, argv: list[str]) -> str:
     assert "Traceback" not in err, err
     assert err.splitlines()[-1].startswith("cosil: error:"), err  # after the run log's lines
     return err
-
-
-@pytest.fixture(scope="module")
-def fabricated(tmp_path_factory) -> Path:
-    return fabricate_run(tmp_path_factory.mktemp("fab") / "run", "cosil", 0, 2)
-
-
-@pytest.fixture
-def run(fabricated: Path, tmp_path: Path) -> Path:
-    """A copy (without the lock its creator still holds) to damage."""
-    shutil.copytree(fabricated, tmp_path / "run", ignore=shutil.ignore_patterns(".lock"))
-    return tmp_path / "run"
 
 
 def report(run: Path, tmp_path: Path) -> list[str]:
