@@ -235,7 +235,7 @@ def free_port() -> int:
 
 @pytest.fixture
 def ray_head():
-    pytest.importorskip("ray", reason="Ray is not installed (pip install 'cosil[ray]')")
+    pytest.importorskip("ray", reason="Ray is not installed (pip install -e '.[ray]')")
     ray_bin = Path(sys.executable).with_name("ray")
     port = free_port()
     # Ray's socket paths must stay under 107 characters: a short directory of its own.

@@ -7,12 +7,18 @@ import sys
 
 from cosil.cli import demo, render, report, sweep, train, video
 
+DESCRIPTION = (
+    "Co-design robot bodies and behaviour with self-imitation learning (CoSIL) and its "
+    "baselines: train a run, resume it, sweep robots x methods x seeds, and report the "
+    "results with intervals, plots and videos. `cosil COMMAND --help` for each command."
+)
+
 
 def build_parser() -> argparse.ArgumentParser:
     import cosil
 
     robots = sorted(cosil.envs.ROBOTS)
-    parser = argparse.ArgumentParser(prog="cosil", description=__doc__)
+    parser = argparse.ArgumentParser(prog="cosil", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"cosil {cosil.__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     demo.add_parser(sub, robots)

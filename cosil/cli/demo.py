@@ -3,18 +3,22 @@
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import time
 from typing import Any
 
 import numpy as np
 
+from cosil.cli.sizes import at_least
+
 
 def run(args: argparse.Namespace) -> int:
     """Random designs of a robot with a random policy: returns, features and a picture."""
     import cosil
-    from cosil.envs.render import common_camera_scale, design_strip, render_design, save_png
+    from cosil.cli.sizes import check_out_dir
+    from cosil.envs.render import common_camera_scale, design_strip, png_bytes, render_design
+    from cosil.runs.atomic import atomic_write_bytes, atomic_write_json, ensure_dir
+
+    check_out_dir(args.out, "--out")
 
     env = cosil.envs.make(args.robot).unwrapped
     env.action_space.seed(args.seed)
@@ -22,7 +26,6 @@ def run(args: argparse.Namespace) -> int:
     designs = [env.default_design] + [
         rng.uniform(env.design_space.low, env.design_space.high) for _ in range(args.designs - 1)
     ]
-    os.makedirs(args.out, exist_ok=True)
     summary, frames = [], []
     start = time.perf_counter()
     for i, design in enumerate(designs):
@@ -37,18 +40,22 @@ def run(args: argparse.Namespace) -> int:
     scale = common_camera_scale(args.robot, designs)
     for design in designs:
         frames.append(render_design(args.robot, design, width=320, height=320, camera_scale=scale))
-    save_png(os.path.join(args.out, "designs.png"), design_strip(frames))
-    with open(os.path.join(args.out, "demo.json"), "w") as f:
-        json.dump({"robot": args.robot, "designs": summary}, f, indent=2)
+    out = ensure_dir(args.out)
+    atomic_write_bytes(out / "designs.png", png_bytes(design_strip(frames)))
+    atomic_write_json(out / "demo.json", {"robot": args.robot, "designs": summary})
     print(f"{len(designs)} designs in {time.perf_counter() - start:.1f} s; results in {args.out}/")
     return 0
 
 
 def add_parser(subparsers: Any, robots: list[str]) -> None:
     demo = subparsers.add_parser("demo", help="random designs of a robot, with a picture of them")
-    demo.add_argument("robot", choices=robots)
-    demo.add_argument("--designs", type=int, default=5, help="how many designs (first: stock)")
-    demo.add_argument("--steps", type=int, default=300, help="random-action steps per design")
-    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("robot", choices=robots, help="the robot")
+    demo.add_argument(
+        "--designs", type=at_least(1), default=5, help="how many designs (first: stock; >= 1)"
+    )
+    demo.add_argument(
+        "--steps", type=at_least(1), default=300, help="random-action steps per design (>= 1)"
+    )
+    demo.add_argument("--seed", type=at_least(0), default=0, help="seed of the random designs")
     demo.add_argument("--out", default="runs/demo", help="output directory")
     demo.set_defaults(run=run)

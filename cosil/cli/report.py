@@ -10,7 +10,8 @@ from typing import Any
 
 from cosil.analysis.intervals import DEFAULT_REPS
 from cosil.analysis.summary import BASELINE, DROP_EPISODES
-from cosil.cli.sizes import check_out_dir, frame_size
+from cosil.cli.sizes import at_least, check_out_dir, frame_size
+from cosil.coadapt.config import METHODS
 from cosil.runs.atomic import RunDirError
 
 
@@ -54,19 +55,6 @@ def default_out(dirs: list[str]) -> str:
     return "report"
 
 
-def _at_least(minimum: int) -> Any:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            value = None
-        if value is None or value < minimum:
-            raise argparse.ArgumentTypeError(f"{text!r} is not allowed; an integer >= {minimum}")
-        return value
-
-    return parse
-
-
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add ``cosil report DIR [DIR ...] [--out OUT]`` to a ``add_subparsers()`` object."""
     p = subparsers.add_parser(
@@ -92,27 +80,27 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--no-video", action="store_true", help="no best-design videos")
     p.add_argument(
         "--strip-designs",
-        type=_at_least(1),
+        type=at_least(1),
         default=10,
         help="designs per strip, evenly picked (default 10, as the paper)",
     )
     p.add_argument("--tile", type=frame_size, default=(640, 360), help="strip tile size WxH")
     p.add_argument(
         "--video-steps",
-        type=_at_least(1),
+        type=at_least(1),
         default=None,
         help="env steps per video (default: 10 s of simulated time)",
     )
     p.add_argument("--video-size", type=frame_size, default=(640, 360), help="video size WxH")
     p.add_argument(
         "--bootstrap-reps",
-        type=_at_least(100),
+        type=at_least(100),
         default=DEFAULT_REPS,
         help=f"bootstrap resamples per 95%% interval (default {DEFAULT_REPS})",
     )
     p.add_argument(
         "--drop-episodes",
-        type=_at_least(1),
+        type=at_least(1),
         default=DROP_EPISODES,
         metavar="K",
         help=f"episodes each side of a design change in the return drop (Fig. 7b; default "
@@ -121,6 +109,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--paired-reference",
         default=BASELINE,
+        choices=list(METHODS),
         metavar="METHOD",
         help=f"method the paired per-seed differences are taken to (default {BASELINE}); "
         "every other method of a robot is paired with its runs of the same seed",

@@ -48,11 +48,15 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--preset",
         default="paper",
         choices=list(SIZE_PRESETS),
-        help="run size: paper, quick or smoke",
+        help="run size: paper (default), quick or smoke",
     )
     p.add_argument("--out", required=True, help="sweep directory (created; reused to continue)")
     _engine_arguments(p)
     config_flags(p)
+    # The sweep keeps its shared data beside its runs unless told otherwise (plan.py).
+    for action in p._actions:
+        if action.dest == "cache_dir":
+            action.help = "shared experts and bootstrap runs (default OUT/.cache)"
     p.set_defaults(run=run)
     return p
 
@@ -68,7 +72,9 @@ def _engine_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--address",
         default=None,
-        help="Ray cluster address (default: $RAY_ADDRESS, else a local Ray instance)",
+        metavar="HEAD_IP:PORT",
+        help="with --engine ray, required: the address of a Ray cluster you started and "
+        "secured (or set RAY_ADDRESS); cosil never starts a Ray instance of its own",
     )
     p.add_argument(
         "--parallel",

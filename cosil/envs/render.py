@@ -61,9 +61,10 @@ def design_strip(frames: Sequence[NDArray[np.uint8]], columns: int = 5) -> NDArr
     return out
 
 
-def save_png(path: str, image: NDArray[np.uint8]) -> None:
+def png_bytes(image: NDArray[np.uint8]) -> bytes:
+    """``image`` encoded as a PNG (the caller writes it: atomically, never through a link)."""
     import imageio.v3 as iio
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        iio.imwrite(path, image)
+        return iio.imwrite("<bytes>", image, extension=".png")

@@ -75,7 +75,8 @@ def _ray_task(job: dict[str, Any]) -> dict[str, Any]:
 
 
 class RayEngine:
-    """Each job a Ray task on the cluster at ``address`` (or a local Ray instance)."""
+    """Each job a Ray task on the cluster at ``address`` (or ``$RAY_ADDRESS``): a cluster
+    the user started and secured; none given is an error (cosil never starts one)."""
 
     name = "ray"
 
@@ -85,7 +86,7 @@ class RayEngine:
         except ImportError as exc:
             raise ValueError(
                 "engine = 'ray' needs Ray, which is not installed; install it with "
-                "`pip install 'cosil[ray]'` or choose engine local"
+                "`pip install -e '.[ray]'` in the cosil clone, or choose engine local"
             ) from exc
         self.ray = ray
         address = address or os.environ.get("RAY_ADDRESS") or None
@@ -109,7 +110,7 @@ class RayEngine:
 
     def describe(self) -> str:
         res = self.ray.cluster_resources()
-        where = self.address or "a local Ray instance"
+        where = self.address
         return (
             f"ray at {where}: {len(self.ray.nodes())} node(s), {res.get('CPU', 0):g} CPUs, "
             f"{res.get('GPU', 0):g} GPUs"

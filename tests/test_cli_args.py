@@ -1,0 +1,89 @@
+"""Arguments of the small commands: numbers checked before any work, names from the known
+set, and the files they write never written through a link."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from cosil.cli import build_parser
+from cosil.cli import main as cli_main
+
+
+def exit_code(argv: list[str]) -> int:
+    try:
+        return cli_main(argv)
+    except SystemExit as exc:  # argparse's own usage error
+        return int(exc.code)
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["demo", "walker", "--designs", "0"], "argument --designs: '0' is not allowed"),
+        (["demo", "walker", "--designs", "-1"], "argument --designs: '-1' is not allowed"),
+        (["demo", "walker", "--steps", "-5"], "argument --steps: '-5' is not allowed"),
+        (["demo", "walker", "--seed", "x"], "argument --seed: 'x' is not allowed"),
+        (["report", ".", "--paired-reference", "cosl"], "invalid choice: 'cosl'"),
+    ],
+)
+def test_bad_numbers_and_names_are_refused_before_any_work(
+    argv, expected, tmp_path, capsys, monkeypatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert exit_code(argv) == 2
+    err = capsys.readouterr().err
+    assert expected in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []  # no output folder made
+
+
+def test_demo_writes_its_picture_and_summary(tmp_path) -> None:
+    out = tmp_path / "demo"
+    assert cli_main(["demo", "walker", "--designs", "2", "--steps", "5", "--out", str(out)]) == 0
+    summary = json.loads((out / "demo.json").read_text())
+    assert summary["robot"] == "walker" and len(summary["designs"]) == 2
+    assert all(d["steps"] <= 5 for d in summary["designs"])
+    assert (out / "designs.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_render_and_demo_replace_a_planted_link_and_leave_its_target_alone(tmp_path) -> None:
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep")
+    png = tmp_path / "out.png"
+    png.symlink_to(victim)
+    argv = ["render", "walker", "--width", "32", "--height", "32", "--out", str(png)]
+    assert cli_main(argv) == 0
+    out = tmp_path / "demo"
+    out.mkdir()
+    (out / "demo.json").symlink_to(victim)
+    assert cli_main(["demo", "walker", "--designs", "1", "--steps", "1", "--out", str(out)]) == 0
+    assert victim.read_text() == "keep"
+    assert not png.is_symlink() and png.read_bytes()[:4] == b"\x89PNG"
+    assert not (out / "demo.json").is_symlink()
+
+
+def test_sweep_help_gives_the_sweep_defaults(capsys) -> None:
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["sweep", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "(default OUT/.cache)" in text
+    assert "a local Ray instance" not in text.replace("never starts a Ray instance", "")
+
+
+def test_top_level_help_describes_the_tool_not_the_module(capsys) -> None:
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["--help"])
+    text = capsys.readouterr().out
+    assert "add_parser" not in text and "self-imitation" in text
+
+
+def test_render_accepts_a_design_and_names_it_in_help(tmp_path, capsys) -> None:
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["render", "--help"])
+    assert "design parameters" in capsys.readouterr().out
+    out = Path(tmp_path) / "w.png"
+    argv = ["render", "walker", "--design", "0.5", "0.5", "0.5", "0.2"]
+    assert cli_main([*argv, "--width", "32", "--height", "32", "--out", str(out)]) == 0
+    assert out.stat().st_size > 0
