@@ -4,8 +4,8 @@
 
 Per completed run (its ``status`` file says ``completed``) of the study's ``main/``,
 ``ablation/`` and ``replay/`` folders: ``config.json``, ``meta.json``, ``metrics.csv``,
-``designs.jsonl``, ``diagnostics.csv`` and ``expert.json`` (no buffers, checkpoints or
-policies), and each folder's ``sweep.json``, as the runs wrote them (their paths are the
+``designs.jsonl``, ``diagnostics.csv``, ``expert.json``, ``status`` and ``log.txt`` (no
+buffers, checkpoints or policies), and each folder's ``sweep.json``, as the runs wrote them (their paths are the
 study machine's). Links are skipped, never followed. Runs still going are listed, not copied.
 """
 
@@ -22,6 +22,8 @@ SMALL_FILES = (
     "designs.jsonl",
     "diagnostics.csv",
     "expert.json",
+    "status",
+    "log.txt",
 )
 PARTS = ("main", "ablation", "replay")
 HERE = Path(__file__).resolve().parent
