@@ -6,12 +6,15 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from cosil.cli import main
 from cosil.coadapt.loop import CoDesignRun, Hooks
 from cosil.coadapt.presets import make_config
 from cosil.runs.cache import cached_expert
@@ -69,16 +72,18 @@ def test_links_fifos_and_bootstrap_only_files_are_refused(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "sequence, field",
+    "sequence, message",
     [
-        (WALKER_DESIGNS[:1], "design_sequence"),  # fewer than designs (2)
-        ([[0.3, 0.6, 0.5]] * 2, "design_sequence"),  # wrong length
-        ([[0.3, 0.6, 0.5, 9.0]] * 2, "design_sequence"),  # outside the box
+        # fewer than designs (2): the count, not the numbers
+        (WALKER_DESIGNS[:1], "design_sequence holds 1 design; designs = 2 needs 2 (set designs"),
+        ([[0.3, 0.6, 0.5]] * 2, "design_sequence[0] = [0.3, 0.6, 0.5] is not allowed; it must"),
+        ([[0.3, 0.6, 0.5, 0.2], [0.3, 0.6, 0.5, 9.0]], "design_sequence[1] = [0.3, 0.6, 0.5, 9.0]"),
     ],
 )
-def test_a_bad_sequence_is_refused_before_any_work(sequence, field):
-    with pytest.raises(ValueError, match=f"^{field} = "):
+def test_a_bad_sequence_is_refused_before_any_work(sequence, message):
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}") as error:
         make_config("walker", "cosil", "smoke", design_sequence=sequence)
+    assert "((" not in str(error.value)  # one design named, not the whole sequence
 
 
 def test_random_designs_cannot_be_interleaved_with_a_sequence():
@@ -121,3 +126,71 @@ def test_cli_records_the_sequence_in_config_json(tmp_path):
     assert config["design_sequence"] == [list(d) for d in WALKER_DESIGNS]
     replayed = [json.loads(line) for line in (out / "designs.jsonl").read_text().splitlines()]
     assert replayed[-1]["phase"] == "replayed" and replayed[-1]["design"] == WALKER_DESIGNS[0]
+
+
+def replay_printed(capsys, tmp_path, *argv: str, designs: int = 5) -> tuple[int, dict, str]:
+    """``cosil train ... --design-sequence FILE --print-config`` of a FILE holding ``designs``
+    designs after a bootstrap of two: exit code, printed config, stderr."""
+    many = [[0.3 + 0.05 * i, 0.6, 0.5, 0.25] for i in range(designs)]
+    write_designs(tmp_path / "designs.jsonl", records(many, bootstrap=WALKER_DESIGNS[:2]))
+    flags = ("--design-sequence", str(tmp_path / "designs.jsonl"), "--print-config")
+    code = main(["train", *argv, *flags])
+    out, err = capsys.readouterr()
+    return code, json.loads(out) if code == 0 else {}, err
+
+
+def test_designs_defaults_to_the_number_the_sequence_holds(tmp_path, capsys):
+    code, config, err = replay_printed(capsys, tmp_path, "walker")  # paper: designs 50
+    assert code == 0 and config["designs"] == 5 and len(config["design_sequence"]) == 5
+    assert "designs = 5: the designs" in err and "designs.jsonl holds after the bootstrap" in err
+    code, config, err = replay_printed(capsys, tmp_path, "walker", "--designs", "3")
+    assert code == 0 and config["designs"] == 3 and err == ""  # a flag is not overridden
+    # a file that sets designs keeps it: here the sequence is long enough
+    file = tmp_path / "c.json"
+    file.write_text(json.dumps({"robot": "walker", "designs": 4}))
+    code, config, err = replay_printed(capsys, tmp_path, "--config", str(file))
+    assert code == 0 and config["designs"] == 4 and err == ""
+
+
+def test_the_readme_replay_of_a_real_run_resolves(capsys):
+    """README: cosil train walker --method cosil --design-sequence RUN/designs.jsonl, on a run
+    of the Walker study (5 optimised designs; the paper's designs is 50)."""
+    run = Path(__file__).parents[1] / "docs/results/walker-cosil-coadapt/runs/main"
+    source = str(run / "walker-coadapt-seed0" / "designs.jsonl")
+    argv = ["train", "walker", "--method", "cosil", "--design-sequence", source]
+    assert main([*argv, "--print-config"]) == 0
+    config = json.loads(capsys.readouterr().out)
+    assert config["designs"] == 5 == len(config["design_sequence"])
+    assert config["design_sequence"] == [list(d) for d in read_design_sequence(source)]
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ("walker", "--designs", "50"),
+        ("walker", "--preset", "quick", "--designs", "6"),
+    ],
+)
+def test_too_many_designs_for_the_sequence_is_one_short_error(tmp_path, capsys, argv):
+    code, _, err = replay_printed(capsys, tmp_path, *argv)
+    want = int(argv[-1])
+    assert code == 2 and err.count("\n") == 1
+    assert err == (
+        f"cosil: error: --design-sequence {tmp_path / 'designs.jsonl'} holds 5 designs after the "
+        f"bootstrap; designs = {want} needs {want} (pass --designs 5 or fewer)\n"
+    )
+
+
+def test_a_config_file_whose_designs_exceed_the_sequence_is_refused(tmp_path, capsys):
+    file = tmp_path / "c.json"
+    file.write_text(json.dumps(make_config("walker", "coadapt").to_dict()))  # designs 50
+    code, _, err = replay_printed(capsys, tmp_path, "--config", str(file), "--method", "cosil")
+    assert code == 2 and "holds 5 designs after the bootstrap; designs = 50 needs 50" in err
+    assert sorted(os.listdir(tmp_path)) == ["c.json", "designs.jsonl"]  # nothing started
+
+
+def test_a_sequence_of_another_robot_is_named_with_its_file(tmp_path, capsys):
+    code, _, err = replay_printed(capsys, tmp_path, "halfcheetah", "--designs", "2")
+    assert code == 2 and err.count("\n") == 1
+    assert err.startswith(f"cosil: error: --design-sequence {tmp_path / 'designs.jsonl'}: ")
+    assert "design_sequence[0] = [0.3, 0.6, 0.5, 0.25] is not allowed; it must be 6" in err

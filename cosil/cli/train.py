@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 from typing import Any
 
 from cosil.cli.flags import config_flags, config_overrides
@@ -17,12 +18,13 @@ def run_train(args: argparse.Namespace) -> int:
     from cosil.runs.lifecycle import train
 
     own = {name: getattr(args, name) for name in OWN if getattr(args, name) is not None}
-    overrides = config_overrides(args)
-    if args.design_sequence_file is not None:
-        from cosil.runs.replay import read_design_sequence
-
-        overrides["design_sequence"] = read_design_sequence(args.design_sequence_file)
-    config = resolve_config(args.config, own, overrides)
+    config = resolve_config(
+        args.config,
+        own,
+        config_overrides(args),
+        sequence_file=args.design_sequence_file,
+        note=lambda message: print(f"cosil: {message}", file=sys.stderr),  # stdout: the config
+    )
     if args.print_config:
         print(json.dumps(config.to_dict(), indent=2, allow_nan=False, ensure_ascii=False))
         return 0
@@ -48,10 +50,13 @@ def run_resume(args: argparse.Namespace) -> int:
 def add_parsers(subparsers: Any, robots: list[str]) -> None:
     train = subparsers.add_parser(
         "train",
+        # The full usage lists every config flag (~46 lines) above each one-line error.
+        usage="%(prog)s [ROBOT] [--method M] [--seed N] [--preset P] [--config FILE] [options]",
         help="run a co-design experiment (Algorithm 1)",
         description="Co-design ROBOT with METHOD. Every config field can be set by a flag; "
-        "unset fields take the --config file's value, else the preset's (paper: the paper's "
-        "settings for the robot).",
+        "unset fields take the --config file's value (rebased where ROBOT, --method, --preset "
+        "or --reward-scale differ from the file's; see --config), else the preset's (paper: "
+        "the paper's settings for the robot).",
     )
     train.add_argument("robot", nargs="?", default=None, choices=robots, help="(or from --config)")
     train.add_argument("--method", default=None, choices=METHODS, help="(default cosil)")
@@ -67,7 +72,12 @@ def add_parsers(subparsers: Any, robots: list[str]) -> None:
         default=None,
         metavar="FILE",
         help="config file as the base: a run's config.json, or JSON/TOML of flat field names "
-        "(lr, pso_particles); fields it leaves out take the preset's value; flags win over it",
+        "(lr, pso_particles); fields it leaves out take the preset's value. ROBOT, --method, "
+        "--preset or --reward-scale other than the file's rebase it: each field on which the "
+        "old and new presets differ takes the new preset's value (--method coadapt: omega 0), "
+        "every other field keeps the file's. Field flags win over both (omega_opt follows "
+        "--omega unless --omega-opt is given or the file sets it apart from omega). Its "
+        "cache_dir is not used (a path of the machine that ran it): --cache-dir sets one",
     )
     train.add_argument(
         "--print-config",
@@ -86,7 +96,8 @@ def add_parsers(subparsers: Any, robots: list[str]) -> None:
         metavar="FILE",
         help="replay the designs another run trained after its bootstrap (its designs.jsonl) "
         "instead of choosing them: compares learning on the same designs (config field "
-        "design_sequence)",
+        "design_sequence); designs defaults to the number it holds unless --designs or "
+        "--config sets it",
     )
     config_flags(train)
     train.set_defaults(run=run_train)

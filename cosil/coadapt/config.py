@@ -227,7 +227,8 @@ class BookkeepingConfig:
         range=POSITIVE,
     )
     cache_dir: str = _f(
-        "", "where experts and bootstrap designs are cached (default ~/.cache/cosil)",
+        "", "where experts and bootstrap designs are cached (default ~/.cache/cosil); a path "
+        "of this machine, so train --config never takes it from the file",
         expert=False, bootstrap=False,
     )  # fmt: skip
     share_bootstrap: bool = _f(

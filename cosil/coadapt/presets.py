@@ -2,7 +2,8 @@
 
 A config is built in layers, later ones winning: the paper's defaults for the robot (Appendix C,
 F), the method, the size preset (``paper``, ``quick`` or ``smoke``), the reward-scale preset
-(``paper`` or ``authors``), then the user's overrides.
+(``paper`` or ``authors``), then the user's overrides. :func:`rebase` moves a finished config
+onto other layers, keeping its customisations.
 """
 
 from __future__ import annotations
@@ -134,6 +135,35 @@ def make_config(
     if "omega" in overrides and "omega_opt" not in overrides:
         values["omega_opt"] = overrides["omega"]
     return CoDesignConfig.from_dict(values)
+
+
+#: The preset layers a config records: its robot, method, size preset and reward scale.
+LAYERS = ("robot", "method", "preset", "reward_scale")
+
+
+def rebase(values: dict[str, Any], **layers: str) -> dict[str, Any]:
+    """``values`` (every flat field of a config, as ``to_dict`` gives them) moved onto other
+    preset ``layers`` (names of :data:`LAYERS`; those not given stay as ``values`` has them).
+
+    Each field on which the presets of the old and of the new layers differ takes the new
+    preset's value (what the changed layer implies); every other field keeps its value in
+    ``values`` (a customisation survives). So ``make_config(A, **custom).to_dict()`` rebased onto
+    ``B`` is ``make_config(B, **custom).to_dict()`` where the presets of A and B agree on the
+    ``custom`` fields."""
+    unknown = sorted(set(layers) - set(LAYERS))
+    if unknown:
+        raise ValueError(f"rebase: {unknown} are no preset layers; choose among {list(LAYERS)}")
+    old = {name: values[name] for name in LAYERS}
+    new = old | layers
+    if new == old:
+        return dict(values)
+    before, after = _layered(**old), _layered(**new)
+    return {name: after[name] if before[name] != after[name] else v for name, v in values.items()}
+
+
+def _layered(robot: str, method: str, preset: str, reward_scale: str) -> dict[str, Any]:
+    """The flat fields of the presets alone (no overrides) for these layers."""
+    return make_config(robot, method, preset, reward_scale=reward_scale).to_dict()
 
 
 def bootstrap_config(config: CoDesignConfig) -> CoDesignConfig:

@@ -50,23 +50,28 @@ def _sane_number(x: Any, name: str, need: Any) -> None:
 
 def _design_sequence(v: dict[str, Any], need: Any) -> None:
     """Replayed designs: enough for every design after the bootstrap, each a design of the
-    robot inside its box, and no random designs interleaved."""
+    robot inside its box, and no random designs interleaved. The errors name one design, not
+    the whole sequence (hundreds of numbers)."""
     sequence = v["design_sequence"]
     if not sequence:
         return
-    allowed = f"{v['designs']} designs (designs) are replayed"
-    need(len(sequence) >= v["designs"], "design_sequence", f"it needs at least {allowed}")
+    held, designs = len(sequence), v["designs"]
+    if held < designs:
+        raise ValueError(
+            f"design_sequence holds {held} design{'s' * (held != 1)}; designs = {designs} "
+            f"needs {designs} (set designs to {held} or fewer)"
+        )
     need(not v["alternate_random"], "alternate_random", "no random designs with a sequence")
     space = _robot_class(v["robot"])().design_space
     for i, design in enumerate(sequence):
         ok = len(design) == space.shape[0] and all(map(math.isfinite, design))
         ok = ok and bool(space.contains(np.asarray(design, space.dtype)))
-        need(
-            ok,
-            "design_sequence",
-            f"design {i} = {list(design)} must be {space.shape[0]} finite numbers in "
-            f"[{space.low.tolist()}, {space.high.tolist()}] for {v['robot']}",
-        )
+        if not ok:
+            raise ValueError(
+                f"design_sequence[{i}] = {list(design)} is not allowed; it must be "
+                f"{space.shape[0]} finite numbers in [{space.low.tolist()}, "
+                f"{space.high.tolist()}] for {v['robot']}"
+            )
 
 
 def _is_int(kind: Any) -> bool:
