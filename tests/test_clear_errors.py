@@ -124,3 +124,84 @@ def test_a_malformed_designs_row_is_named_with_its_line(tmp_path, capsys) -> Non
     err = error_of(capsys, ["report", str(run.path), "--out", str(tmp_path / "rep")])
     assert "line 1: a list; allowed: a JSON object" in err
     assert Path(tmp_path / "rep").exists() is False
+
+
+def test_train_and_resume_never_send_the_user_to_each_other(tmp_path, capsys) -> None:
+    foreign = tmp_path / "notarun"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("x")
+    err = error_of(capsys, ["resume", str(foreign)])
+    assert "holds no config.json" in err and "empty or new directory" in err
+    assert "cosil resume" not in err and "start a new run there" not in err
+    err = error_of(capsys, [*TRAIN, "--out", str(foreign), "--cache-dir", str(tmp_path / "c")])
+    assert "holds no cosil run" in err and "choose an empty or new --out" in err
+    assert "cosil resume" not in err
+    missing = tmp_path / "missing"
+    err = error_of(capsys, ["resume", str(missing)])
+    assert f"run directory {missing} does not exist" in err and "instead" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notarun"]  # nothing created
+    assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]
+
+
+@pytest.mark.parametrize("own_cache", [True, False], ids=["--cache-dir", "default"])
+def test_a_refused_out_creates_no_cache(tmp_path, capsys, monkeypatch, own_cache) -> None:
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    (tmp_path / "notarun").mkdir()
+    (tmp_path / "notarun" / "x").write_text("x")
+    (tmp_path / "file").write_text("x")
+    cache = ["--cache-dir", str(tmp_path / "newcache" / "deep")] if own_cache else []
+    for out in (tmp_path / "notarun", tmp_path / "file" / "run"):
+        error_of(capsys, [*TRAIN, "--out", str(out), *cache])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "notarun"]
+
+
+def test_a_cache_dir_from_a_runs_config_is_never_made_with_parents(tmp_path) -> None:
+    from cosil.coadapt.presets import make_config
+    from cosil.runs.lifecycle import ensure_cache
+
+    origin = tmp_path / "run" / "config.json"
+
+    def config(cache: Path):
+        return make_config("halfcheetah", "coadapt", "smoke", cache_dir=str(cache))
+
+    for theirs in (tmp_path / "root" / "studies" / "cache", Path("/proc/colleague/cache")):
+        with pytest.raises(ValueError) as info:
+            ensure_cache(config(theirs), origin)
+        assert str(info.value) == (
+            f"{origin}: cache_dir = '{theirs}' does not exist on this machine; pass --cache-dir DIR"
+        )
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(ValueError, match=f"{re.escape(str(origin))}: .*not a directory.*--cache"):
+        ensure_cache(config(tmp_path / "file"), origin)
+    assert not (tmp_path / "root").exists()
+    assert ensure_cache(config(tmp_path / "cache"), origin).is_dir()  # its parent is here
+    deep = tmp_path / "new" / "deep" / "cache"
+    assert ensure_cache(config(deep), None).is_dir()  # from the command line: with parents
+
+
+def test_a_cache_dir_flag_that_is_a_file_is_refused_first(tmp_path) -> None:
+    from cosil.runs.lifecycle import resume
+
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(ValueError, match=f"--cache-dir {tmp_path / 'file'} is not allowed"):
+        resume(tmp_path / "missing", cache_dir=tmp_path / "file")  # before the run is looked at
+
+
+def test_resume_takes_cache_dir_and_says_it_changes_no_result(monkeypatch, capsys) -> None:
+    import argparse
+
+    from cosil.cli import resume as resume_cli
+    from cosil.runs import lifecycle
+
+    parser = argparse.ArgumentParser(prog="cosil")
+    resume_cli.add_parser(parser.add_subparsers())
+    got = {}
+    monkeypatch.setattr(lifecycle, "resume", lambda out, **kw: got.update(out=out, **kw))
+    args = parser.parse_args(["resume", "RUN", "--cache-dir", "/here/cache"])
+    assert args.run(args) == 0
+    assert got == {"out": "RUN", "restart": False, "designs": None, "cache_dir": "/here/cache"}
+    with pytest.raises(SystemExit):
+        parser.parse_args(["resume", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "only holds the shared expert demonstrations and bootstrap runs" in text
+    assert "no result changes" in text

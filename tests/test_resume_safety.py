@@ -20,7 +20,7 @@ from cosil.cli import main as cli_main
 from cosil.coadapt.presets import make_config
 from cosil.runs.cache import bootstrap_dir, expert_cache_path
 from cosil.runs.checkpoint import read_meta
-from cosil.runs.lifecycle import prepare_bootstrap, prepare_shared, train
+from cosil.runs.lifecycle import prepare_bootstrap, prepare_shared, resume, train
 from cosil.runs.rundir import RunDir
 
 COLUMNS = slice(0, 6)  # metrics.csv without the wall time
@@ -75,16 +75,46 @@ def test_with_both_checkpoints_corrupt_resume_refuses_and_changes_nothing(run, c
         blob = bytearray(path.read_bytes())
         blob[len(blob) // 2] ^= 0xFF
         path.write_bytes(bytes(blob))
-    before = {p.name: p.read_bytes() for p in (run / "metrics.csv", run / "designs.jsonl")}
+    before = snapshot(run)
     assert cli_main(["resume", str(run)]) == 2
     err = capsys.readouterr().err
     assert "no usable checkpoint" in err and "--restart" in err
+    assert err.count("Nothing was changed") == 1  # said once, and true:
+    assert snapshot(run) == before  # status, log.txt, the lock file included
     assert all(p.name in err for p in checkpoints(run))  # each one named, with why
-    assert {p: (run / p).read_bytes() for p in before} == before
-    assert RunDir(run).status == "failed"
-    assert "no usable checkpoint" in (run / "log.txt").read_text().splitlines()[-1]
     assert cli_main(["resume", str(run), "--restart"]) == 0  # asked for: starts over
     assert RunDir(run).status == "completed"
+
+
+@pytest.mark.parametrize("with_lock", [True, False], ids=["cp-r", "without-lock"])
+def test_a_copy_without_checkpoints_is_refused_changing_nothing(
+    finished, tmp_path, monkeypatch, capsys, with_lock
+) -> None:
+    """A colleague's run copied without its checkpoints: resume refuses and the copy (status,
+    files, folders, even the lock file) stays byte for byte as it was, and no cache appears."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    run = tmp_path / "run"
+    shutil.copytree(finished, run, ignore=shutil.ignore_patterns(*([] if with_lock else [".lock"])))
+    for sub in ("checkpoints", "buffers", "tb"):
+        shutil.rmtree(run / sub)
+    config = json.loads((run / "config.json").read_text())
+    (run / "config.json").write_text(json.dumps({**config, "cache_dir": str(tmp_path / "c")}))
+    RunDir(run).set_status("running")
+    before = snapshot(run)
+    assert cli_main(["resume", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("were the checkpoints deleted?") == 1  # once: no ERROR log line too
+    assert "Nothing was changed" in err and f"cosil resume {run} --restart" in err
+    assert snapshot(run) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no cache, default or own
+
+
+def snapshot(folder: Path) -> dict[str, bytes | None]:
+    """Every entry under ``folder`` (hidden ones too): a file's bytes, None for a folder."""
+    return {
+        str(p.relative_to(folder)): None if p.is_dir() else p.read_bytes()
+        for p in sorted(folder.rglob("*"))
+    }
 
 
 def test_a_missing_chunk_falls_back_to_the_older_checkpoint(run, finished) -> None:
@@ -190,3 +220,45 @@ def test_a_link_planted_in_a_shared_bootstrap_is_not_copied(tmp_path) -> None:
         train(config, tmp_path / "run", interactive=False)
     copied = tmp_path / "run" / "policies" / policy.name
     assert not copied.exists() and RunDir(tmp_path / "run").status == "failed"
+
+
+def colleagues_cache(run: Path, cache: str) -> None:
+    """Make ``run`` a colleague's: its config.json names a cache on their machine."""
+    config = json.loads((run / "config.json").read_text())
+    (run / "config.json").write_text(json.dumps({**config, "cache_dir": cache}, indent=2))
+
+
+def test_a_colleagues_cache_dir_is_neither_created_nor_needed_from_a_checkpoint(
+    run, tmp_path, finished
+) -> None:
+    theirs = tmp_path / "root" / "studies" / "walker" / "cache"
+    colleagues_cache(run, str(theirs))
+    assert resume(run, interactive=False) is not None  # continued from its checkpoint
+    assert RunDir(run).status == "completed" and metrics(run) == metrics(finished)
+    assert not (tmp_path / "root").exists()
+
+
+def test_a_colleagues_cache_dir_is_named_and_cache_dir_overrides_it(
+    run, tmp_path, finished, capsys
+) -> None:
+    theirs = tmp_path / "root" / "studies" / "walker" / "cache"
+    colleagues_cache(run, str(theirs))
+    before = snapshot(run)
+    # Starting over needs the shared bootstrap, so the cache: refused, naming file and field.
+    assert cli_main(["resume", str(run), "--restart"]) == 2
+    err = capsys.readouterr().err
+    assert (
+        f"{run / 'config.json'}: cache_dir = '{theirs}' does not exist on this machine; "
+        "pass --cache-dir DIR"
+    ) in err
+    assert snapshot(run) == before and not (tmp_path / "root").exists()
+    mine = tmp_path / "mine" / "cache"  # from this command line: made with its parents
+    assert resume(run, interactive=False, restart=True, cache_dir=mine) is not None
+    assert metrics(run) == metrics(finished)  # another cache, the same results
+    assert any((mine / "bootstrap").iterdir()) and not (tmp_path / "root").exists()
+    assert json.loads((run / "config.json").read_text())["cache_dir"] == str(theirs)
+    assert RunDir(run).meta["resumes"][-1]["cache_dir"] == str(mine)
+    # Its checkpoints now record the other cache: a later resume is not refused for that.
+    RunDir(run).set_status("running")
+    assert resume(run, interactive=False) is not None
+    assert RunDir(run).status == "completed"

@@ -8,6 +8,7 @@ import io
 import json
 import logging
 import os
+import re
 from pathlib import Path
 
 import pytest
@@ -313,3 +314,91 @@ def test_json_files_are_valid_json(tmp_path: Path) -> None:
     for name in ("config.json", "meta.json"):
         json.loads((run.path / name).read_text())
     assert os.stat(run.config_path).st_mode & 0o777 == 0o644
+
+
+# -- refusing, and opening to decide -----------------------------------------------------------
+
+
+def test_messages_say_what_the_folder_holds_and_never_send_back_and_forth(tmp_path) -> None:
+    missing = tmp_path / "missing"
+    with pytest.raises(RunDirError, match="does not exist") as info:
+        RunDir.open(missing, writer=True)
+    assert "start a new run there instead" not in str(info.value) and not missing.exists()
+    foreign = tmp_path / "notarun"
+    foreign.mkdir()
+    (foreign / "x").write_text("x")
+    with pytest.raises(RunDirError, match="holds no config.json") as info:
+        RunDir.open(foreign, writer=True)
+    assert "empty or new directory" in str(info.value) and "cosil resume" not in str(info.value)
+    with pytest.raises(RunDirError, match="holds no cosil run") as info:
+        RunDir.check_new(foreign)
+    assert "choose an empty or new --out" in str(info.value)
+    assert "cosil resume" not in str(info.value)  # it would refuse it: not suggested
+    RunDir.create(tmp_path / "run", {"a": 1}).release()
+    with pytest.raises(RunDirError, match=re.escape(f"cosil resume {tmp_path / 'run'}")):
+        RunDir.check_new(tmp_path / "run")  # only a folder with a config.json is resumable
+    assert sorted(p.name for p in foreign.iterdir()) == ["x"]  # no lock left by the refusals
+
+
+def test_an_out_that_cannot_be_created_is_refused_before_anything(tmp_path) -> None:
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(RunDirError, match="file is not a directory"):
+        RunDir.check_new(tmp_path / "file" / "deep" / "run")
+    assert RunDir.check_new(tmp_path / "new" / "deep" / "run") == tmp_path / "new" / "deep" / "run"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]  # checking created nothing
+
+
+def test_opening_to_decide_changes_nothing_until_start_writing(tmp_path) -> None:
+    run = RunDir.create(tmp_path / "run", {"a": 1})
+    run.release()
+    for d in ("tb", "checkpoints", "buffers"):
+        (run.path / d).rmdir()
+    run.path.joinpath(".lock").unlink()
+    RunDir.open(run.path, writer=True).release()  # decided to change nothing
+    assert sorted(p.name for p in run.path.iterdir()) == ["config.json", "meta.json", "status"]
+    run.path.joinpath(".lock").write_text("4242\n")  # a copied run: its last writer's PID
+    RunDir.open(run.path, writer=True).release()
+    assert run.path.joinpath(".lock").read_text() == "4242\n"  # neither removed nor rewritten
+    held = RunDir.open(run.path, writer=True)
+    with pytest.raises(RunDirError, match=f"PID {os.getpid()}"):  # the holder, not 4242
+        RunDir.open(run.path, writer=True)
+    held.start_writing()
+    held.release()
+    assert run.path.joinpath(".lock").read_text() == f"{os.getpid()}\n"
+    assert all((run.path / d).is_dir() for d in ("tb", "checkpoints", "buffers"))
+
+
+def test_a_lock_removed_by_a_holder_that_changed_nothing_is_taken_anew(
+    tmp_path, monkeypatch
+) -> None:
+    """B opened the lock file, then A (which had created it) gave up and removed it before B
+    locked: B must not hold a lock on a file no longer named .lock, which a third writer would
+    create afresh and lock too."""
+    from cosil.runs import writerlock
+
+    first = writerlock.WriterLock(tmp_path, announce=False)
+    real_flock, calls = writerlock.fcntl.flock, []
+
+    def flock(fd: int, op: int) -> None:
+        calls.append(fd)
+        if len(calls) == 1:
+            first.release()  # A removes the file it created, between B's open and B's flock
+        real_flock(fd, op)
+
+    monkeypatch.setattr(writerlock.fcntl, "flock", flock)
+    second = writerlock.WriterLock(tmp_path)
+    monkeypatch.undo()
+    assert len(calls) == 2  # B saw the name go and locked the new file
+    info, named = os.fstat(second.fd), os.stat(tmp_path / ".lock")
+    assert (info.st_ino, info.st_dev) == (named.st_ino, named.st_dev)
+    with pytest.raises(RunDirError, match="another cosil process"):
+        writerlock.WriterLock(tmp_path)
+    second.release()
+    assert (tmp_path / ".lock").read_text() == f"{os.getpid()}\n"  # announced: it stays
+
+
+def test_record_resume_keeps_what_this_process_used_instead(tmp_path) -> None:
+    run = RunDir.create(tmp_path / "run", {"a": 1})
+    run.record_resume(from_step=3, extra={"cache_dir": "/here/cache"})
+    assert run.meta["resumes"][-1]["cache_dir"] == "/here/cache"
+    assert run.meta["resumes"][-1]["from_step"] == 3

@@ -130,7 +130,8 @@ def test_sigterm_checkpoints_and_exits_cleanly_then_a_corrupt_newest_checkpoint_
         time.sleep(0.01)
     proc.send_signal(signal.SIGTERM)
     out, _ = proc.communicate(timeout=300)
-    assert proc.returncode == 0, out
+    assert proc.returncode == 128 + signal.SIGTERM, out  # pre-empted, not finished
+    assert f"stopped (SIGTERM); continue with cosil resume {run_dir}" in out
     assert "stopping on SIGTERM" in (run_dir / "log.txt").read_text()
     assert (run_dir / "status").read_text().startswith("running")
     rows = metric_rows(run_dir)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cosil.cli import demo, render, report, sweep, train, video
+from cosil.cli import demo, render, report, resume, sweep, train, video
 
 DESCRIPTION = (
     "Co-design robot bodies and behaviour with self-imitation learning (CoSIL) and its "
@@ -23,7 +23,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     demo.add_parser(sub, robots)
     render.add_parser(sub, robots)
-    train.add_parsers(sub, robots)
+    train.add_parser(sub, robots)
+    resume.add_parser(sub)
     report.add_parser(sub)
     video.add_parser(sub)
     sweep.add_parser(sub)

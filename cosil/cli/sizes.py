@@ -1,12 +1,15 @@
-"""Argument types and output-path checks shared by the commands."""
+"""Argument types, output-path checks and exit codes shared by the commands."""
 
 from __future__ import annotations
 
 import argparse
 import os
 import re
+import signal
+import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from cosil.runs.files import check_names
 
@@ -69,3 +72,17 @@ def check_out_file(out: str | os.PathLike[str], flag: str, suffixes: Sequence[st
         raise ValueError(f"{flag} {path}: the directory {path.parent} does not exist")
     if not os.access(path.parent, os.W_OK | os.X_OK):
         raise ValueError(f"{flag} {path}: the directory {path.parent} is not writable")
+
+
+def stopped_exit_code(session: Any) -> int:
+    """0 for a run that finished; for one stopped by a signal (checkpointed, to be resumed),
+    128 + the signal's number, as a shell reports a process the signal ended: a job script or
+    scheduler can tell "finished" from "pre-empted" (``cosil sweep`` exits 130 likewise)."""
+    stop = getattr(session, "stop", None)
+    if session is None or session.run_dir.status == "completed" or stop is None:
+        return 0
+    name = stop.signal_name or ""
+    number = getattr(signal.Signals, name, signal.SIGTERM) if name.startswith("SIG") else None
+    path = session.run_dir.path
+    print(f"stopped ({name or 'requested'}); continue with cosil resume {path}", file=sys.stderr)
+    return 128 + int(number) if number is not None else 1

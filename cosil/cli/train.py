@@ -1,4 +1,4 @@
-"""``cosil train ROBOT`` and ``cosil resume DIR``: run (or continue) Algorithm 1."""
+"""``cosil train ROBOT``: run Algorithm 1 (``cosil resume DIR`` continues a run: resume.py)."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import sys
 from typing import Any
 
 from cosil.cli.flags import config_flags, config_overrides
+from cosil.cli.sizes import stopped_exit_code
 from cosil.coadapt.config import METHODS
 from cosil.coadapt.presets import SIZE_PRESETS
 
@@ -31,23 +32,16 @@ def run_train(args: argparse.Namespace) -> int:
     name = f"{config.robot}-{config.method}-seed{config.seed}"
     out = args.out or os.path.join("runs", name)
     session = train(config, out)
-    print(
-        f"results in {session.run_dir.path}/ (cosil report {session.run_dir.path} --out "
-        f"{session.run_dir.path}/report)"
-    )
-    return 0
+    code = stopped_exit_code(session)
+    if code == 0:
+        print(
+            f"results in {session.run_dir.path}/ (cosil report {session.run_dir.path} --out "
+            f"{session.run_dir.path}/report)"
+        )
+    return code
 
 
-def run_resume(args: argparse.Namespace) -> int:
-    from cosil.runs.lifecycle import resume
-
-    session = resume(args.dir, restart=args.restart, designs=args.designs)
-    if session is None:
-        print(f"{args.dir}: the run is already complete")
-    return 0
-
-
-def add_parsers(subparsers: Any, robots: list[str]) -> None:
+def add_parser(subparsers: Any, robots: list[str]) -> None:
     train = subparsers.add_parser(
         "train",
         # The full usage lists every config flag (~46 lines) above each one-line error.
@@ -101,21 +95,3 @@ def add_parsers(subparsers: Any, robots: list[str]) -> None:
     )
     config_flags(train)
     train.set_defaults(run=run_train)
-
-    resume = subparsers.add_parser("resume", help="continue a run from its newest valid checkpoint")
-    resume.add_argument("dir", help="the run directory")
-    resume.add_argument(
-        "--designs",
-        type=int,
-        default=None,
-        metavar="N",
-        help="extend the run to N optimised designs (at least its current number); "
-        "recorded in config.json and meta.json",
-    )
-    resume.add_argument(
-        "--restart",
-        action="store_true",
-        help="start the run over from episode 0, dropping its rows (for a run with no usable "
-        "checkpoint, which resume otherwise refuses, changing nothing)",
-    )
-    resume.set_defaults(run=run_resume)

@@ -4,10 +4,11 @@ A run directory is evidence; nothing in it is rewritten behind the user's back:
 
 * one writer at a time (the run directory's lock, held for the whole run);
 * ``resume`` continues from the newest checkpoint whose file *and* buffer chunks verify,
-  falling back to the older one; with none usable it refuses (status ``failed``, the reason in
-  ``log.txt``) unless ``restart`` is asked for;
+  falling back to the older one; with none usable it refuses, changing nothing (the reason is
+  the error), unless ``restart`` is asked for;
 * ``resume`` refuses a ``config.json`` that differs from the checkpoint's config, listing the
-  fields; the one deliberate change is ``designs=N`` (extend the run), recorded in meta.json;
+  fields; the one deliberate change is ``designs=N`` (extend the run), recorded in meta.json
+  (``--cache-dir`` changes no result and is only recorded there);
 * cached shared parts (expert, bootstrap) are checked against what their key stands for.
 """
 
@@ -17,6 +18,7 @@ import json
 import logging
 import os
 import tempfile
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -26,6 +28,7 @@ import numpy as np
 
 from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.learner import learner_for, make_env
+from cosil.coadapt.loop import CoDesignRun, Hooks
 from cosil.coadapt.online import buffer_bytes
 from cosil.coadapt.presets import bootstrap_config
 from cosil.runs.atomic import RunDirError, atomic_write_json, describe_os_error
@@ -38,14 +41,14 @@ from cosil.runs.cache import (
     set_aside,
 )
 from cosil.runs.checkpoint import CheckpointManager
+from cosil.runs.files import TABLE_LIMIT, check_names, read_bytes
 from cosil.runs.rundir import RunDir
 from cosil.runs.runlog import close_run_logger, setup_run_logger
 from cosil.runs.session import Checkpoint, Session, usable_checkpoint
 
 
-def preflight(config: CoDesignConfig) -> None:
-    """Refuse, before any directory or work, what cannot succeed: buffers larger than this
-    machine's memory, a cache directory that is not a writable directory."""
+def check_memory(config: CoDesignConfig) -> None:
+    """Refuse buffers larger than this machine's memory (before any directory or work)."""
     env = make_env(config)
     dims = env.observation_space.shape[0], env.action_space.shape[0], env.feature_dim
     need = buffer_bytes(config, *dims)
@@ -57,22 +60,50 @@ def preflight(config: CoDesignConfig) -> None:
             f"{have / 2**30:.1f} GiB; choose at most about "
             f"{int(config.schedule.buffer_capacity * have / need * 0.8)}"
         )
+
+
+def ensure_cache(config: CoDesignConfig, origin: Path | None = None) -> Path:
+    """The cache directory of ``config``, created if missing, refused unless writable.
+
+    ``origin``: the file the path came from (a run's ``config.json``) rather than this command
+    line: a path from another machine, so only a missing last part is created (never a tree of
+    parents), and an error names that file and the way out (``--cache-dir``)."""
     cache = cache_dir(config)
+    field = "cache_dir" if origin is None else f"{origin}: cache_dir"
+    fix = "choose a writable directory" if origin is None else "pass --cache-dir DIR"
     if cache.exists() and not cache.is_dir():
-        raise ValueError(f"cache_dir = {str(cache)!r} is not allowed: it is not a directory")
-    try:  # the cache is created now anyway; a run directory only once this passed
-        cache.mkdir(parents=True, exist_ok=True)
+        raise ValueError(f"{field} = {str(cache)!r} is not allowed: it is not a directory; {fix}")
+    if origin is not None and not cache.exists() and not cache.parent.is_dir():
+        raise ValueError(f"{field} = {str(cache)!r} does not exist on this machine; {fix}")
+    try:
+        cache.mkdir(parents=origin is None, exist_ok=True)
         tempfile.TemporaryFile(dir=cache).close()
     except OSError as exc:
         raise ValueError(
-            f"cache_dir = {str(cache)!r} is not allowed: {describe_os_error(exc)}; "
-            "choose a writable directory"
+            f"{field} = {str(cache)!r} is not allowed: {describe_os_error(exc)}; {fix}"
         ) from None
+    return cache
 
 
-def train(config: CoDesignConfig, out: str | Path, interactive: bool | None = None) -> Session:
-    """Start a new run in ``out`` (which must not hold a run) and run it."""
-    preflight(config)
+def preflight(config: CoDesignConfig, cache_origin: Path | None = None) -> None:
+    """Refuse, before the run directory or any work, what cannot succeed: buffers larger than
+    this machine's memory, a cache directory that is not a writable directory (created now:
+    see :func:`ensure_cache`)."""
+    check_memory(config)
+    ensure_cache(config, cache_origin)
+
+
+def train(
+    config: CoDesignConfig,
+    out: str | Path,
+    interactive: bool | None = None,
+    *,
+    cache_origin: Path | None = None,
+) -> Session:
+    """Start a new run in ``out`` (which must not hold a run) and run it; ``cache_origin``:
+    the config file ``cache_dir`` came from, if not the command line (see ensure_cache)."""
+    RunDir.check_new(out)  # before the cache is created for it
+    preflight(config, cache_origin)
     run_dir = RunDir.create(out, config.to_dict())
     try:
         try:
@@ -96,39 +127,61 @@ def resume(
     *,
     restart: bool = False,
     designs: int | None = None,
+    cache_dir: str | Path | None = None,
 ) -> Session | None:
     """Continue the run in ``out`` from its newest usable checkpoint; None if it is complete.
 
     ``restart``: start the run over from episode 0 (asked for: e.g. no checkpoint is usable,
     which is otherwise refused).
     ``designs``: extend the run to that many optimised designs (never fewer than it has).
+    ``cache_dir``: the cache to use instead of the run's ``cache_dir`` (config.json keeps its
+    own); it holds only shared parts checked against their keys, so no result changes.
+
+    Everything that can refuse is decided before the run is touched: a refusal leaves the run
+    directory as it was (a ``.lock`` it had to create for the decision goes again).
     """
+    if cache_dir is not None:
+        cache_dir = os.path.abspath(cache_dir)  # what meta.json and a bootstrap run record
+        _check_cache_flag(Path(cache_dir))
     run_dir = RunDir.open(out, writer=True)
     try:
         if run_dir.status == "completed" and designs is None:
             logging.getLogger("cosil").info(f"{out}: the run is already complete")
             return None
-        config = _config_of(run_dir, designs)
-        preflight(config)
-        session = Session(run_dir, config, interactive)
+        recorded = _config_of(run_dir, designs)
+        config = recorded if cache_dir is None else recorded.replace(cache_dir=cache_dir)
         _check_designs(run_dir, designs)
-        checkpoint, rejected = None, []
-        if not restart:
-            checkpoint, rejected = usable_checkpoint(
-                run_dir.path, session.run.P.capacity, session.run
+        check_memory(config)
+        checkpoint, rejected = _choose_checkpoint(run_dir, config, restart)
+        if checkpoint is not None:
+            _check_config(run_dir, checkpoint)
+        if _needs_cache(config, checkpoint):
+            from_file = cache_dir is None and recorded.bookkeeping.cache_dir
+            ensure_cache(config, run_dir.config_path if from_file else None)
+        run_dir.start_writing()
+        session = Session(run_dir, config, interactive)
+        for path, why in rejected:
+            session.logger.warning(
+                f"skipping checkpoint {path.name}: {why}; fell back to an older one"
             )
         if checkpoint is None:
-            _start_over(session, rejected, restart)
+            _start_over(session, restart)
         else:
-            _check_config(run_dir, checkpoint)
             session.restore(checkpoint)
-        _extend(run_dir, session, designs)
-        run_dir.record_resume(from_step=session.run.progress.episode)
+        _extend(run_dir, recorded, session, designs)
+        extra = None if cache_dir is None else {"cache_dir": cache_dir}
+        run_dir.record_resume(from_step=session.run.progress.episode, extra=extra)
         session.execute()
         return session
     finally:
         close_run_logger()  # also when it refused or failed before execute() closed it
         run_dir.release()
+
+
+def _check_cache_flag(path: Path) -> None:
+    check_names(path, "--cache-dir")
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"--cache-dir {path} is not allowed: it is not a directory")
 
 
 def _config_of(run_dir: RunDir, designs: int | None) -> CoDesignConfig:
@@ -150,26 +203,69 @@ class NoUsableCheckpoint(RunDirError):
     """Checkpoints exist but none can be continued from (resume refuses; see --restart)."""
 
 
-def _start_over(session: Session, rejected: list, restart: bool) -> None:
-    """No usable checkpoint: start afresh if none was ever written or the user asked;
-    refuse if checkpoints exist but none is usable (they are evidence to look at)."""
-    run_dir, rows = session.run_dir, session.episodes.n_rows
-    # Every design's end writes a checkpoint: finished designs without one mean checkpoints
-    # were lost (deleted), not a run killed before its first one, which starts over.
-    designs = session.design_log.n_rows
-    if (rejected or designs) and not restart:
+def _choose_checkpoint(
+    run_dir: RunDir, config: CoDesignConfig, restart: bool
+) -> tuple[Checkpoint | None, list]:
+    """The checkpoint to continue from (None: start over) and those rejected on the way; a
+    refusal if checkpoints are there but none is usable, or finished designs lack one. Reads
+    only: it runs before the run directory is touched."""
+    if restart:
+        return None, []
+    checkpoint, rejected = None, []
+    if any(run_dir.checkpoints_dir.glob("ckpt-*.cosil")):
+        # A run of the same shape to check each checkpoint against: P's size is no part of
+        # that (its rows are verified chunk by chunk), so the template's P is a small one.
+        template = CoDesignRun(
+            config.replace(buffer_capacity=config.sac.batch_size), Hooks(log=lambda _m: None)
+        )
+        with warnings.catch_warnings():  # each one is named below, or logged once resumed
+            warnings.filterwarnings("ignore", "skipping checkpoint", RuntimeWarning)
+            checkpoint, rejected = usable_checkpoint(
+                run_dir.path, config.schedule.buffer_capacity, template
+            )
+        del template
+    designs = _lines(run_dir.designs_path)
+    if checkpoint is None and (rejected or designs):
+        raise NoUsableCheckpoint(_refusal(run_dir, rejected, designs), run_dir.path)
+    return checkpoint, rejected
+
+
+def _refusal(run_dir: RunDir, rejected: list, designs: int) -> str:
+    if rejected:
         why = "; ".join(f"{p.name}: {reason}" for p, reason in rejected)
+        reason = f"no usable checkpoint in {run_dir.checkpoints_dir} ({why})."
+    else:
+        # Every design's end writes a checkpoint: finished designs without one mean
+        # checkpoints were lost (deleted), not a run killed before its first one.
+        rows = max(0, _lines(run_dir.metrics_path) - 1)
         reason = (
-            f"no usable checkpoint in {run_dir.checkpoints_dir} ({why}); nothing was changed. "
-            if rejected
-            else f"{run_dir.metrics_path} has {rows} episode rows but no checkpoint covers "
-            f"them, although {designs} designs finished (each writes one): were the "
-            "checkpoints deleted? Nothing was changed. "
-        ) + f"`cosil resume {run_dir.path} --restart` starts it over"
-        session.logger.error(reason)
-        close_run_logger(session.logger)
-        run_dir.set_status("failed", "no usable checkpoint")
-        raise NoUsableCheckpoint(reason, run_dir.path)
+            f"{run_dir.metrics_path} has {rows} episode rows but no checkpoint covers them, "
+            f"although {designs} designs finished (each writes one): were the checkpoints "
+            "deleted?"
+        )
+    return f"{reason} Nothing was changed. `cosil resume {run_dir.path} --restart` starts it over"
+
+
+def _lines(path: Path) -> int:
+    """Complete lines of a run's table (read only, a regular file only; 0 if absent)."""
+    try:
+        return read_bytes(path, TABLE_LIMIT).count(b"\n")
+    except FileNotFoundError:
+        return 0
+
+
+def _needs_cache(config: CoDesignConfig, checkpoint: Checkpoint | None) -> bool:
+    """Whether continuing reads the cache: to start over (expert, shared bootstrap), or for
+    the expert demonstrations a checkpoint made before them lacks."""
+    if checkpoint is not None:
+        return config.uses_imitation and checkpoint.state["demos"] is None
+    shared = config.schedule.bootstrap_designs > 0 and config.bookkeeping.share_bootstrap
+    return config.uses_imitation or shared
+
+
+def _start_over(session: Session, restart: bool) -> None:
+    """Start afresh (no checkpoint was written yet, or the user asked): drop the rows."""
+    run_dir, rows = session.run_dir, session.episodes.n_rows
     if rows:  # asked for, or killed before its first checkpoint: nothing could continue them
         why = "as asked" if restart else "(no checkpoint was written yet)"
         session.logger.warning(f"starting from episode 0 {why}: {rows} episode rows dropped")
@@ -208,6 +304,8 @@ def _check_config(run_dir: RunDir, checkpoint: Checkpoint) -> None:
     if not isinstance(saved, dict):
         raise ValueError(f"checkpoint {checkpoint.path.name} holds no config record")
     saved = dict(saved)
+    for values in (saved, current):  # where the cache is changes no result (--cache-dir)
+        values.pop("cache_dir", None)
     extensions = [e.get("designs") for e in run_dir.meta.get("extensions", [])]
     extended = bool(extensions) and current.get("designs") == extensions[-1]
     if extended and isinstance(saved.get("designs"), int) and saved["designs"] <= extensions[-1]:
@@ -221,15 +319,18 @@ def _check_config(run_dir: RunDir, checkpoint: Checkpoint) -> None:
         )
 
 
-def _extend(run_dir: RunDir, session: Session, designs: int | None) -> None:
-    """Record ``designs`` in config.json and meta.json; the run goes on to the new total."""
+def _extend(
+    run_dir: RunDir, recorded: CoDesignConfig, session: Session, designs: int | None
+) -> None:
+    """Record ``designs`` in config.json (``recorded``: its config, without a --cache-dir of
+    this process) and meta.json; the run goes on to the new total."""
     if designs is None or designs == run_dir.config["designs"]:
         return
     old = run_dir.config["designs"]
     meta = run_dir.meta
     meta.setdefault("extensions", []).append({"designs": designs, "from": old})
     atomic_write_json(run_dir.meta_path, meta)
-    atomic_write_json(run_dir.config_path, session.config.to_dict())
+    atomic_write_json(run_dir.config_path, recorded.to_dict())
     session.logger.info(f"extended from {old} to {designs} optimised designs, as asked")
 
 

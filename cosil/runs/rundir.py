@@ -21,7 +21,9 @@ Layout::
 
 One writer per run directory: ``create`` and ``open(..., writer=True)`` take an exclusive lock
 that the process holds until ``release`` (or exit); a second writer fails at once, naming the
-holder's PID. None of the entries above may be a symbolic link: cosil never writes through one.
+holder's PID. ``open(..., writer=True)`` changes nothing else until ``start_writing``, so that
+a resume can refuse leaving the run as it was. None of the entries above may be a symbolic
+link: cosil never writes through one.
 """
 
 from __future__ import annotations
@@ -29,7 +31,6 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import errno
-import fcntl
 import importlib.metadata
 import os
 import platform
@@ -48,14 +49,13 @@ from cosil.runs.atomic import (
     atomic_write_json,
     atomic_write_text,
     describe_os_error,
-    open_nofollow,
 )
 from cosil.runs.files import UnreadableFile, check_names, read_json, read_text
+from cosil.runs.writerlock import LOCK_NAME, WriterLock, writer_pid
 
-__all__ = ["RUN_STATUSES", "RunDir", "collect_meta"]
+__all__ = ["LOCK_NAME", "RUN_STATUSES", "RunDir", "WriterLock", "collect_meta", "writer_pid"]
 
 RUN_STATUSES = ("running", "completed", "failed")
-LOCK_NAME = ".lock"
 #: Entries a run writes; each must be a plain file or directory, never a symbolic link.
 _ENTRIES = (
     "config.json", "meta.json", "status", "metrics.csv", "diagnostics.csv", "expert.json",
@@ -132,59 +132,31 @@ def _check_writable(directory: Path) -> None:
         )
 
 
-class WriterLock:
-    """An exclusive ``flock`` on ``<run>/.lock``, released on ``release()`` or process exit."""
-
-    def __init__(self, run_path: Path) -> None:
-        path = run_path / LOCK_NAME
-        self.fd = open_nofollow(path, os.O_RDWR | os.O_CREAT)
-        try:
-            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            holder = os.pread(self.fd, 32, 0).decode(errors="replace").strip() or "unknown"
-            os.close(self.fd)
-            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
-                raise RunDirError(f"cannot lock {path}: {describe_os_error(exc)}", path) from exc
-            raise RunDirError(
-                f"run directory {run_path} is being written by another cosil process "
-                f"(PID {holder}); one writer per run directory: wait for it or stop it",
-                run_path,
-            ) from None
-        os.ftruncate(self.fd, 0)
-        os.pwrite(self.fd, f"{os.getpid()}\n".encode(), 0)
-
-    def release(self) -> None:
-        if self.fd >= 0:
-            os.close(self.fd)  # closing the descriptor drops the flock
-            self.fd = -1
-
-
-def writer_pid(run_path: Path) -> int | None:
-    """The PID of the process writing the run now (it holds ``<run>/.lock``), else None.
-
-    Read from the kernel's table of locks (Linux ``/proc/locks``) without touching the lock,
-    so that asking can never make a starting writer fail; None where that table is missing.
-    """
-    try:
-        st = os.stat(run_path / LOCK_NAME, follow_symlinks=False)
-        with open("/proc/locks", encoding="ascii") as f:
-            table = f.read()
-    except OSError:
-        return None
-    here = f"{os.major(st.st_dev):02x}:{os.minor(st.st_dev):02x}:{st.st_ino}"
-    for line in table.splitlines():
-        fields = line.split()  # "1: FLOCK ADVISORY WRITE 7533 08:01:1234 0 EOF"; "->" waits
-        if len(fields) >= 6 and fields[1] == "FLOCK" and fields[5] == here:
-            return int(fields[4])
-    return None
-
-
 def _not_empty(path: Path) -> RunDirError:
+    """--out names a directory with files: say what it holds and what to do instead."""
+    if (path / "config.json").is_file():
+        return RunDirError(
+            f"--out {path} already holds a cosil run; to continue it use "
+            f"`cosil resume {path}`, or choose an empty or new --out",
+            path,
+        )
     return RunDirError(
-        f"run directory {path} already exists and is not empty; to continue that run use "
-        f"`cosil resume {path}`, or choose a new output directory",
+        f"--out {path} already exists and is not empty, and it holds no cosil run (no "
+        "config.json); choose an empty or new --out",
         path,
     )
+
+
+def _check_creatable(path: Path) -> None:
+    """Refuse ``path`` (absent) whose nearest existing ancestor cannot hold new directories,
+    before anything (e.g. the cache) is created for the run."""
+    ancestor = next((p for p in path.parents if os.path.lexists(p)), Path("."))
+    why = "is not a directory" if not ancestor.is_dir() else "is not writable (permission denied)"
+    if not ancestor.is_dir() or not os.access(ancestor, os.W_OK | os.X_OK):
+        raise RunDirError(
+            f"--out {path} cannot be created: {ancestor} {why}; choose another output directory",
+            path,
+        )
 
 
 def _check_no_links(path: Path) -> None:
@@ -197,6 +169,40 @@ def _check_no_links(path: Path) -> None:
             )
 
 
+def _has_files(path: Path) -> bool:
+    try:
+        return any(path.iterdir())
+    except OSError:
+        return True  # unreadable: it may hold anything
+
+
+def _check_is_run(path: Path) -> None:
+    """What ``cosil resume`` (or a reader) is pointed at must hold a run: say what it is else."""
+    there = f"start a new run there with `cosil train ROBOT --out {path}`"
+    if not os.path.lexists(path):
+        raise RunDirError(f"run directory {path} does not exist; {there}", path, errno.ENOENT)
+    if not path.is_dir():
+        raise RunDirError(f"{path} is not a directory, so it holds no cosil run", path)
+    if not (path / "config.json").is_file():
+        if _has_files(path):  # train refuses it too: send the user elsewhere
+            there = "start a new run in an empty or new directory (`cosil train ROBOT --out DIR`)"
+        raise RunDirError(
+            f"{path} is not a cosil run directory: it holds no config.json; {there}", path
+        )
+
+
+class _Entry:
+    """A path in the run directory, as a read-only attribute of :class:`RunDir`."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def __get__(self, run: RunDir | None, owner: type | None = None) -> Path:
+        if run is None:
+            raise AttributeError(f"{self.name}: a path of a RunDir instance")
+        return run.path / self.name
+
+
 @dataclasses.dataclass(frozen=True)
 class RunDir:
     """Paths and small state files of one run directory (see the module docstring)."""
@@ -204,7 +210,36 @@ class RunDir:
     path: Path
     lock: WriterLock | None = dataclasses.field(default=None, compare=False, repr=False)
 
+    config_path = _Entry("config.json")
+    meta_path = _Entry("meta.json")
+    status_path = _Entry("status")
+    metrics_path = _Entry("metrics.csv")
+    diagnostics_path = _Entry("diagnostics.csv")
+    expert_path = _Entry("expert.json")
+    designs_path = _Entry("designs.jsonl")
+    log_path = _Entry("log.txt")
+    tb_dir = _Entry("tb")
+    checkpoints_dir = _Entry("checkpoints")
+    buffers_dir = _Entry("buffers")
+
     # -- creating and opening -------------------------------------------------------------
+    @staticmethod
+    def check_new(path: str | os.PathLike[str]) -> Path:
+        """Refuse a ``--out`` that cannot take a new run (a link, a file, a directory with
+        files, a name too long, a place that cannot be written) before anything is created."""
+        path = Path(path)
+        check_names(path, "--out")
+        if path.is_symlink() or (path.exists() and not path.is_dir()):
+            raise RunDirError(
+                f"--out {path} exists and is not a directory; choose a new output directory",
+                path,
+            )
+        if path.is_dir() and _has_files(path):
+            raise _not_empty(path)
+        if not path.exists():
+            _check_creatable(path)
+        return path
+
     @classmethod
     def create(
         cls,
@@ -218,21 +253,13 @@ class RunDir:
         ``config`` is a JSON-able mapping or a dataclass. Refuses a non-empty directory, so a
         run is never silently overwritten; continuing one is ``cosil resume``.
         """
-        path = Path(path)
         if dataclasses.is_dataclass(config) and not isinstance(config, type):
             config = dataclasses.asdict(config)
         if not isinstance(config, Mapping):
             raise ValueError(
                 f"config is a {type(config).__name__}; allowed: a mapping or a dataclass instance"
             )
-        check_names(path, "--out")
-        if path.is_symlink() or (path.exists() and not path.is_dir()):
-            raise RunDirError(
-                f"--out {path} exists and is not a directory; choose a new output directory",
-                path,
-            )
-        if path.is_dir() and any(path.iterdir()):
-            raise _not_empty(path)
+        path = cls.check_new(path)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             path.mkdir(exist_ok=True)  # absent or empty only: checked again under the lock
@@ -246,8 +273,7 @@ class RunDir:
                 raise _not_empty(path)
             _check_writable(path)
             run = cls(path, lock)
-            for d in (run.tb_dir, run.checkpoints_dir, run.buffers_dir):
-                d.mkdir(exist_ok=True)
+            run.start_writing()
             atomic_write_json(run.config_path, dict(config))
             meta = {**collect_meta(), "resumes": [], **dict(extra_meta or {})}
             atomic_write_json(run.meta_path, meta)
@@ -259,8 +285,11 @@ class RunDir:
 
     @classmethod
     def open(cls, path: str | os.PathLike[str], *, writer: bool = False) -> RunDir:
-        """Open an existing run: to read it, or with ``writer`` to continue it (takes the
-        writer lock and checks the directory is writable)."""
+        """Open an existing run: to read it, or with ``writer`` to continue it.
+
+        ``writer`` takes the writer lock and checks the directory is writable, and changes
+        nothing else (a ``.lock`` it had to create goes again on :meth:`release`): whoever
+        continues the run decides first, then calls :meth:`start_writing`."""
         path = Path(path)
         if writer and path.is_symlink():
             raise RunDirError(
@@ -268,32 +297,37 @@ class RunDir:
                 "never through a link (use the directory it points to)",
                 path,
             )
-        if not (path / "config.json").is_file():
-            raise RunDirError(
-                f"{path} is not a cosil run directory (no config.json); start a "
-                "new run there instead",
-                path,
-            )
+        _check_is_run(path)
         _check_no_links(path)
         if not writer:
             return cls(path)
-        run = cls(path, WriterLock(path))
+        run = cls(path, WriterLock(path, announce=False))
         try:
             _check_writable(path)
-            for d in (run.tb_dir, run.checkpoints_dir, run.buffers_dir):
-                d.mkdir(exist_ok=True)
         except BaseException:
             run.release()
             raise
         return run
+
+    def start_writing(self) -> None:
+        """Claim the run for this writer (its PID in ``.lock``) and make its folders."""
+        if self.lock is None:
+            raise RunDirError(f"{self.path} was opened to read; open it with writer=True")
+        if not self.lock.announced:
+            self.lock.announce()
+        for d in (self.tb_dir, self.checkpoints_dir, self.buffers_dir):
+            d.mkdir(exist_ok=True)
 
     def release(self) -> None:
         """Give up the writer lock (another process may then continue the run)."""
         if self.lock is not None:
             self.lock.release()
 
-    def record_resume(self, *, from_step: int | None = None) -> None:
-        """Append this process's provenance to meta.json's ``resumes`` list; mark running."""
+    def record_resume(
+        self, *, from_step: int | None = None, extra: Mapping[str, Any] | None = None
+    ) -> None:
+        """Append this process's provenance (and ``extra``, e.g. a ``cache_dir`` used instead
+        of the config's) to meta.json's ``resumes`` list; mark the run running."""
         meta = self.meta
         info = collect_meta()
         meta.setdefault("resumes", []).append(
@@ -304,55 +338,11 @@ class RunDir:
                 "cosil_version": info["cosil_version"],
                 "git": info["git"],
                 "argv": info["argv"],
+                **dict(extra or {}),
             }
         )
         atomic_write_json(self.meta_path, meta)
         self.set_status("running", f"resumed from step {from_step}")
-
-    # -- paths ----------------------------------------------------------------------------
-    @property
-    def config_path(self) -> Path:
-        return self.path / "config.json"
-
-    @property
-    def meta_path(self) -> Path:
-        return self.path / "meta.json"
-
-    @property
-    def status_path(self) -> Path:
-        return self.path / "status"
-
-    @property
-    def metrics_path(self) -> Path:
-        return self.path / "metrics.csv"
-
-    @property
-    def diagnostics_path(self) -> Path:
-        return self.path / "diagnostics.csv"
-
-    @property
-    def expert_path(self) -> Path:
-        return self.path / "expert.json"
-
-    @property
-    def designs_path(self) -> Path:
-        return self.path / "designs.jsonl"
-
-    @property
-    def log_path(self) -> Path:
-        return self.path / "log.txt"
-
-    @property
-    def tb_dir(self) -> Path:
-        return self.path / "tb"
-
-    @property
-    def checkpoints_dir(self) -> Path:
-        return self.path / "checkpoints"
-
-    @property
-    def buffers_dir(self) -> Path:
-        return self.path / "buffers"
 
     # -- small state files ----------------------------------------------------------------
     @property

@@ -1,0 +1,52 @@
+"""``cosil resume DIR``: continue a run from its newest usable checkpoint."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from cosil.cli.sizes import stopped_exit_code
+
+
+def run_resume(args: argparse.Namespace) -> int:
+    from cosil.runs.lifecycle import resume
+
+    session = resume(args.dir, restart=args.restart, designs=args.designs, cache_dir=args.cache_dir)
+    if session is None:
+        print(f"{args.dir}: the run is already complete")
+    return stopped_exit_code(session)
+
+
+def add_parser(subparsers: Any) -> None:
+    resume = subparsers.add_parser(
+        "resume",
+        help="continue a run from its newest valid checkpoint",
+        description="Continue the run in DIR from its newest checkpoint that verifies. A run "
+        "it cannot continue (no usable checkpoint, an edited config.json) is refused before "
+        "anything in DIR changes.",
+    )
+    resume.add_argument("dir", help="the run directory")
+    resume.add_argument(
+        "--designs",
+        type=int,
+        default=None,
+        metavar="N",
+        help="extend the run to N optimised designs (at least its current number); "
+        "recorded in config.json and meta.json",
+    )
+    resume.add_argument(
+        "--restart",
+        action="store_true",
+        help="start the run over from episode 0, dropping its rows (for a run with no usable "
+        "checkpoint, which resume otherwise refuses, changing nothing)",
+    )
+    resume.add_argument(
+        "--cache-dir",
+        default=None,
+        metavar="DIR",
+        help="use DIR as the cache for this process instead of the run's cache_dir (e.g. a "
+        "run copied from another machine); the cache only holds the shared expert "
+        "demonstrations and bootstrap runs, checked against their keys, so no result "
+        "changes; config.json keeps its value, meta.json records DIR",
+    )
+    resume.set_defaults(run=run_resume)
