@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -87,3 +88,21 @@ def test_render_accepts_a_design_and_names_it_in_help(tmp_path, capsys) -> None:
     argv = ["render", "walker", "--design", "0.5", "0.5", "0.5", "0.2"]
     assert cli_main([*argv, "--width", "32", "--height", "32", "--out", str(out)]) == 0
     assert out.stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    ("preset", "expected"),
+    [("paper", "walker-coil-seed3"), ("quick", "walker-coil-quick-seed3")],
+)
+def test_the_default_run_folder_names_a_smaller_preset(preset, expected, monkeypatch) -> None:
+    import cosil.runs.lifecycle
+
+    seen = []
+
+    def train(config, out):  # records where the run would go, trains nothing
+        seen.append(out)
+        return SimpleNamespace(run_dir=SimpleNamespace(status="completed", path=out), stop=None)
+
+    monkeypatch.setattr(cosil.runs.lifecycle, "train", train)
+    assert cli_main(["train", "walker", "--method", "coil", "--seed", "3", "--preset", preset]) == 0
+    assert seen == [str(Path("runs") / expected)]

@@ -29,7 +29,9 @@ def run_train(args: argparse.Namespace) -> int:
     if args.print_config:
         print(json.dumps(config.to_dict(), indent=2, allow_nan=False, ensure_ascii=False))
         return 0
-    name = f"{config.robot}-{config.method}-seed{config.seed}"
+    # a smoke or quick run never lands in (or resumes) the paper-size run's folder
+    size = "" if config.preset == "paper" else f"-{config.preset}"
+    name = f"{config.robot}-{config.method}{size}-seed{config.seed}"
     out = args.out or os.path.join("runs", name)
     session = train(config, out)
     code = stopped_exit_code(session)
@@ -81,7 +83,8 @@ def add_parser(subparsers: Any, robots: list[str]) -> None:
     train.add_argument(
         "--out",
         default=None,
-        help="run directory (default runs/ROBOT-METHOD-seedN); must not exist",
+        help="run directory (default runs/ROBOT-METHOD-seedN, runs/ROBOT-METHOD-PRESET-seedN for "
+        "the quick and smoke presets); must not exist",
     )
     train.add_argument(
         "--design-sequence",
