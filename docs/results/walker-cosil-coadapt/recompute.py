@@ -94,11 +94,11 @@ def scores(methods: dict[str, list[RunData]]) -> None:
             print(f"  {kind} IQM (unpaired, rliable) {fmt(intervals.iqm(values))}")
 
 
-def paired_stats(methods: dict[str, list[RunData]], label: str) -> None:
+def paired_stats(methods: dict[str, list[RunData]], label: str, reference: str = "coadapt") -> None:
     for include in (False, True):
-        data = paired.paired_differences(methods, include_bootstrap=include)
+        data = paired.paired_differences(methods, reference=reference, include_bootstrap=include)
         what = "bootstrap designs included" if include else "optimised designs (the rule)"
-        print(f"## {label}: paired by seed, minus Co-Adaptation, {what}")
+        print(f"## {label}: paired by seed, minus {reference}, {what}")
         for m, c in data["comparisons"].items():
             if c["best"] is None:
                 print(f"{m}: {c['n']} pair(s), no estimate; {c['notes']}")
@@ -150,6 +150,12 @@ def main() -> None:
         both = by_method(ablation + [r for r in runs if r.seed in seeds])
         scores(both)
         paired_stats(both, "ablation seeds")
+        # Fig. 2's CoSIL > CoSIL (no update): the demonstration update's own effect
+        paired_stats(
+            {m: both[m] for m in ("cosil", "cosil-no-update") if m in both},
+            "demonstration update",
+            reference="cosil-no-update",
+        )
     else:
         print("not committed yet")
     replay(methods, load("replay"))
