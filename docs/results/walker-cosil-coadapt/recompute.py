@@ -63,10 +63,14 @@ def budget(runs: list[RunData]) -> None:
     for r in runs:
         steps = int(r.episode_length.sum())
         name = r.path.name
-        wall, n = times.get(name, (float("nan"), 0))
+        if name in times:
+            wall, n = times[name]
+            source = f"over {n} attempt(s) (sweep.json)"
+        else:  # a replay run (no sweep): its first to last episode, run in one go
+            wall, source = r.elapsed() or float("nan"), "(metrics.csv, one attempt)"
         print(
-            f"{r.method:16s} seed {r.seed}: {r.n_episodes} episodes, {steps:,} env steps, "
-            f"{wall / 3600:.1f} h of training over {n} attempt(s) (sweep.json)"
+            f"{name}: {r.n_episodes} episodes, {steps:,} env steps, "
+            f"{wall / 3600:.1f} h of training {source}"
         )
 
 
@@ -140,10 +144,10 @@ def main() -> None:
     if not runs:
         raise SystemExit("no committed runs under runs/main")
     methods = by_method(runs)
-    budget(runs)
+    ablation, replayed = load("ablation"), load("replay")
+    budget(runs + ablation + replayed)
     scores(methods)
     paired_stats(methods, "main comparison")
-    ablation = load("ablation")
     print("## Fig. 2 ablation")
     if ablation:
         seeds = {r.seed for r in ablation}
@@ -158,7 +162,7 @@ def main() -> None:
         )
     else:
         print("not committed yet")
-    replay(methods, load("replay"))
+    replay(methods, replayed)
     sweep = HERE / "runs" / "main" / "sweep.json"
     if sweep.is_file():
         data = json.loads(sweep.read_text())
