@@ -43,8 +43,10 @@ def by_method(runs: list[RunData]) -> dict[str, list[RunData]]:
 
 
 def fmt(est: dict, f: str = ".0f") -> str:
-    if est is None or est.get("low") is None:
-        return "n/a" if est is None else f"{est['value']:{f}} [no interval] (n={est['n']})"
+    if est is None or est.get("value") is None:
+        return "n/a"
+    if est.get("low") is None:
+        return f"{est['value']:{f}} [no interval] (n={est['n']})"
     return f"{est['value']:{f}} [{est['low']:{f}}, {est['high']:{f}}] (n={est['n']})"
 
 
@@ -139,6 +141,35 @@ def replay(main: dict[str, list[RunData]], runs: list[RunData]) -> None:
               f"interval resamples seeds) {notes or ''}")  # fmt: skip
 
 
+def decomposition(main: dict[str, list[RunData]], runs: list[RunData]) -> None:
+    """Per seed, the main gap (CoSIL's score - Co-Adaptation's) split by the replays, two ways:
+    gap = (CoSIL's designs under CoSIL - Co-Adaptation's designs under CoSIL) [design choice]
+        + (Co-Adaptation's designs under CoSIL - under Co-Adaptation) [learning], and
+    gap = (CoSIL's designs under CoSIL - under Co-Adaptation) [learning]
+        + (CoSIL's designs under Co-Adaptation - Co-Adaptation's designs under it) [design]."""
+    runs_of = {("own", r.method, r.seed): r for m in main.values() for r in m}
+    runs_of |= {("replay", r.method, r.seed): r for r in runs}
+    terms = {  # name: (plus, minus), each (own or replay, the learner)
+        "gap": (("own", "cosil"), ("own", "coadapt")),
+        "design choice, CoSIL learning": (("own", "cosil"), ("replay", "cosil")),
+        "learning, on Co-Adaptation's designs": (("replay", "cosil"), ("own", "coadapt")),
+        "learning, on CoSIL's designs": (("own", "cosil"), ("replay", "coadapt")),
+        "design choice, Co-Adaptation learning": (("replay", "coadapt"), ("own", "coadapt")),
+    }
+    seeds = sorted({r.seed for r in runs})
+    for kind, pick in (("best", max), ("final", lambda xs: xs[-1])):
+        print(f"## the main gap split by the replays, {kind} optimised design")
+        for name, (plus, minus) in terms.items():
+            values = [
+                pick(optimised(runs_of[(*plus, s)])) - pick(optimised(runs_of[(*minus, s)]))
+                for s in seeds
+                if (*plus, s) in runs_of and (*minus, s) in runs_of
+            ]
+            if values:
+                mean = fmt(intervals.mean_interval(values)) if len(values) > 1 else "n/a"
+                print(f"{name}: per seed {[round(v) for v in values]}; mean {mean}")
+
+
 def main() -> None:
     runs = load("main")
     if not runs:
@@ -163,6 +194,8 @@ def main() -> None:
     else:
         print("not committed yet")
     replay(methods, replayed)
+    if replayed:
+        decomposition(methods, replayed)
     sweep = HERE / "runs" / "main" / "sweep.json"
     if sweep.is_file():
         data = json.loads(sweep.read_text())
