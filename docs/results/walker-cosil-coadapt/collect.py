@@ -5,8 +5,9 @@
 Per completed run (its ``status`` file says ``completed``) of the study's ``main/``,
 ``ablation/`` and ``replay/`` folders: ``config.json``, ``meta.json``, ``metrics.csv``,
 ``designs.jsonl``, ``diagnostics.csv``, ``expert.json``, ``status`` and ``log.txt`` (no
-buffers, checkpoints or policies), and each folder's ``sweep.json``, as the runs wrote them (their paths are the
-study machine's). Links are skipped, never followed. Runs still going are listed, not copied.
+buffers, checkpoints or policies), and each folder's ``sweep.json``, as the runs wrote them
+(their paths are the study machine's). Links are skipped, never followed. Runs still going are
+listed, not copied.
 """
 
 from __future__ import annotations
