@@ -68,8 +68,10 @@ def budget(runs: list[RunData]) -> None:
         if name in times:
             wall, n = times[name]
             source = f"over {n} attempt(s) (sweep.json)"
-        else:  # a replay run (no sweep): its first to last episode, run in one go
-            wall, source = r.elapsed() or float("nan"), "(metrics.csv, one attempt)"
+        else:  # a replay run (no sweep, one go): its start (meta.json) to its last episode;
+            # its bootstrap rows were copied from the shared run and keep that run's times
+            wall = float(r.wall_time.max()) - r.start_time if r.start_time else float("nan")
+            source = "(meta.json start to the last episode, one attempt)"
         print(
             f"{name}: {r.n_episodes} episodes, {steps:,} env steps, "
             f"{wall / 3600:.1f} h of training {source}"
