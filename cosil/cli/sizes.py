@@ -78,11 +78,8 @@ def stopped_exit_code(session: Any) -> int:
     """0 for a run that finished; for one stopped by a signal (checkpointed, to be resumed),
     128 + the signal's number, as a shell reports a process the signal ended: a job script or
     scheduler can tell "finished" from "pre-empted" (``cosil sweep`` exits 130 likewise)."""
-    stop = getattr(session, "stop", None)
-    if session is None or session.run_dir.status == "completed" or stop is None:
+    if session is None or session.run_dir.status == "completed" or session.stop is None:
         return 0
-    name = stop.signal_name or ""
-    number = getattr(signal.Signals, name, signal.SIGTERM) if name.startswith("SIG") else None
-    path = session.run_dir.path
-    print(f"stopped ({name or 'requested'}); continue with cosil resume {path}", file=sys.stderr)
-    return 128 + int(number) if number is not None else 1
+    name = session.stop.signal_name
+    print(f"stopped ({name}); continue with cosil resume {session.run_dir.path}", file=sys.stderr)
+    return 128 + signal.Signals[name] if name in signal.Signals.__members__ else 1
