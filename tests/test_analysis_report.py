@@ -71,6 +71,18 @@ def test_statistics_figures_are_written_as_png_and_svg_and_linked(built: report.
     assert not built.notes, built.notes
 
 
+def test_the_same_data_gives_the_same_svg(
+    sweep: Path, built: report.Report, tmp_path: Path
+) -> None:
+    """No date and fixed ids: a rebuilt report's figures differ only where the data does."""
+    again = report.build_report(
+        [sweep], tmp_path / "again", strips=False, videos=False, bootstrap_reps=REPS
+    )
+    for kind in ("intervals", "design-drop", "diagnostics"):
+        name = f"{ROBOT}-{kind}.svg"
+        assert (again.out / name).read_bytes() == (built.out / name).read_bytes(), kind
+
+
 def test_report_json_holds_intervals_drop_and_exploration(built: report.Report) -> None:
     data = json.loads((built.out / "report.json").read_text())
     task = data["tasks"][ROBOT]

@@ -8,6 +8,7 @@ import json
 import re
 import time
 from collections import defaultdict
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -361,6 +362,26 @@ def test_a_live_run_skips_torn_rows_and_unfinished_designs(tmp_path: Path) -> No
     assert np.isnan(
         results.load_run(fabricate_run(tmp_path / "c", "coadapt", 0, 1)).il_return
     ).all()
+
+
+def test_wall_time_counts_from_the_start_even_with_adopted_bootstrap_rows(tmp_path: Path) -> None:
+    run = fabricate_run(tmp_path / "run", "cosil", 0, 3)
+    meta = json.loads((run / "meta.json").read_text())
+    rows = results.load_run(run)
+    first, last = rows.wall_time.min(), rows.wall_time.max()
+    assert rows.elapsed() == pytest.approx(last - rows.start_time)  # its own rows: from start
+    assert rows.adopted_episodes == 0
+    # as a run that adopted design 0 from a shared bootstrap run: it started after those rows
+    start = first + 3.0 * (EPISODES_PER_DESIGN - 1) + 1.0  # after design 0 (3 s an episode)
+    meta["start_time"] = datetime.fromtimestamp(start, UTC).isoformat()
+    (run / "meta.json").write_text(json.dumps(meta))
+    adopter = results.load_run(run)
+    assert adopter.elapsed() == pytest.approx(last - start)
+    assert adopter.elapsed() < last - first
+    assert adopter.adopted_episodes == EPISODES_PER_DESIGN and not adopter.notes
+    task = results.Task("t", ROBOT, {"cosil": [adopter]})
+    assert stats.best_table(task, None)[0]["wall_time_total"] == pytest.approx(adopter.elapsed())
+    assert stats.run_row(adopter)["adopted_episodes"] == EPISODES_PER_DESIGN
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -26,10 +27,12 @@ _DPI = 110
 
 
 def _save(fig: Figure, path: Path) -> None:
-    """``path`` as PNG and ``path.with_suffix('.svg')`` as SVG, each written atomically."""
+    """``path`` as PNG and ``path.with_suffix('.svg')`` as SVG, each written atomically; the
+    SVG without a date and with fixed ids, so the same data gives the same file."""
     for target, fmt in ((path, "png"), (path.with_suffix(".svg"), "svg")):
         buf = io.BytesIO()
-        fig.savefig(buf, format=fmt, dpi=_DPI)
+        with matplotlib.rc_context({"svg.hashsalt": "cosil"}):
+            fig.savefig(buf, format=fmt, dpi=_DPI, metadata={"Date": None})
         atomic_write(target, lambda f, b=buf: f.write(b.getvalue()))
 
 

@@ -110,15 +110,19 @@ class RunData:
     def n_episodes(self) -> int:
         return int(self.episode.size)
 
+    @property
+    def adopted_episodes(self) -> int:
+        """Episodes that finished before the run started: adopted from a shared bootstrap run
+        (they keep its wall times)."""
+        return 0 if self.start_time is None else int((self.wall_time < self.start_time).sum())
+
     def elapsed(self, until: float | None = None) -> float | None:
-        """Seconds from the run's start to ``until`` (default: its last episode)."""
+        """Seconds from the run's start (meta.json) to ``until`` (default: its last episode).
+        Episodes adopted from a shared bootstrap run keep that run's older wall times, so the
+        start is meta.json's whenever it is known; without it, the first episode's."""
         if self.wall_time.size == 0:
             return None
-        first = float(self.wall_time.min())
-        # meta.json's start precedes the first episode; a clock that disagrees is not trusted.
-        start = (
-            self.start_time if self.start_time is not None and self.start_time <= first else first
-        )
+        start = self.start_time if self.start_time is not None else float(self.wall_time.min())
         end = float(self.wall_time.max()) if until is None else until
         return max(0.0, end - start)
 

@@ -245,6 +245,7 @@ def run_row(r: RunData) -> dict[str, Any]:
         "episodes": r.n_episodes,
         "unstable": int(r.unstable.sum()),
         "wall_time": r.elapsed(),
+        "adopted_episodes": r.adopted_episodes,
         "notes": list(r.notes),
         **expert_summary(r.expert),
         "diagnostics": r.diagnostics is not None,
