@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosil.analysis.results import discover_runs
+from cosil.analysis.discovery import discover_runs
 from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.loop import CoDesignRun
 from cosil.runs.chunks import ChunkedArrayStore

@@ -6,6 +6,7 @@ import argparse
 import csv
 import json
 import re
+import shutil
 import time
 from collections import defaultdict
 from datetime import UTC, datetime
@@ -18,7 +19,7 @@ from matplotlib.figure import Figure
 from policies import SinePolicy
 
 import cosil
-from cosil.analysis import plots, report, results, stats, style
+from cosil.analysis import discovery, plots, report, results, stats, style
 from cosil.cli import render as render_cli
 from cosil.cli import report as report_cli
 from cosil.cli import video as video_cli
@@ -348,8 +349,23 @@ def test_a_dir_without_runs_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=re.escape(str(tmp_path / "empty")) + ".*not a cosil run"):
         report.build_report([tmp_path / "empty"], tmp_path / "out")
     with pytest.raises(ValueError, match="does not exist"):
-        results.discover_runs([tmp_path / "missing"])
+        discovery.discover_runs([tmp_path / "missing"])
     assert not (tmp_path / "out").exists()  # nothing written before the input is checked
+
+
+def test_an_unreadable_run_inside_a_sweep_is_left_out_with_a_note(tmp_path: Path) -> None:
+    good = fabricate_run(tmp_path / "sweep" / "a", "cosil", 0, 2)
+    bad = fabricate_run(tmp_path / "sweep" / "b", "coadapt", 0, 2)
+    (bad / "metrics.csv").write_text("design_id,episode\n0,0\n")  # a header that lacks columns
+    rep = report.build_report([tmp_path / "sweep"], tmp_path / "out", strips=False, videos=False)
+    assert rep.data["runs"] == [str(good)]
+    assert any(str(bad / "metrics.csv") in n and "header lacks" in n for n in rep.notes)
+    with pytest.raises(ValueError, match="header lacks"):  # named itself: refused
+        report.build_report([good, bad], tmp_path / "out2", strips=False, videos=False)
+    shutil.rmtree(good)
+    with pytest.raises(ValueError, match="header lacks"):  # nothing readable: refused
+        report.build_report([tmp_path / "sweep"], tmp_path / "out3", strips=False, videos=False)
+    assert not (tmp_path / "out2").exists() and not (tmp_path / "out3").exists()
 
 
 def test_a_live_run_skips_torn_rows_and_unfinished_designs(tmp_path: Path) -> None:

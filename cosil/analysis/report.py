@@ -52,6 +52,7 @@ import numpy as np
 
 from cosil.analysis import interval_plots, plots, summary
 from cosil.analysis.diagnostics import has_diagnostics
+from cosil.analysis.discovery import load_runs
 from cosil.analysis.exploration import exploration
 from cosil.analysis.intervals import DEFAULT_REPS
 from cosil.analysis.page import render_page
@@ -62,9 +63,7 @@ from cosil.analysis.results import (
     RunData,
     Task,
     default_policy_loader,
-    discover_runs,
     group_runs,
-    load_run,
     robot_space,
 )
 from cosil.analysis.stats import (
@@ -193,7 +192,7 @@ def build_report(
         raise ValueError(f"--out {out} is a symbolic link; cosil never writes through links")
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} exists and is not a directory")
-    runs = [load_run(p) for p in discover_runs(dirs)]
+    runs, skipped = load_runs(dirs)
     out.parent.mkdir(parents=True, exist_ok=True)
     check_dir(out, create=True)  # refuses a link planted meanwhile
     opts = _Options(
@@ -203,7 +202,7 @@ def build_report(
     media = _Media(policy_loader)
     stamp = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     data: dict[str, Any] = {"generated": stamp, "runs": [str(r.path) for r in runs], "tasks": {}}
-    notes = [f"{r.path}: {n}" for r in runs for n in r.notes]
+    notes = skipped + [f"{r.path}: {n}" for r in runs for n in r.notes]
     files: list[Path] = []
     tasks = group_runs(runs)
     for task in tasks:

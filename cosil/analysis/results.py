@@ -1,9 +1,9 @@
 """Reading run directories: what ``cosil report`` and ``cosil video`` know about a run.
 
-``discover_runs`` finds run directories (alone or inside sweep directories), ``load_run`` reads
-one into a :class:`RunData` (per-episode columns as arrays, finished designs as
-:class:`DesignRecord`), ``group_runs`` groups runs into :class:`Task` s and ``resolve_design``
-picks a design by name. A design's score is recomputed from ``metrics.csv`` with
+``load_run`` reads one run directory into a :class:`RunData` (per-episode columns as arrays,
+finished designs as :class:`DesignRecord`; :mod:`cosil.analysis.discovery` finds them),
+``group_runs`` groups runs into :class:`Task` s and ``resolve_design`` picks a design by name.
+A design's score is recomputed from ``metrics.csv`` with
 :func:`cosil.coadapt.score.design_score`; a design still being trained (no ``designs.jsonl``
 record yet) is left out, and so is a torn last line of a live run's files.
 """
@@ -16,7 +16,7 @@ import datetime as _dt
 import math
 import os
 import re
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -41,16 +41,13 @@ __all__ = [
     "RunData",
     "Task",
     "default_policy_loader",
-    "discover_runs",
     "group_runs",
-    "is_run_dir",
     "load_run",
     "resolve_design",
     "robot_space",
 ]
 
 PolicyLoader = Callable[[Path, int], Callable[[np.ndarray], np.ndarray]]
-_MAX_DEPTH = 4  # how deep a sweep directory is searched for run directories
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,43 +122,6 @@ class RunData:
         start = self.start_time if self.start_time is not None else float(self.wall_time.min())
         end = float(self.wall_time.max()) if until is None else until
         return max(0.0, end - start)
-
-
-def is_run_dir(path: Path) -> bool:
-    # lexists: a FIFO or link under a run file's name makes a run directory that is then
-    # refused, with its name, rather than one silently skipped
-    return os.path.lexists(path / "config.json") or os.path.lexists(path / "metrics.csv")
-
-
-def discover_runs(paths: Iterable[str | Path]) -> list[Path]:
-    """Run directories named by ``paths``: each a run directory or a directory holding some
-    (searched ``_MAX_DEPTH`` levels deep, hidden folders skipped). Raises ``ValueError`` naming
-    a path that is neither."""
-    found: list[Path] = []
-    for raw in paths:
-        path = Path(raw)
-        if not path.is_dir():
-            raise ValueError(
-                f"{path} does not exist or is not a directory; expected a run "
-                "directory or a directory of run directories"
-            )
-        runs = [path] if is_run_dir(path) else _search(path, _MAX_DEPTH)
-        if not runs:
-            raise ValueError(
-                f"{path} is not a cosil run directory (no config.json or metrics.csv) and "
-                f"contains none (searched {_MAX_DEPTH} levels deep)"
-            )
-        found.extend(r for r in runs if r.resolve() not in {f.resolve() for f in found})
-    return found
-
-
-def _search(path: Path, depth: int) -> list[Path]:
-    if depth == 0:
-        return []
-    out: list[Path] = []
-    for child in sorted(p for p in path.iterdir() if p.is_dir() and not p.name.startswith(".")):
-        out.extend([child] if is_run_dir(child) else _search(child, depth - 1))
-    return out
 
 
 def _read_json(path: Path) -> dict[str, Any]:

@@ -7,7 +7,8 @@ from pathlib import Path
 from typing import Any
 
 from cosil.analysis import results
-from cosil.analysis.results import discover_runs, load_run, resolve_design
+from cosil.analysis.discovery import discover_runs
+from cosil.analysis.results import load_run, resolve_design
 from cosil.analysis.video import VIDEO_SIZE
 from cosil.cli.sizes import check_out_file, frame_size
 

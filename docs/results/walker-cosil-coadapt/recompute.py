@@ -19,7 +19,8 @@ import numpy as np
 from scipy import stats
 
 from cosil.analysis import intervals, paired
-from cosil.analysis.results import RunData, discover_runs, load_run
+from cosil.analysis.discovery import discover_runs
+from cosil.analysis.results import RunData, load_run
 
 HERE = Path(__file__).resolve().parent
 PAPER_EPISODES_PER_DESIGN = 200  # the paper's Walker budget (Appendix C)

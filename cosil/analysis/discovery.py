@@ -1,0 +1,77 @@
+"""Finding run directories (alone or inside sweep directories) and reading them for a report:
+a run named on the command line must be readable; one found inside a folder that cannot be
+read is left out with a note, so one damaged run does not stop a sweep's report."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+from cosil.analysis.results import RunData, load_run
+
+__all__ = ["discover_runs", "is_run_dir", "load_runs"]
+
+_MAX_DEPTH = 4  # how deep a sweep directory is searched for run directories
+
+
+def is_run_dir(path: Path) -> bool:
+    # lexists: a FIFO or link under a run file's name makes a run directory that is then
+    # refused, with its name, rather than one silently skipped
+    return os.path.lexists(path / "config.json") or os.path.lexists(path / "metrics.csv")
+
+
+def discover_runs(paths: Iterable[str | Path]) -> list[Path]:
+    """Run directories named by ``paths``: each a run directory or a directory holding some
+    (searched ``_MAX_DEPTH`` levels deep, hidden folders skipped). Raises ``ValueError`` naming
+    a path that is neither."""
+    return [run for run, _ in _named_runs(paths)]
+
+
+def load_runs(paths: Iterable[str | Path]) -> tuple[list[RunData], list[str]]:
+    """The runs of :func:`discover_runs`, read, and a note for each run found inside a
+    directory that cannot be read (it is left out). A run named itself, or none readable at
+    all, raises the ``ValueError`` of :func:`load_run`."""
+    runs, skipped, first_error = [], [], None
+    for path, named in _named_runs(paths):
+        try:
+            runs.append(load_run(path))
+        except ValueError as exc:
+            if named:
+                raise
+            first_error = first_error or exc
+            skipped.append(f"left out, unreadable: {exc}")
+    if first_error is not None and not runs:
+        raise first_error
+    return runs, skipped
+
+
+def _named_runs(paths: Iterable[str | Path]) -> list[tuple[Path, bool]]:
+    """(run directory, named itself rather than found inside a directory), each once."""
+    found: list[tuple[Path, bool]] = []
+    for raw in paths:
+        path = Path(raw)
+        if not path.is_dir():
+            raise ValueError(
+                f"{path} does not exist or is not a directory; expected a run "
+                "directory or a directory of run directories"
+            )
+        named = is_run_dir(path)
+        runs = [path] if named else _search(path, _MAX_DEPTH)
+        if not runs:
+            raise ValueError(
+                f"{path} is not a cosil run directory (no config.json or metrics.csv) and "
+                f"contains none (searched {_MAX_DEPTH} levels deep)"
+            )
+        seen = {f.resolve() for f, _ in found}
+        found.extend((r, named) for r in runs if r.resolve() not in seen)
+    return found
+
+
+def _search(path: Path, depth: int) -> list[Path]:
+    if depth == 0:
+        return []
+    out: list[Path] = []
+    for child in sorted(p for p in path.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        out.extend([child] if is_run_dir(child) else _search(child, depth - 1))
+    return out
