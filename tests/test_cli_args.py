@@ -28,6 +28,7 @@ def exit_code(argv: list[str]) -> int:
         (["demo", "walker", "--steps", "-5"], "argument --steps: '-5' is not allowed"),
         (["demo", "walker", "--seed", "x"], "argument --seed: 'x' is not allowed"),
         (["report", ".", "--paired-reference", "cosl"], "invalid choice: 'cosl'"),
+        (["train", "walker", "--grad-clip-norm", "nonee"], "'nonee'; allowed: a float or none"),
     ],
 )
 def test_bad_numbers_and_names_are_refused_before_any_work(
@@ -47,6 +48,12 @@ def test_demo_writes_its_picture_and_summary(tmp_path) -> None:
     assert summary["robot"] == "walker" and len(summary["designs"]) == 2
     assert all(d["steps"] <= 5 for d in summary["designs"])
     assert (out / "designs.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_one_design_is_one_design_not_one_designs(tmp_path, capsys) -> None:
+    argv = ["demo", "walker", "--designs", "1", "--steps", "5", "--out", str(tmp_path)]
+    assert cli_main(argv) == 0
+    assert capsys.readouterr().out.splitlines()[-1].startswith("1 design in ")
 
 
 def test_render_and_demo_replace_a_planted_link_and_leave_its_target_alone(tmp_path) -> None:

@@ -66,6 +66,8 @@ def test_links_fifos_and_bootstrap_only_files_are_refused(tmp_path):
     os.mkfifo(tmp_path / "fifo.jsonl")
     with pytest.raises(ValueError, match="not a regular file"):
         read_design_sequence(tmp_path / "fifo.jsonl")  # and does not hang
+    with pytest.raises(ValueError, match=r"^--design-sequence \S+missing.jsonl: no such file$"):
+        read_design_sequence(tmp_path / "missing.jsonl")  # a sentence, not an Errno
     write_designs(tmp_path / "boot.jsonl", records(designs=()))
     with pytest.raises(ValueError, match="no design after the bootstrap"):
         read_design_sequence(tmp_path / "boot.jsonl")
@@ -84,6 +86,8 @@ def test_a_bad_sequence_is_refused_before_any_work(sequence, message):
     with pytest.raises(ValueError, match=f"^{re.escape(message)}") as error:
         make_config("walker", "cosil", "smoke", design_sequence=sequence)
     assert "((" not in str(error.value)  # one design named, not the whole sequence
+    if "is not allowed" in message:  # the bounds as written: 0.08, not 0.08000000000000002
+        assert "from [0.08, 0.09, 0.1, 0.04] to [0.8, 0.9, 1, 0.4] for walker" in str(error.value)
 
 
 def test_random_designs_cannot_be_interleaved_with_a_sequence():

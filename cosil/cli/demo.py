@@ -43,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
     out = ensure_dir(args.out)
     atomic_write_bytes(out / "designs.png", png_bytes(design_strip(frames)))
     atomic_write_json(out / "demo.json", {"robot": args.robot, "designs": summary})
-    print(f"{len(designs)} designs in {time.perf_counter() - start:.1f} s; results in {args.out}/")
+    n, took = len(designs), time.perf_counter() - start
+    print(f"{n} design{'s' * (n != 1)} in {took:.1f} s; results in {args.out}/")
     return 0
 
 

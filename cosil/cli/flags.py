@@ -49,9 +49,14 @@ def _or_none(kind: Callable[[str], Any]) -> Callable[[str], Any]:
     """A parser of ``kind`` that reads ``none`` as None."""
 
     def parse(text: str) -> Any:
-        return None if text.lower() == "none" else kind(text)
+        if text.lower() == "none":
+            return None
+        try:
+            return kind(text)
+        except ValueError:
+            name = getattr(kind, "__name__", "value")
+            raise argparse.ArgumentTypeError(f"{text!r}; allowed: a {name} or none") from None
 
-    parse.__name__ = getattr(kind, "__name__", "value")  # argparse names it in errors
     return parse
 
 

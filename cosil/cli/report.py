@@ -41,8 +41,9 @@ def run(args: argparse.Namespace) -> int:
         return 2
     for note in report.notes:
         print(f"note: {note}", file=sys.stderr)
+    runs, files = len(report.data["runs"]), len(report.files)
     print(
-        f"{len(report.data['runs'])} runs, {len(report.files)} files in "
+        f"{runs} run{'s' * (runs != 1)}, {files} file{'s' * (files != 1)} in "
         f"{time.perf_counter() - start:.1f} s; open {report.index}"
     )
     return 0

@@ -283,7 +283,7 @@ class CoDesignRun:
         self.designs.append(record)
         log(
             f"design {p.design_id} ({p.phase}) {np.round(self.design, 3).tolist()}: "
-            f"score {record.score:.1f} over {record.episodes} episodes"
+            f"score {record.score:.1f} over {record.episodes} episode{'s' * (record.episodes != 1)}"
         )
         if self.hooks.design:
             self.hooks.design(record, self.individual.agent.policy)

@@ -67,10 +67,10 @@ def _design_sequence(v: dict[str, Any], need: Any) -> None:
         ok = len(design) == space.shape[0] and all(map(math.isfinite, design))
         ok = ok and bool(space.contains(np.asarray(design, space.dtype)))
         if not ok:
+            low, high = (", ".join(f"{x:.6g}" for x in b) for b in (space.low, space.high))
             raise ValueError(
                 f"design_sequence[{i}] = {list(design)} is not allowed; it must be "
-                f"{space.shape[0]} finite numbers in [{space.low.tolist()}, "
-                f"{space.high.tolist()}] for {v['robot']}"
+                f"{space.shape[0]} finite numbers from [{low}] to [{high}] for {v['robot']}"
             )
 
 

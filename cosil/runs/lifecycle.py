@@ -240,8 +240,8 @@ def _refusal(run_dir: RunDir, rejected: list, designs: int) -> str:
         rows = max(0, _lines(run_dir.metrics_path) - 1)
         reason = (
             f"{run_dir.metrics_path} has {rows} episode rows but no checkpoint covers them, "
-            f"although {designs} designs finished (each writes one): were the checkpoints "
-            "deleted?"
+            f"although {designs} design{'s' * (designs != 1)} finished (each writes one): "
+            "were the checkpoints deleted?"
         )
     return f"{reason} Nothing was changed. `cosil resume {run_dir.path} --restart` starts it over"
 

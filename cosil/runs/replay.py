@@ -7,11 +7,13 @@ The file is data: each line is parsed as JSON and only its ``phase`` and ``desig
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
 from pathlib import Path
 
+from cosil.runs.atomic import describe_os_error
 from cosil.runs.files import TABLE_LIMIT, UnreadableFile, read_bytes
 
 
@@ -22,7 +24,10 @@ def read_design_sequence(path: str | os.PathLike[str]) -> tuple[tuple[float, ...
     path = Path(path)
     try:
         data = read_bytes(path, TABLE_LIMIT)
-    except (OSError, UnreadableFile) as exc:  # absent, a link, a FIFO, too large ...
+    except OSError as exc:  # absent, unreadable ...
+        cause = "no such file" if exc.errno == errno.ENOENT else describe_os_error(exc)
+        raise ValueError(f"--design-sequence {path}: {cause}") from None
+    except UnreadableFile as exc:  # a link, a FIFO, too large ...
         raise ValueError(f"--design-sequence: {exc}") from None
     designs = []
     for number, line in enumerate(data.decode("utf-8", "replace").split("\n"), start=1):

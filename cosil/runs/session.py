@@ -274,7 +274,8 @@ class Session:
             self.run_dir.set_status("completed")
             best = max(designs, key=lambda d: d.score)
             self.logger.info(
-                f"done: {len(designs)} designs; best {best.design_id} score {best.score:.1f}; "
+                f"done: {len(designs)} design{'s' * (len(designs) != 1)}; "
+                f"best {best.design_id} score {best.score:.1f}; "
                 f"results in {self.run_dir.path}"
             )
         else:

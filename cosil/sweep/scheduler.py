@@ -159,7 +159,8 @@ class _Sweep:
         self.preps = self.prepare_jobs(todo)
         skipped = len(self.runs) - len(todo)
         self.say(
-            f"sweep of {len(self.runs)} runs in {self.out}: {len(todo)} to run, {skipped} "
+            f"sweep of {len(self.runs)} run{'s' * (len(self.runs) != 1)} in {self.out}: "
+            f"{len(todo)} to run, {skipped} "
             f"completed or given up; {len(self.preps)} shared preparation job(s); "
             f"{engine.describe()}, {self.cpus} CPU(s) per job"
         )
