@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from cosil.runs.atomic import RunDirError
-from cosil.runs.checkpoint import CheckpointManager
+from cosil.runs.checkpoints import CheckpointManager
 from cosil.runs.chunks import ChunkedArrayStore
 from cosil.runs.policy_io import save_policy
 

@@ -75,6 +75,7 @@ def test_with_both_checkpoints_corrupt_resume_refuses_and_changes_nothing(run, c
         blob = bytearray(path.read_bytes())
         blob[len(blob) // 2] ^= 0xFF
         path.write_bytes(bytes(blob))
+    (run / "checkpoints" / ".ckpt-000099.cosil.x.tmp").write_bytes(b"half")  # a torn write
     before = snapshot(run)
     assert cli_main(["resume", str(run)]) == 2
     err = capsys.readouterr().err

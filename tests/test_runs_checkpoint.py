@@ -18,13 +18,13 @@ from cosil.runs import atomic, checkpoint
 from cosil.runs.atomic import RunDirError, atomic_write_json, atomic_write_text
 from cosil.runs.checkpoint import (
     CheckpointError,
-    CheckpointManager,
     generator_from_state,
     load_tree,
     read_meta,
     save_tree,
     verify,
 )
+from cosil.runs.checkpoints import CheckpointManager
 
 AdamLike = optax.ScaleByAdamState  # a namedtuple the decoder allows
 
@@ -288,13 +288,30 @@ def test_writer_crash_midway_leaves_no_file(tmp_path: Path, monkeypatch) -> None
     assert [p.name for p in m.directory.iterdir()] == ["ckpt-000001.cosil"]
 
 
-def test_stale_temp_file_is_ignored_and_cleaned(tmp_path: Path) -> None:
+def test_stale_temp_file_is_ignored_left_to_readers_and_cleaned_by_the_writer(tmp_path) -> None:
     d = tmp_path / "checkpoints"
     d.mkdir()
     (d / ".ckpt-000005.cosil.abc.tmp").write_bytes(b"half")
+    assert CheckpointManager(tmp_path, read_only=True).load_latest() is None
     m = CheckpointManager(tmp_path)
     assert m.load_latest() is None
-    assert list(d.iterdir()) == []
+    assert [p.name for p in d.iterdir()] == [
+        ".ckpt-000005.cosil.abc.tmp"
+    ]  # reading changes nothing
+    m.save(1, {"a": np.zeros(3)})
+    assert [p.name for p in d.iterdir()] == ["ckpt-000001.cosil"]
+
+
+def test_a_read_only_manager_creates_nothing_and_writes_nothing(tmp_path: Path) -> None:
+    m = CheckpointManager(tmp_path / "run", read_only=True)
+    assert m.list_checkpoints() == [] and m.load_latest() is None
+    assert not (tmp_path / "run").exists()
+    CheckpointManager(tmp_path).save(3, {"a": np.ones(2)})
+    reader = CheckpointManager(tmp_path, read_only=True)
+    assert reader.load_latest()[0] == 3
+    with pytest.raises(ValueError, match="read-only"):
+        reader.save(4, {"a": np.ones(2)})
+    assert [s for s, _ in reader.list_checkpoints()] == [3]
 
 
 def test_manager_validates_arguments(tmp_path: Path) -> None:

@@ -11,7 +11,8 @@ import pytest
 
 from cosil.runs import atomic
 from cosil.runs.atomic import RunDirError
-from cosil.runs.checkpoint import CheckpointError, CheckpointManager
+from cosil.runs.checkpoint import CheckpointError
+from cosil.runs.checkpoints import CheckpointManager
 from cosil.runs.chunks import ChunkedArrayStore
 
 

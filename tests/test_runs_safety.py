@@ -118,7 +118,8 @@ def test_out_that_is_a_file_is_a_clear_error(tmp_path) -> None:
 def test_checkpoint_choice_falls_back_when_a_needed_chunk_is_missing(tmp_path) -> None:
     import numpy as np
 
-    from cosil.runs.checkpoint import CheckpointError, CheckpointManager
+    from cosil.runs.checkpoint import CheckpointError
+    from cosil.runs.checkpoints import CheckpointManager
     from cosil.runs.chunks import ChunkedArrayStore
 
     store = ChunkedArrayStore(tmp_path / "P")
@@ -181,7 +182,7 @@ def test_a_failed_writer_open_releases_its_lock(tmp_path) -> None:
 
 
 def test_a_fifo_under_a_checkpoint_name_is_skipped_not_waited_on(tmp_path) -> None:
-    from cosil.runs.checkpoint import CheckpointManager
+    from cosil.runs.checkpoints import CheckpointManager
 
     manager = CheckpointManager(tmp_path)
     manager.save(1, {"step": 1})

@@ -21,32 +21,27 @@ Data is data: reading a file never imports a module or calls anything the file n
 optimiser states); array dtypes must be plain numeric ones; anything else in a file, even one
 whose digest is intact, raises ``CheckpointError`` naming the file.
 
-``CheckpointManager`` keeps ``checkpoints/ckpt-<step>.cosil`` files in a run directory.
+:class:`cosil.runs.checkpoints.CheckpointManager` keeps ``checkpoints/ckpt-<step>.cosil``
+files in a run directory.
 """
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import os
-import re
 import stat
 import struct
-import warnings
-from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, BinaryIO
 
 import numpy as np
 
-from cosil.runs.atomic import TMP_SUFFIX, atomic_write, describe_os_error, ensure_dir
-from cosil.runs.files import HeldDir
+from cosil.runs.atomic import atomic_write, describe_os_error
 from cosil.runs.tree import MalformedTree, decode_tree, encode_tree, is_numeric
 
 __all__ = [
     "CheckpointError",
-    "CheckpointManager",
     "generator_from_state",
     "load_tree",
     "read_meta",
@@ -305,100 +300,3 @@ def generator_from_state(state: dict[str, Any]) -> np.random.Generator:
     bitgen = getattr(np.random, name)()
     bitgen.state = state
     return np.random.Generator(bitgen)
-
-
-# ---------------------------------------------------------------------------------------------
-# Rotating checkpoints in a run directory.
-
-_NAME = re.compile(r"^ckpt-(\d+)\.cosil$")
-
-
-class CheckpointManager:
-    """Numbered checkpoints ``<run_dir>/checkpoints/ckpt-<step>.cosil``, keeping the last few.
-
-    ``step`` is any increasing counter chosen by the caller (e.g. episodes completed).
-    """
-
-    def __init__(
-        self, run_dir: str | os.PathLike[str], keep: int = 2, subdir: str = "checkpoints"
-    ) -> None:
-        if not isinstance(keep, int) or keep < 1:
-            raise ValueError(f"keep = {keep!r}; allowed: an int >= 1")
-        self.keep = keep
-        ensure_dir(run_dir)
-        self.directory = Path(run_dir) / subdir
-        self.held = HeldDir(self.directory, create=True)  # written through its descriptor
-        # Temp files of a write interrupted by a crash are never trusted; reclaim their space.
-        for name in os.listdir(self.held.fd):
-            if name.startswith(".ckpt-") and name.endswith(TMP_SUFFIX):
-                with contextlib.suppress(OSError):
-                    os.unlink(name, dir_fd=self.held.fd)
-
-    def path_for(self, step: int) -> Path:
-        return self.directory / f"ckpt-{step:06d}.cosil"
-
-    def list_checkpoints(self) -> list[tuple[int, Path]]:
-        """All checkpoint files (verified or not), newest (highest step) first."""
-        found = []
-        for name in os.listdir(self.held.check()):
-            m = _NAME.match(name)
-            if m:
-                found.append((int(m.group(1)), self.directory / name))
-        return sorted(found, key=lambda sp: sp[0], reverse=True)
-
-    def _valid(self) -> Iterator[tuple[int, Path]]:
-        for step, p in self.list_checkpoints():
-            try:
-                verify(p)
-            except (CheckpointError, FileNotFoundError) as exc:
-                warnings.warn(f"skipping checkpoint {p.name}: {exc}", RuntimeWarning, stacklevel=3)
-                continue
-            yield step, p
-
-    def list_valid(self) -> list[tuple[int, Path]]:
-        """Checkpoints whose digest verifies, newest first (warns about each corrupt one)."""
-        return list(self._valid())
-
-    def save(self, step: int, tree: Any, *, meta: dict[str, Any] | None = None) -> Path:
-        """Write checkpoint ``step`` durably, then prune old ones; returns its path.
-
-        Pruning runs only after the new file is renamed into place and the directory fsynced,
-        so at every instant at least one complete checkpoint exists. Checkpoints with a higher
-        step than ``step`` belong to an abandoned timeline (the run resumed from an earlier
-        one) and are removed too. On a failed write (``RunDirError``) nothing is pruned.
-        """
-        if not isinstance(step, int) or isinstance(step, bool) or step < 0:
-            raise ValueError(f"step = {step!r}; allowed: an int >= 0")
-        path = self.path_for(step)
-        save_tree(path, tree, meta={"step": step, **(meta or {})}, dir_fd=self.held.check())
-        rest = [(s, p) for s, p in self.list_checkpoints() if s != step]
-        newer = [p for s, p in rest if s > step]
-        older = [p for s, p in rest if s < step]
-        for p in newer + older[self.keep - 1 :]:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(p.name, dir_fd=self.held.check())
-        return path
-
-    def load_latest(
-        self, accept: Callable[[int, Any, dict[str, Any]], None] | None = None
-    ) -> tuple[int, Any] | None:
-        """``(step, tree)`` of the newest checkpoint that verifies and that ``accept(step, tree,
-        meta)`` does not reject (by raising ``CheckpointError``, e.g. because a buffer chunk it
-        needs is missing), or None. Each one skipped is warned about and recorded, with why,
-        in ``self.rejected``.
-        """
-        self.rejected: list[tuple[Path, str]] = []
-        for step, p in self.list_checkpoints():
-            try:
-                tree, meta = load_tree(p, with_meta=True)
-                if accept is not None:
-                    accept(step, tree, meta)
-                return step, tree
-            except (CheckpointError, FileNotFoundError) as exc:
-                self.rejected.append((p, str(exc)))
-                warnings.warn(
-                    f"skipping checkpoint {p.name}: {exc}; falling back to an older one",
-                    RuntimeWarning,
-                    stacklevel=2,
-                )
-        return None

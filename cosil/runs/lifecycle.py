@@ -40,7 +40,7 @@ from cosil.runs.cache import (
     locked,
     set_aside,
 )
-from cosil.runs.checkpoint import CheckpointManager
+from cosil.runs.checkpoints import CheckpointManager
 from cosil.runs.files import TABLE_LIMIT, check_names, read_bytes
 from cosil.runs.rundir import RunDir
 from cosil.runs.runlog import close_run_logger, setup_run_logger
@@ -336,7 +336,7 @@ def _extend(
 
 def load_state(out: str | Path) -> dict[str, np.ndarray]:
     """The newest checkpoint's state tree of a run (for analysis and tests)."""
-    latest = CheckpointManager(Path(out)).load_latest()
+    latest = CheckpointManager(Path(out), read_only=True).load_latest()
     if latest is None:
         raise ValueError(f"{out} has no valid checkpoint")
     return latest[1]

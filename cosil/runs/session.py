@@ -23,7 +23,8 @@ from cosil.coadapt.diagnostics import DIAGNOSTIC_FIELDS
 from cosil.coadapt.loop import CoDesignRun, DesignRecord, EpisodeRecord, Hooks
 from cosil.runs.atomic import RunDirError, atomic_write_json
 from cosil.runs.cache import cached_expert
-from cosil.runs.checkpoint import CheckpointError, CheckpointManager
+from cosil.runs.checkpoint import CheckpointError
+from cosil.runs.checkpoints import CheckpointManager
 from cosil.runs.chunks import ChunkedArrayStore
 from cosil.runs.files import TABLE_LIMIT, loads_json, read_text
 from cosil.runs.metrics import DesignLog, EpisodeLog, TBWriter
@@ -53,7 +54,7 @@ def usable_checkpoint(
     be restored from, if given, with ``agent``'s networks if given; see :func:`check_state`)
     and whose P chunks (the last ``p_capacity`` rows, what a restore reads) are intact; and
     ``(path, why)`` of each one rejected on the way."""
-    manager = CheckpointManager(run_path)
+    manager = CheckpointManager(run_path, read_only=True)
     accepted: dict[str, Any] = {}
 
     def chunks_intact(step: int, tree: Any, meta: dict[str, Any]) -> None:
