@@ -263,3 +263,21 @@ def test_a_colleagues_cache_dir_is_named_and_cache_dir_overrides_it(
     RunDir(run).set_status("running")
     assert resume(run, interactive=False) is not None
     assert RunDir(run).status == "completed"
+
+
+def test_a_relative_cache_dir_is_recorded_absolute(tmp_path, monkeypatch) -> None:
+    """So a resume started from another folder finds the same cache."""
+    import cosil.runs.lifecycle as lifecycle
+
+    class Stop(Exception):
+        pass
+
+    def stop(config):  # the run is created and its config recorded; no training
+        raise Stop
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(lifecycle, "prepare_bootstrap", stop)
+    with pytest.raises(Stop):
+        train(smoke(Path("my-cache")), tmp_path / "run", interactive=False)
+    recorded = json.loads((tmp_path / "run" / "config.json").read_text())["cache_dir"]
+    assert recorded == str(tmp_path / "my-cache") and (tmp_path / "my-cache").is_dir()

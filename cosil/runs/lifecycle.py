@@ -103,6 +103,9 @@ def train(
     """Start a new run in ``out`` (which must not hold a run) and run it; ``cache_origin``:
     the config file ``cache_dir`` came from, if not the command line (see ensure_cache)."""
     RunDir.check_new(out)  # before the cache is created for it
+    given = config.bookkeeping.cache_dir
+    if given and not os.path.isabs(given):  # recorded absolute: a resume from elsewhere finds it
+        config = config.replace(cache_dir=os.path.abspath(given))
     preflight(config, cache_origin)
     run_dir = RunDir.create(out, config.to_dict())
     try:
