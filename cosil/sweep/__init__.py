@@ -13,7 +13,7 @@ Layout of a sweep directory::
 
 Rerunning the same command continues the sweep: completed runs are skipped, interrupted ones
 resume from their newest checkpoint, failed ones are retried until they have failed
-``1 + retries`` times. Before any run starts, :func:`cosil.runs.session.prepare_shared` is
+``1 + retries`` times. Before any run starts, :func:`cosil.runs.lifecycle.prepare_shared` is
 called once per (robot, seed) group, as a job of its own, so the expert of a group is trained
 once and the runs find it in ``.cache``. ``cosil report DIR`` reads a sweep directory.
 

@@ -1,7 +1,7 @@
 """What the scheduler hands an engine, and what it gets back.
 
 A *job* is either one co-design run (train it, or resume it from its checkpoints) or the shared
-preparation of a group of runs (:func:`cosil.runs.session.prepare_shared`).
+preparation of a group of runs (:func:`cosil.runs.lifecycle.prepare_shared`).
 """
 
 from __future__ import annotations
