@@ -71,7 +71,7 @@ def fabricated(tmp_path_factory) -> Path:
 
 @pytest.fixture
 def run(fabricated: Path, tmp_path: Path) -> Path:
-    """A copy of ``fabricated`` (without the lock its creator still holds) to damage; a module
+    """A copy of ``fabricated`` (without its lock file) to damage; a module
     with runs of its own defines its own ``run``."""
     shutil.copytree(fabricated, tmp_path / "run", ignore=shutil.ignore_patterns(".lock"))
     return tmp_path / "run"

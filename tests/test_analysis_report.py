@@ -151,3 +151,28 @@ def test_runs_without_diagnostics_and_one_seed_still_report(tmp_path: Path) -> N
     assert "[n/a]" in rep.index.read_text()
     with pytest.raises(ValueError, match="bootstrap_reps"):
         report.build_report([run], tmp_path / "o2", bootstrap_reps=0)
+
+
+def test_no_bootstrap_leaves_the_bootstrap_out_of_the_best_design_table_too(tmp_path) -> None:
+    """One rule for the page: a bootstrap design that scores best counts only when included."""
+    runs = [fabricate_run(tmp_path / "s" / f"c{seed}", "cosil", seed, 3) for seed in (0, 1)]
+    for run in runs:  # design 0 (the bootstrap) now scores far above the optimised ones
+        lines = (run / "metrics.csv").read_text().splitlines()
+        rows = [line.split(",") for line in lines[1:]]
+        for row in rows:
+            row[2] = str(float(row[2]) + 1000.0) if row[0] == "0" else row[2]
+        (run / "metrics.csv").write_text("\n".join([lines[0], *map(",".join, rows)]) + "\n")
+    both = {}
+    for include in (True, False):
+        rep = report.build_report(
+            [tmp_path / "s"], tmp_path / f"r{include}", strips=False, videos=False,
+            bootstrap_reps=REPS, include_bootstrap=include,
+        )  # fmt: skip
+        (row,) = rep.data["tasks"][ROBOT]["table"]
+        both[include] = row
+        said = "left out of every score" if not include else "count as designs everywhere"
+        assert (
+            said in rep.index.read_text() and "best 20% of episode returns" in rep.index.read_text()
+        )
+    assert both[True]["design_id"] == 0 and both[True]["best_score"] > 900
+    assert both[False]["design_id"] > 0 and both[False]["best_per_seed_mean"] < 900

@@ -86,6 +86,7 @@ def fabricate_run(
                 wall_time=t,
             )
     run.set_status("completed")
+    run.release()  # finished: no process writes it any more
     return path
 
 
@@ -366,6 +367,27 @@ def test_an_unreadable_run_inside_a_sweep_is_left_out_with_a_note(tmp_path: Path
     with pytest.raises(ValueError, match="header lacks"):  # nothing readable: refused
         report.build_report([tmp_path / "sweep"], tmp_path / "out3", strips=False, videos=False)
     assert not (tmp_path / "out2").exists() and not (tmp_path / "out3").exists()
+
+
+def test_unfinished_runs_are_named_and_a_running_run_without_writer_reads_interrupted(
+    tmp_path: Path,
+) -> None:
+    done = fabricate_run(tmp_path / "s" / "a", "cosil", 0, 3)
+    stopped = fabricate_run(tmp_path / "s" / "b", "cosil", 1, 2)
+    killed = fabricate_run(tmp_path / "s" / "c", "cosil", 2, 2)
+    RunDir(stopped).set_status("stopped", "continue with cosil resume")
+    RunDir(killed).set_status("running")  # and no process holds its lock: it was killed
+    rep = report.build_report([tmp_path / "s"], tmp_path / "out", strips=False, videos=False)
+    status = {Path(r["run"]).name: r["status"] for r in rep.data["tasks"][ROBOT]["runs"]}
+    assert status == {"a": "completed", "b": "stopped", "c": "interrupted"}
+    (note,) = [n for n in rep.notes if "not completed" in n]
+    assert "2 runs not completed: b (stopped, 2 designs), c (interrupted, 2 designs)" in note
+    assert f"{done.name} (" not in note
+    live = RunDir.open(killed, writer=True)  # a live writer (this process): it is running
+    try:
+        assert results.load_run(killed).status == "running"
+    finally:
+        live.release()
 
 
 def test_a_live_run_skips_torn_rows_and_unfinished_designs(tmp_path: Path) -> None:

@@ -133,7 +133,7 @@ def test_sigterm_checkpoints_and_exits_cleanly_then_a_corrupt_newest_checkpoint_
     assert proc.returncode == 128 + signal.SIGTERM, out  # pre-empted, not finished
     assert f"stopped (SIGTERM); continue with cosil resume {run_dir}" in out
     assert "stopping on SIGTERM" in (run_dir / "log.txt").read_text()
-    assert (run_dir / "status").read_text().startswith("running")
+    assert (run_dir / "status").read_text().startswith("stopped\n")
     rows = metric_rows(run_dir)
     assert rows < metric_rows(reference)
 

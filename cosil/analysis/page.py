@@ -61,4 +61,10 @@ def render_page(data: Mapping[str, Any], tasks: Sequence[Task]) -> str:
     """The page for ``data`` (report.json's content), one section per task in ``tasks``."""
     sections = [{"slug": t.slug, "label": t.label, **data["tasks"][t.label]} for t in tasks]
     template = _environment().get_template("report.html")
-    return template.render(generated=data["generated"], n_runs=len(data["runs"]), tasks=sections)
+    return template.render(
+        generated=data["generated"],
+        n_runs=len(data["runs"]),
+        tasks=sections,
+        include_bootstrap=data["include_bootstrap"],
+        fractions=", ".join(f"{100 * f:g}%" for f in data["score_top_fractions"]),
+    )

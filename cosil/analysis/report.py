@@ -72,6 +72,7 @@ from cosil.analysis.stats import (
     run_row,
     runs_with_designs,
     runs_with_episodes,
+    unfinished_note,
 )
 from cosil.analysis.strip import plot_design_strip
 from cosil.analysis.style import method_label, ordered_methods
@@ -202,6 +203,8 @@ def build_report(
     media = _Media(policy_loader)
     stamp = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     data: dict[str, Any] = {"generated": stamp, "runs": [str(r.path) for r in runs], "tasks": {}}
+    data["include_bootstrap"] = include_bootstrap
+    data["score_top_fractions"] = sorted({r.top_fraction for r in runs})
     notes = skipped + [f"{r.path}: {n}" for r in runs for n in r.notes]
     files: list[Path] = []
     tasks = group_runs(runs)
@@ -228,8 +231,8 @@ def _task_section(task: Task, out: Path, opts: _Options, media: _Media) -> _Sect
     names, bounds, default, space_note = robot_space(task.robot)
     tdata: dict[str, Any] = {"robot": task.robot, "figures": {}, "notes": [], "items": []}
     section = _Section(out, task.slug, tdata)
-    if space_note:
-        section.data["notes"].append(space_note)
+    notes = [space_note, unfinished_note(task)]
+    section.data["notes"] += [n for n in notes if n]
     scored = runs_with_designs(task.runs_by_method)
     if scored:
         _score_figures(section, task.label, scored, opts.include_bootstrap, names, bounds, default)
@@ -244,15 +247,16 @@ def _task_section(task: Task, out: Path, opts: _Options, media: _Media) -> _Sect
         title = "Learner diagnostics: Q_RL / Q_IL, imitation return, demonstration set"
         section.figure("diagnostics", title, interval_plots.plot_diagnostics, task.label, with_rows)
     for method in ordered_methods(list(scored)):
-        found = best_design(scored[method])
-        assert found is not None  # every run in ``scored`` has a design
+        found = best_design(scored[method], opts.include_bootstrap)
+        if found is None:  # bootstrap designs only, and those are left out
+            continue
         run, best = found
         # Figs. 8-10: the run holding the method's best design (the paper: a random seed).
         if opts.strips:
             _strip(section, task, method, run, opts, media)
         if opts.videos:
             _video(section, task, method, run, best, opts, media)
-    section.data["table"] = best_table(task, names)
+    section.data["table"] = best_table(task, names, opts.include_bootstrap)
     section.data["runs"] = [run_row(r) for rs in task.runs_by_method.values() for r in rs]
     return section
 

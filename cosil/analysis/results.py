@@ -34,6 +34,7 @@ from cosil.coadapt.score import design_score
 from cosil.runs.atomic import describe_os_error
 from cosil.runs.files import loads_json, read_json, read_text
 from cosil.runs.metrics import EPISODE_FIELDS
+from cosil.runs.writerlock import is_written
 
 __all__ = [
     "DesignRecord",
@@ -176,10 +177,13 @@ def _read_metrics(path: Path) -> dict[str, NDArray]:
 
 
 def _read_status(path: Path) -> str | None:
+    """The status word; ``running`` with no process writing the run (killed, or its machine
+    went down) reads ``interrupted``."""
     try:
-        return read_text(path / "status").split("\n", 1)[0].strip() or None
+        status = read_text(path / "status").split("\n", 1)[0].strip() or None
     except FileNotFoundError:
         return None
+    return "interrupted" if status == "running" and is_written(path) is False else status
 
 
 def _read_design_lines(path: Path) -> list[dict[str, Any]]:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cosil.analysis.results import DesignRecord, RunData, Task, resolve_design
+from cosil.analysis.results import DesignRecord, RunData, Task
 from cosil.analysis.runfiles import expert_summary
 from cosil.analysis.style import method_color, ordered_methods
 
@@ -35,6 +35,7 @@ __all__ = [
     "seed_stack",
     "sorted_scores",
     "strip_indices",
+    "unfinished_note",
 ]
 
 RunsByMethod = Mapping[str, Sequence[RunData]]
@@ -190,22 +191,33 @@ def seed_stack(entry: Mapping[str, Any]) -> NDArray[np.float64]:
     return np.array([row[:n] for row in entry["per_seed"]], dtype=np.float64)
 
 
-def best_design(runs: Sequence[RunData]) -> tuple[RunData, DesignRecord] | None:
-    """The run holding the highest-scoring design, and that design (first on ties)."""
-    best = [(r, resolve_design(r, "best")) for r in runs if r.designs]
+def best_design(
+    runs: Sequence[RunData], include_bootstrap: bool = True
+) -> tuple[RunData, DesignRecord] | None:
+    """The run holding the highest-scoring design, and that design (first on ties); without
+    ``include_bootstrap``, among the optimised designs only."""
+    best = [(r, b) for r in runs if (b := _best_of(r, include_bootstrap)) is not None]
     return max(best, key=lambda rd: rd[1].score) if best else None
 
 
-def best_table(task: Task, names: Sequence[str] | None) -> list[dict[str, Any]]:
-    """One row per method with a finished design: its best design, where and when it was met."""
+def _best_of(run: RunData, include_bootstrap: bool) -> DesignRecord | None:
+    designs = _designs(run, include_bootstrap)
+    return max(designs, key=lambda d: d.score) if designs else None
+
+
+def best_table(
+    task: Task, names: Sequence[str] | None, include_bootstrap: bool = True
+) -> list[dict[str, Any]]:
+    """One row per method with a finished design: its best design, where and when it was met
+    (the same designs counted as everywhere on the page: see ``include_bootstrap``)."""
     rows = []
     for method in ordered_methods(list(task.runs_by_method)):
         runs = task.runs_by_method[method]
-        found = best_design(runs)
+        found = best_design(runs, include_bootstrap)
         if found is None:
             continue
         run, d = found
-        per_seed = [resolve_design(r, "best").score for r in runs if r.designs]
+        per_seed = [b.score for r in runs if (b := _best_of(r, include_bootstrap)) is not None]
         labels = (
             names
             if names is not None and len(names) == len(d.design)
@@ -231,6 +243,20 @@ def best_table(task: Task, names: Sequence[str] | None) -> list[dict[str, Any]]:
             }
         )
     return rows
+
+
+def unfinished_note(task: Task) -> str | None:
+    """A note naming the runs that have not completed: their latest design counts as final."""
+    runs = [r for rs in task.runs_by_method.values() for r in rs if r.status != "completed"]
+    if not runs:
+        return None
+    named = ", ".join(
+        f"{r.path.name} ({r.status or 'no status'}, {len(r.designs)} design"
+        f"{'s' * (len(r.designs) != 1)})"
+        for r in runs
+    )
+    n = len(runs)
+    return f"{n} run{'s' * (n != 1)} not completed: {named}; the latest design counts as final"
 
 
 def run_row(r: RunData) -> dict[str, Any]:

@@ -75,7 +75,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--no-bootstrap",
         action="store_true",
-        help="leave the bootstrap (random) designs out of the score figures",
+        help="leave the bootstrap (random) designs out of every score: figures, the best-design "
+        "table, the statistics and the paired comparison",
     )
     p.add_argument("--no-render", action="store_true", help="no design strips and no videos")
     p.add_argument("--no-video", action="store_true", help="no best-design videos")

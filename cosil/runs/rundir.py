@@ -55,7 +55,7 @@ from cosil.runs.writerlock import LOCK_NAME, WriterLock, writer_pid
 
 __all__ = ["LOCK_NAME", "RUN_STATUSES", "RunDir", "WriterLock", "collect_meta", "writer_pid"]
 
-RUN_STATUSES = ("running", "completed", "failed")
+RUN_STATUSES = ("running", "stopped", "completed", "failed")
 #: Entries a run writes; each must be a plain file or directory, never a symbolic link.
 _ENTRIES = (
     "config.json", "meta.json", "status", "metrics.csv", "diagnostics.csv", "expert.json",
@@ -360,7 +360,8 @@ class RunDir:
         return meta
 
     def set_status(self, status: str, detail: str = "") -> None:
-        """Atomically write the status marker (``running``, ``completed`` or ``failed``)."""
+        """Atomically write the status marker: ``running``, ``stopped`` (by a signal, with its
+        checkpoint: resume continues it), ``completed`` or ``failed``."""
         if status not in RUN_STATUSES:
             raise ValueError(f"status = {status!r}; allowed: {RUN_STATUSES}")
         detail = " ".join(detail.split())  # one line, whatever the exception text looked like

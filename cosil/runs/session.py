@@ -280,7 +280,7 @@ class Session:
                 f"results in {self.run_dir.path}"
             )
         else:
-            self.run_dir.set_status("running", "stopped; continue with cosil resume")
+            self.run_dir.set_status("stopped", "continue with cosil resume")
         close_run_logger(self.logger)
         return designs
 

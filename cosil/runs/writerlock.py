@@ -11,7 +11,7 @@ from pathlib import Path
 
 from cosil.runs.atomic import RunDirError, describe_os_error, open_nofollow
 
-__all__ = ["LOCK_NAME", "WriterLock", "writer_pid"]
+__all__ = ["LOCK_NAME", "WriterLock", "is_written", "writer_pid"]
 
 LOCK_NAME = ".lock"
 
@@ -110,3 +110,11 @@ def writer_pid(run_path: Path) -> int | None:
         if len(fields) >= 6 and fields[1] == "FLOCK" and fields[5] == here:
             return int(fields[4])
     return None
+
+
+def is_written(run_path: Path) -> bool | None:
+    """Whether a process writes the run now (holds its lock); None where this machine cannot
+    tell (no ``/proc/locks``)."""
+    if not os.path.exists("/proc/locks"):
+        return None
+    return writer_pid(run_path) is not None

@@ -273,7 +273,7 @@ class _Sweep:
             verdict, detail = "completed", ""
         elif (outcome.stopped or self.stopped) and status != "failed":
             verdict, detail = "interrupted", "stopped by the sweep"
-        elif outcome.ok and status == "running":
+        elif outcome.ok and status in ("running", "stopped"):
             verdict, detail = "interrupted", "the run stopped on a signal"
         else:
             verdict = "failed"
