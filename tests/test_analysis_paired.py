@@ -168,7 +168,7 @@ def test_report_shows_the_paired_table_figure_and_json(built: report.Report) -> 
     png = built.out / f"{ROBOT}-paired.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png in built.files
     page = built.index.read_text()
-    assert "Paired by seed: difference to Coadapt" in page
+    assert "Paired by seed: difference to Co-Adaptation" in page
     refs = set(re.findall(r"(?:src|href)='([^'#]+)'", page))
     assert {png.name, png.with_suffix(".svg").name} <= refs
     assert not built.notes, built.notes

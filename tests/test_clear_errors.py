@@ -4,6 +4,7 @@ directory is created; valid input that looks odd (a design on its bound) is acce
 from __future__ import annotations
 
 import json
+import os
 import re
 from pathlib import Path
 
@@ -81,10 +82,14 @@ def test_a_config_json_with_a_wrong_type_is_named_on_resume(tmp_path, capsys) ->
         (["render", "walker", "--out", "{tmp}/a.txt"], "allowed file types"),
         (["video", "{tmp}", "--out", "{tmp}/missing/a.mp4"], "does not exist"),
         (["report", "{tmp}", "--out", "{tmp}/file"], "is not a directory"),
+        (["sweep", "--robots", "walker", "--methods", "cosil", "--out", ""], "--out '' is empty"),
+        (["sweep", "--robots", "walker", "--methods", "cosil", "--out", "{tmp}/run"], "is a cosil"),
     ],
 )
 def test_output_paths_and_sizes_are_checked_first(tmp_path, capsys, argv, expected) -> None:
     (tmp_path / "file").write_text("x")
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "config.json").write_text("{}")  # a run directory, not a sweep's
     argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
     try:
         code = cli_main(argv)
@@ -92,7 +97,8 @@ def test_output_paths_and_sizes_are_checked_first(tmp_path, capsys, argv, expect
         code = exc.code
     err = capsys.readouterr().err
     assert code == 2 and expected in err and "Traceback" not in err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]  # nothing written
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "run"]  # nothing written
+    assert os.listdir(tmp_path / "run") == ["config.json"]
 
 
 @pytest.mark.parametrize("robot", sorted(cosil.envs.ROBOTS))

@@ -113,3 +113,15 @@ def test_the_default_run_folder_names_a_smaller_preset(preset, expected, monkeyp
     monkeypatch.setattr(cosil.runs.lifecycle, "train", train)
     assert cli_main(["train", "walker", "--method", "coil", "--seed", "3", "--preset", preset]) == 0
     assert seen == [str(Path("runs") / expected)]
+
+
+@pytest.mark.parametrize(("name", "code"), [("SIGTERM", 143), ("SIGINT", 130), (None, 1)])
+def test_a_stopped_sweep_exits_128_plus_its_signal_as_train_does(
+    name, code, tmp_path, monkeypatch
+) -> None:
+    import cosil.cli.sweep as sweep_cli
+    from cosil.sweep.scheduler import SweepResult
+
+    monkeypatch.setattr(sweep_cli, "run_sweep", lambda spec, dry_run: SweepResult([], True, name))
+    argv = ["sweep", "--robots", "walker", "--methods", "cosil", "--out", str(tmp_path / "s")]
+    assert cli_main(argv) == code

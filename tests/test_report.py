@@ -233,9 +233,9 @@ def test_return_figure_marks_every_design_change(built: report.Report) -> None:
     assert fig["design_changes"] == [EPISODES_PER_DESIGN * k for k in range(1, max(DESIGNS))]
 
 
-#: The paper's colours (CoSIL orange, Coadapt blue), written out here, not read from the code.
+#: The paper's colours (CoSIL orange, Co-Adaptation blue), written out here, not read from the code.
 EXPECTED_COLOURS = {"cosil": "#ff7f0e", "coadapt": "#1f77b4"}
-EXPECTED_LABELS = {"cosil": "CoSIL", "coadapt": "Coadapt (r_RL only)"}
+EXPECTED_LABELS = {"cosil": "CoSIL", "coadapt": "Co-Adaptation (r_RL only)"}
 
 
 def _drawn_colours(fig: Figure) -> tuple[dict[str, set[str]], set[str]]:
@@ -349,8 +349,11 @@ def test_a_dir_without_runs_is_a_clear_error(tmp_path: Path) -> None:
     (tmp_path / "empty" / "deeper").mkdir(parents=True)
     with pytest.raises(ValueError, match=re.escape(str(tmp_path / "empty")) + ".*not a cosil run"):
         report.build_report([tmp_path / "empty"], tmp_path / "out")
-    with pytest.raises(ValueError, match="does not exist"):
+    with pytest.raises(ValueError, match="missing does not exist; expected a run directory"):
         discovery.discover_runs([tmp_path / "missing"])
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(ValueError, match="afile is not a directory; expected a run directory"):
+        discovery.discover_runs([tmp_path / "afile"])
     assert not (tmp_path / "out").exists()  # nothing written before the input is checked
 
 

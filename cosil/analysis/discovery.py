@@ -52,9 +52,9 @@ def _named_runs(paths: Iterable[str | Path]) -> list[tuple[Path, bool]]:
     for raw in paths:
         path = Path(raw)
         if not path.is_dir():
+            what = "is not a directory" if os.path.lexists(path) else "does not exist"
             raise ValueError(
-                f"{path} does not exist or is not a directory; expected a run "
-                "directory or a directory of run directories"
+                f"{path} {what}; expected a run directory or a directory of run directories"
             )
         named = is_run_dir(path)
         runs = [path] if named else _search(path, _MAX_DEPTH)

@@ -17,17 +17,20 @@ from cosil.analysis.style import method_label
 
 __all__ = ["fmt_interval", "fmt_number", "fmt_seconds", "render_page"]
 
+NONE = "\u2014"  #: an em dash: no value here (not applicable, or not logged)
+
 
 def fmt_seconds(s: float | None) -> str:
-    """``H:MM:SS``, or ``?`` when unknown."""
+    """``H:MM:SS``, or a dash when there is none."""
     if s is None:
-        return "?"
+        return NONE
     s = int(round(s))
     return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
 
 
 def fmt_number(v: float | None, fmt: str = ".1f") -> str:
-    return "?" if v is None else format(v, fmt)
+    """``v`` formatted, or a dash where there is no value (not applicable or not logged)."""
+    return NONE if v is None else format(v, fmt)
 
 
 def fmt_interval(est: Mapping[str, Any] | None, fmt: str = ".1f") -> str:

@@ -8,8 +8,8 @@ them by robot and method and writes into ``out``:
 ``<task>-order.png``            Fig. 4: design scores in the order met, against episodes
 ``<task>-design-params.png``    Fig. 5: each design parameter over the run, bounds dashed
 ``<task>-returns.png``          episode return against episodes, design changes marked
-``<task>-intervals.png``        IQM of best / final design scores with 95% CIs, P(X > Coadapt)
-``<task>-paired.png``           per-seed paired differences to Coadapt (shared bootstrap), CIs
+``<task>-intervals.png``        IQM of best / final design scores with 95% CIs, P(X > Co-Adaptation)
+``<task>-paired.png``           per-seed paired differences to Co-Adaptation (shared bootstrap), CIs
 ``<task>-design-drop.png``      return change at a design change (paper Fig. 7b), 95% CIs
 ``<task>-diagnostics.png``      Q_RL / Q_IL, imitation return, demo set D (``diagnostics.csv``)
 ``<task>-<method>-strip.png``   Figs. 8-10: the designs one run evolved, rendered at one scale

@@ -7,7 +7,8 @@ from collections.abc import Sequence
 
 __all__ = ["LABELS", "PALETTE", "method_color", "method_label", "ordered_methods"]
 
-#: Fixed colour per method, as in the paper's figures (CoSIL orange, Coadapt blue, COIL black).
+#: Fixed colour per method, as in the paper's figures (CoSIL orange, Co-Adaptation blue, COIL
+#: black).
 PALETTE: dict[str, str] = {
     "cosil": "#ff7f0e",
     "cosil-no-update": "#2ca02c",
@@ -17,7 +18,7 @@ PALETTE: dict[str, str] = {
 LABELS: dict[str, str] = {
     "cosil": "CoSIL",
     "cosil-no-update": "CoSIL (no update)",
-    "coadapt": "Coadapt (r_RL only)",
+    "coadapt": "Co-Adaptation (r_RL only)",
     "coil": "COIL (r_IL only)",
 }
 # Other methods get a colour from their name's hash: the same in every figure and report.

@@ -51,6 +51,8 @@ def pixels(text: str) -> int:
 
 def check_out_dir(out: str | os.PathLike[str], flag: str) -> None:
     """``out`` is (or can be created as) a writable directory: else a ValueError naming it."""
+    if not str(out).strip():
+        raise ValueError(f"{flag} {str(out)!r} is empty; name a directory")
     path = Path(out)
     check_names(path, flag)
     if path.exists() and not path.is_dir():
@@ -77,9 +79,14 @@ def check_out_file(out: str | os.PathLike[str], flag: str, suffixes: Sequence[st
 def stopped_exit_code(session: Any) -> int:
     """0 for a run that finished; for one stopped by a signal (checkpointed, to be resumed),
     128 + the signal's number, as a shell reports a process the signal ended: a job script or
-    scheduler can tell "finished" from "pre-empted" (``cosil sweep`` exits 130 likewise)."""
+    scheduler can tell "finished" from "pre-empted" (``cosil sweep`` exits likewise)."""
     if session is None or session.run_dir.status == "completed" or session.stop is None:
         return 0
     name = session.stop.signal_name
     print(f"stopped ({name}); continue with cosil resume {session.run_dir.path}", file=sys.stderr)
+    return signal_exit_code(name)
+
+
+def signal_exit_code(name: str | None) -> int:
+    """128 + the number of the signal ``name`` (``SIGTERM``: 143), as a shell reports it."""
     return 128 + signal.Signals[name] if name in signal.Signals.__members__ else 1

@@ -6,8 +6,9 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from cosil.analysis.discovery import is_run_dir
 from cosil.cli.flags import config_flags, config_overrides
-from cosil.cli.sizes import check_out_dir
+from cosil.cli.sizes import check_out_dir, signal_exit_code
 from cosil.coadapt.config import METHODS
 from cosil.coadapt.presets import ROBOT_PRESETS, SIZE_PRESETS
 from cosil.sweep import ENGINES, SweepSpec, run_sweep
@@ -131,7 +132,11 @@ def spec_from_args(args: argparse.Namespace) -> SweepSpec:
 
 def run(args: argparse.Namespace) -> int:
     check_out_dir(args.out, "--out")
+    if is_run_dir(Path(args.out)):
+        raise ValueError(
+            f"--out {args.out} is a cosil run directory; a sweep needs a directory of its own"
+        )
     result = run_sweep(spec_from_args(args), dry_run=args.dry_run)
     if args.dry_run or result.ok:
         return 0
-    return 130 if result.stopped else 1
+    return signal_exit_code(result.signal_name) if result.stopped else 1

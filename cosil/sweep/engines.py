@@ -33,7 +33,7 @@ class LocalEngine:
         self.running: dict[str, Running] = {}
 
     def describe(self) -> str:
-        return f"local, {self.parallel} workers"
+        return f"local, {self.parallel} worker{'s' * (self.parallel != 1)}"
 
     def capacity(self) -> int:
         return self.parallel - len(self.running)

@@ -32,6 +32,7 @@ class SweepResult:
 
     rows: list[dict[str, Any]]
     stopped: bool = False
+    signal_name: str | None = None  #: the signal that stopped it (``SIGTERM``), if one did
 
     @property
     def ok(self) -> bool:
@@ -58,6 +59,7 @@ class _Sweep:
         self.unprepared: set[str] = set()  # groups whose runs must wait
         self.waiting: list[SweepRun] = []  # runs not submitted yet, in order
         self.stopped = False
+        self.signal_name: str | None = None
         self.stop_time = 0.0
 
     def say(self, message: str) -> None:
@@ -130,7 +132,7 @@ class _Sweep:
         try:
             self._loop(engine)
         except KeyboardInterrupt:
-            self.stopped = True
+            self.stopped, self.signal_name = True, self.signal_name or "SIGINT"
             engine.kill()
             self.say("aborted: running jobs killed; rerun the command to resume them")
         finally:
@@ -138,7 +140,7 @@ class _Sweep:
             self.manifest.save()
         rows = summary_rows(self.runs, self.manifest, self.spec.retries, blocked=self.blocked)
         write_summary(self.out, rows)
-        return SweepResult(rows, self.stopped)
+        return SweepResult(rows, self.stopped, self.signal_name)
 
     def _open_invocation(self) -> None:
         """Close what a killed sweep process left open, then record this invocation."""
@@ -161,8 +163,8 @@ class _Sweep:
         self.say(
             f"sweep of {len(self.runs)} run{'s' * (len(self.runs) != 1)} in {self.out}: "
             f"{len(todo)} to run, {skipped} "
-            f"completed or given up; {len(self.preps)} shared preparation job(s); "
-            f"{engine.describe()}, {self.cpus} CPU(s) per job"
+            f"completed or given up; {_count(len(self.preps), 'shared preparation job')}; "
+            f"{engine.describe()}, {_count(self.cpus, 'CPU')} per job"
         )
         if self.spec.engine == "local" and self.parallel * self.cpus > available_cores():
             self.say(
@@ -196,7 +198,7 @@ class _Sweep:
     def _check_stop(self, engine: Any, stop: Any) -> None:
         """On the first signal, submit nothing more and ask running jobs to stop."""
         if stop.stop_requested and not self.stopped:
-            self.stopped = True
+            self.stopped, self.signal_name = True, stop.signal_name
             self.say(
                 f"{stop.signal_name}: stopping; running jobs checkpoint and exit "
                 "(Ctrl-C again to abort now)"
@@ -351,3 +353,7 @@ def _next_action(run: SweepRun, manifest: Manifest, retries: int) -> str:
     if state == "new":
         return "train"
     return f"retry (resume; failed {failures}x)" if failures else "resume"
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'s' * (n != 1)}"
