@@ -358,6 +358,12 @@ def test_a_changed_config_is_refused_before_any_work(tmp_path):
     RunDir.create(tmp_path / "s" / "walker-coadapt-seed0", other.to_dict())
     with pytest.raises(ValueError, match=r"walker-coadapt-seed0.*designs: stored 7, now 2"):
         plan_runs(spec)
+    quick = make_config("walker", "coadapt", "quick", 0)  # another preset: many fields differ
+    RunDir.create(tmp_path / "q" / "walker-coadapt-seed0", quick.to_dict())
+    spec = SweepSpec(["walker"], ["coadapt"], [0], tmp_path / "q", preset="smoke")
+    first = r"\(preset: stored 'quick', now 'smoke'; .*; and \d+ more fields\)"
+    with pytest.raises(ValueError, match=first):
+        plan_runs(spec)
 
 
 def test_workers_share_the_cores_without_oversubscribing(tmp_path, monkeypatch):

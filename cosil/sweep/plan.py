@@ -224,6 +224,10 @@ def plan_runs(spec: SweepSpec) -> list[SweepRun]:
     return runs
 
 
+#: Fields that choose many others: named first when a stored config differs.
+_NAMING_FIELDS = ("robot", "method", "seed", "preset", "reward_scale")
+
+
 def _check_existing(run: SweepRun) -> None:
     state = run_dir_state(run.path)
     if state == "foreign":
@@ -242,10 +246,17 @@ def _check_existing(run: SweepRun) -> None:
     # reads that config.json.
     stored = jsonable(CoDesignConfig.defaults()) | stored
     differ = sorted(
-        k for k in set(stored) | set(wanted) if k != "cache_dir" and stored.get(k) != wanted.get(k)
+        (
+            k
+            for k in set(stored) | set(wanted)
+            if k != "cache_dir" and stored.get(k) != wanted.get(k)
+        ),
+        key=lambda k: (k not in _NAMING_FIELDS, k),  # the preset first: it explains the rest
     )
     if differ:
-        detail = ", ".join(f"{k}: stored {stored.get(k)!r}, now {wanted.get(k)!r}" for k in differ)
+        shown = [f"{k}: stored {stored.get(k)!r}, now {wanted.get(k)!r}" for k in differ[:6]]
+        more = len(differ) - len(shown)
+        detail = "; ".join(shown) + (f"; and {more} more field{'s' * (more != 1)}" if more else "")
         raise ValueError(
             f"run {run.name}: {config_path} differs from this sweep's config ({detail}); rerun "
             "with the same preset and overrides, or choose another --out"
