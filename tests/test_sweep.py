@@ -375,6 +375,8 @@ def test_workers_share_the_cores_without_oversubscribing(tmp_path, monkeypatch):
     assert spec(engine="ray", address="127.0.0.1:6379").resources() == (None, 1)
     with pytest.raises(ValueError, match="address"):
         spec(address="127.0.0.1:6379")  # only with engine ray
+    with pytest.raises(ValueError, match="gpus_per_run: 1.0 is only allowed with engine ray"):
+        spec(gpus_per_run=1.0)  # the local workers would silently not use it
 
 
 def test_ray_is_never_started_privately(tmp_path, monkeypatch, capsys):

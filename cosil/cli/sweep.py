@@ -97,7 +97,7 @@ def _engine_arguments(p: argparse.ArgumentParser) -> None:
         type=float,
         default=0.0,
         metavar="G",
-        help="ray: GPUs per run (may be a fraction; default 0: CPU only); local: not used, "
+        help="ray: GPUs per run (may be a fraction; default 0: CPU only); local: refused, "
         "the K workers share this machine's GPU if JAX sees one",
     )
     p.add_argument(

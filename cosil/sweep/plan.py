@@ -131,6 +131,11 @@ class SweepSpec:
                 raise ValueError(f"{name}: {value!r} is not allowed; it must be >= 1")
         if self.gpus_per_run < 0:
             raise ValueError(f"gpus_per_run: {self.gpus_per_run!r} is not allowed; it must be >= 0")
+        if self.gpus_per_run and self.engine != "ray":
+            raise ValueError(
+                f"gpus_per_run: {self.gpus_per_run!r} is only allowed with engine ray (local "
+                "workers share this machine's GPU if JAX sees one)"
+            )
         if self.retries < 0:
             raise ValueError(f"retries: {self.retries!r} is not allowed; it must be >= 0")
         unknown = {"robot", "method", "seed", "preset"} & set(self.overrides)
