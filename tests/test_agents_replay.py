@@ -80,3 +80,12 @@ def test_errors_and_paper_capacity():
     big.add_batch({k: np.ones((300, *a.shape[1:]), np.float32) for k, a in big.arrays.items()})
     st = big.state_dict()
     assert st["ptr"] == 300 and st["arrays"]["obs"].shape == (2_000_000, 23)
+
+
+def test_add_batch_names_a_column_of_the_wrong_shape_and_adds_nothing():
+    buf = ReplayBuffer(10, {"obs": (2,), "reward": ()})
+    with pytest.raises(ValueError, match=r"rows\['obs'\] has shape \(3, 5\); expected \(3, 2\)"):
+        buf.add_batch({"obs": np.zeros((3, 5)), "reward": np.arange(3.0)})
+    with pytest.raises(ValueError, match=r"rows\['reward'\] has shape \(2,\); expected \(3,\)"):
+        buf.add_batch({"obs": np.zeros((3, 2)), "reward": np.arange(2.0)})
+    assert len(buf) == 0 and buf.ptr == 0 and not buf.arrays["obs"].any()

@@ -79,7 +79,12 @@ class ReplayBuffer:
     def add_batch(self, rows: Mapping[str, np.ndarray]) -> None:
         """Insert n transitions at once (wraps around; keeps the newest when n > capacity)."""
         self._check(rows)
+        rows = {k: np.asarray(v) for k, v in rows.items()}
         n = len(next(iter(rows.values())))
+        for k, v in rows.items():  # all checked before any row is written
+            want = (n, *self.arrays[k].shape[1:])
+            if v.shape != want:
+                raise ValueError(f"rows[{k!r}] has shape {v.shape}; expected {want}")
         if n == 0:
             return
         start = 0
@@ -87,7 +92,7 @@ class ReplayBuffer:
             start, n = n - self.capacity, self.capacity
         idx = (self.ptr + np.arange(n)) % self.capacity
         for k, v in rows.items():
-            self.arrays[k][idx] = np.asarray(v)[start:]
+            self.arrays[k][idx] = v[start:]
         self.ptr = int((self.ptr + n) % self.capacity)
         self.size = min(self.size + n, self.capacity)
 
