@@ -125,3 +125,13 @@ def test_a_stopped_sweep_exits_128_plus_its_signal_as_train_does(
     monkeypatch.setattr(sweep_cli, "run_sweep", lambda spec, dry_run: SweepResult([], True, name))
     argv = ["sweep", "--robots", "walker", "--methods", "cosil", "--out", str(tmp_path / "s")]
     assert cli_main(argv) == code
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["sweep", "--robots", "walker"], ["report", ".", "--tile", "0"], ["video"], ["train", "x"]],
+)
+def test_a_usage_error_is_two_lines_not_every_flag(argv, capsys) -> None:
+    assert exit_code(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"usage: cosil {argv[0]} ") and err.count("\n") == 2, err

@@ -61,6 +61,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "report",
         help="figures, videos and an index.html from run directories",
+        usage="%(prog)s DIR [DIR ...] [--out OUT] [--no-bootstrap] [--no-video] [options]",
         description="Read run directories (or sweep directories holding them), group them by "
         "robot and method, and write the paper's figures, design strips, best-design videos "
         "and an offline index.html into OUT.",

@@ -55,6 +55,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "video",
         help="record a design's trained policy from a run directory (MP4, GIF fallback)",
+        usage="%(prog)s DIR [--design best|last|ID] [--out FILE.mp4] [options]",
     )
     p.add_argument("dir", metavar="DIR", help="run directory")
     p.add_argument("--design", default="best", help="best, last or a design id (default best)")
