@@ -367,3 +367,24 @@ def test_diagnostics_and_surrogate_terms_are_written_per_episode_and_design(refe
         assert split["rl_term_swarm_std"] >= 0 and split["il_term_swarm_std"] >= 0
     expert = json.loads((reference / "expert.json").read_text())
     assert len(expert["training_returns"]) == cfg.imitation.expert_episodes
+
+
+@pytest.mark.slow
+def test_sigterm_during_the_shared_bootstrap_stops_the_run_too(reference, tmp_path):
+    """The bootstrap checkpoints and stops; the run stops with it (it used to resume the
+    bootstrap at once and train on past the signal), and a resume finishes it identically."""
+    cache, run_dir = tmp_path / "cache", tmp_path / "run"
+    boot = bootstrap_dir(config(tmp_path))
+    proc = subprocess.Popen(
+        cli_train(run_dir, cache), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    while metric_rows(boot) < 1 and proc.poll() is None:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 128 + signal.SIGTERM, out
+    assert f"while training the shared bootstrap; continue with cosil resume {run_dir}" in out
+    assert (boot / "status").read_text().startswith("stopped\n")
+    assert (run_dir / "status").read_text().startswith("stopped\n")
+    assert metric_rows(run_dir) == 0  # nothing adopted from an unfinished bootstrap
+    resume_and_compare(reference, run_dir)

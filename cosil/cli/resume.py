@@ -5,13 +5,18 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from cosil.cli.sizes import stopped_exit_code
+from cosil.cli.sizes import stopped_exit_code, stopped_while_preparing
 
 
 def run_resume(args: argparse.Namespace) -> int:
-    from cosil.runs.lifecycle import resume
+    from cosil.runs.lifecycle import StoppedBySignal, resume
 
-    session = resume(args.dir, restart=args.restart, designs=args.designs, cache_dir=args.cache_dir)
+    try:
+        session = resume(
+            args.dir, restart=args.restart, designs=args.designs, cache_dir=args.cache_dir
+        )
+    except StoppedBySignal as exc:
+        return stopped_while_preparing(exc, args.dir)
     if session is None:
         print(f"{args.dir}: the run is already complete")
     return stopped_exit_code(session)

@@ -87,6 +87,12 @@ def stopped_exit_code(session: Any) -> int:
     return signal_exit_code(name)
 
 
+def stopped_while_preparing(exc: Any, out: str | os.PathLike[str]) -> int:
+    """A signal stopped the shared bootstrap a run was preparing: say so, exit as it does."""
+    print(f"{exc}; continue with cosil resume {out}", file=sys.stderr)
+    return signal_exit_code(exc.signal_name)
+
+
 def signal_exit_code(name: str | None) -> int:
     """128 + the number of the signal ``name`` (``SIGTERM``: 143), as a shell reports it."""
     return 128 + signal.Signals[name] if name in signal.Signals.__members__ else 1

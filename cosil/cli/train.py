@@ -9,14 +9,14 @@ import sys
 from typing import Any
 
 from cosil.cli.flags import config_flags, config_overrides
-from cosil.cli.sizes import stopped_exit_code
+from cosil.cli.sizes import stopped_exit_code, stopped_while_preparing
 from cosil.coadapt.config import METHODS
 from cosil.coadapt.presets import SIZE_PRESETS
 
 
 def run_train(args: argparse.Namespace) -> int:
     from cosil.cli.config_file import OWN, resolve_config
-    from cosil.runs.lifecycle import train
+    from cosil.runs.lifecycle import StoppedBySignal, train
 
     own = {name: getattr(args, name) for name in OWN if getattr(args, name) is not None}
     config = resolve_config(
@@ -33,7 +33,10 @@ def run_train(args: argparse.Namespace) -> int:
     size = "" if config.preset == "paper" else f"-{config.preset}"
     name = f"{config.robot}-{config.method}{size}-seed{config.seed}"
     out = args.out or os.path.join("runs", name)
-    session = train(config, out)
+    try:
+        session = train(config, out)
+    except StoppedBySignal as exc:
+        return stopped_while_preparing(exc, out)
     code = stopped_exit_code(session)
     if code == 0:
         print(

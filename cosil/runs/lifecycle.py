@@ -114,6 +114,9 @@ def train(
             session = Session(run_dir, config, interactive)
             if bootstrap is not None:
                 session.adopt_bootstrap(*bootstrap)
+        except StoppedBySignal as exc:
+            run_dir.set_status("stopped", f"{exc}; continue with cosil resume")
+            raise
         except BaseException as exc:  # execute() marks its own failures
             run_dir.set_status("failed", f"{type(exc).__name__}: {exc}")
             raise
@@ -168,7 +171,11 @@ def resume(
                 f"skipping checkpoint {path.name}: {why}; fell back to an older one"
             )
         if checkpoint is None:
-            _start_over(session, restart)
+            try:
+                _start_over(session, restart)
+            except StoppedBySignal as exc:
+                run_dir.set_status("stopped", f"{exc}; continue with cosil resume")
+                raise
         else:
             session.restore(checkpoint)
         _extend(run_dir, recorded, session, designs)
@@ -356,13 +363,28 @@ def prepare_bootstrap(config: CoDesignConfig) -> tuple[Path, Checkpoint] | None:
     with locked(path):
         for _attempt in range(2):
             if not path.exists():
-                train(want, path, interactive=False)
+                _stop_if_stopped(train(want, path, interactive=False))
             try:
                 return path, _finished_bootstrap(path, want)
             except UnusableEntry as exc:  # not a lock held elsewhere, nor a full disk
                 set_aside(path, str(exc), log)
                 last = exc
     raise RunDirError(f"the shared bootstrap {path} could not be built: {last}", path)
+
+
+class StoppedBySignal(Exception):
+    """A signal stopped the shared bootstrap this run was preparing (its checkpoint written):
+    the run stops too, rather than going on past the signal."""
+
+    def __init__(self, signal_name: str) -> None:
+        super().__init__(f"stopped by {signal_name} while training the shared bootstrap")
+        self.signal_name = signal_name
+
+
+def _stop_if_stopped(session: Session | None) -> None:
+    stop = session.stop if session is not None else None
+    if stop is not None and stop.stop_requested and session.run_dir.status != "completed":
+        raise StoppedBySignal(stop.signal_name or "a signal")
 
 
 class UnusableEntry(ValueError):
@@ -379,7 +401,7 @@ def _finished_bootstrap(path: Path, want: CoDesignConfig) -> Checkpoint:
         raise UnusableEntry("its config does not match its key")
     if run_dir.status != "completed":
         try:
-            resume(path, interactive=False)
+            _stop_if_stopped(resume(path, interactive=False))
         except NoUsableCheckpoint as exc:
             raise UnusableEntry(str(exc)) from None
         if run_dir.status != "completed":  # stopped (a signal): the run stops with it

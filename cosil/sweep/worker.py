@@ -4,6 +4,7 @@ in the job's result file."""
 from __future__ import annotations
 
 import json
+import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -12,6 +13,8 @@ from cosil.sweep.jobs import Job
 from cosil.sweep.rundirs import clear_unstarted, has_checkpoint_files, run_dir_state
 
 __all__ = ["worker_main"]
+
+SIGNALS = signal.Signals.__members__
 
 
 def _run(payload: dict[str, Any]) -> str:
@@ -52,16 +55,21 @@ def _prepare(payload: dict[str, Any]) -> list[str]:
 def worker_main(argv: list[str]) -> int:
     """Entry of a job's child process: ``argv[0]`` is the job as JSON."""
     from cosil.runs.files import write_in_dir
+    from cosil.runs.lifecycle import StoppedBySignal
 
     job = Job.from_dict(json.loads(argv[0]))
     start = time.time()
     result: dict[str, Any] = {"kind": job.kind, "name": job.name, "attempt": job.attempt}
-    if job.kind == "run":
-        result["action"] = _run(job.payload)
-    elif job.kind == "prepare":
-        result["paths"] = _prepare(job.payload)
-    else:
-        raise ValueError(f"job kind = {job.kind!r}; allowed: run, prepare")
+    try:
+        if job.kind == "run":
+            result["action"] = _run(job.payload)
+        elif job.kind == "prepare":
+            result["paths"] = _prepare(job.payload)
+        else:
+            raise ValueError(f"job kind = {job.kind!r}; allowed: run, prepare")
+    except StoppedBySignal as exc:  # checkpointed: the next sweep continues it
+        print(f"# {exc}", flush=True)
+        return 128 + signal.Signals[exc.signal_name] if exc.signal_name in SIGNALS else 1
     result["wall_time"] = time.time() - start
     # never through a link in place of .sweep/results
     write_in_dir(job.result_path, (json.dumps(result, allow_nan=False) + "\n").encode())
