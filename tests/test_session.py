@@ -388,3 +388,26 @@ def test_sigterm_during_the_shared_bootstrap_stops_the_run_too(reference, tmp_pa
     assert (run_dir / "status").read_text().startswith("stopped\n")
     assert metric_rows(run_dir) == 0  # nothing adopted from an unfinished bootstrap
     resume_and_compare(reference, run_dir)
+
+
+@pytest.mark.slow
+def test_a_second_ctrl_c_aborts_in_one_line_and_the_run_resumes_identically(reference, tmp_path):
+    cache, run_dir = tmp_path / "cache", tmp_path / "run"
+    proc = subprocess.Popen(
+        cli_train(run_dir, cache), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    while metric_rows(run_dir) < 4 and proc.poll() is None:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    seen = []
+    for line in proc.stdout:  # the first one handled (its notice printed) ...
+        seen.append(line)
+        if "SIGINT received" in line:
+            break
+    proc.send_signal(signal.SIGINT)  # ... then the second: abort now
+    rest, _ = proc.communicate(timeout=300)
+    out = "".join(seen) + rest
+    assert proc.returncode == 128 + signal.SIGINT, out
+    assert "Traceback" not in out and out.rstrip().endswith("cosil: aborted"), out
+    assert (run_dir / "status").read_text().startswith("stopped\n")  # not failed
+    resume_and_compare(reference, run_dir)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 
 from cosil.cli import demo, render, report, resume, sweep, train, video
@@ -41,3 +42,6 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, RenderingUnavailable, RunDirError) as err:  # clear message, no trace
         print(f"cosil: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # a second Ctrl-C (the first asks for a checkpoint and a stop)
+        print("cosil: aborted", file=sys.stderr)
+        return 128 + signal.SIGINT

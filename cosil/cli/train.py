@@ -87,7 +87,7 @@ def add_parser(subparsers: Any, robots: list[str]) -> None:
         "--out",
         default=None,
         help="run directory (default runs/ROBOT-METHOD-seedN, runs/ROBOT-METHOD-PRESET-seedN for "
-        "the quick and smoke presets); must not exist",
+        "the quick and smoke presets); must be new or empty",
     )
     train.add_argument(
         "--design-sequence",

@@ -114,8 +114,8 @@ def train(
             session = Session(run_dir, config, interactive)
             if bootstrap is not None:
                 session.adopt_bootstrap(*bootstrap)
-        except StoppedBySignal as exc:
-            run_dir.set_status("stopped", f"{exc}; continue with cosil resume")
+        except (StoppedBySignal, KeyboardInterrupt) as exc:  # a second Ctrl-C: aborted
+            run_dir.set_status("stopped", f"{str(exc) or 'aborted'}; continue with cosil resume")
             raise
         except BaseException as exc:  # execute() marks its own failures
             run_dir.set_status("failed", f"{type(exc).__name__}: {exc}")
@@ -173,8 +173,10 @@ def resume(
         if checkpoint is None:
             try:
                 _start_over(session, restart)
-            except StoppedBySignal as exc:
-                run_dir.set_status("stopped", f"{exc}; continue with cosil resume")
+            except (StoppedBySignal, KeyboardInterrupt) as exc:
+                run_dir.set_status(
+                    "stopped", f"{str(exc) or 'aborted'}; continue with cosil resume"
+                )
                 raise
         else:
             session.restore(checkpoint)

@@ -264,6 +264,12 @@ class Session:
                 ) as self.progress,
             ):
                 designs = run.run()
+        except KeyboardInterrupt:  # a second Ctrl-C: no checkpoint now, the last one stands
+            self.logger.warning(
+                "aborted by a second SIGINT; resume continues from the last checkpoint"
+            )
+            self.run_dir.set_status("stopped", "aborted; continue with cosil resume")
+            raise
         except BaseException as exc:
             self.run_dir.set_status("failed", f"{type(exc).__name__}: {exc}")
             raise
