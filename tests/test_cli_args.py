@@ -135,3 +135,13 @@ def test_a_usage_error_is_two_lines_not_every_flag(argv, capsys) -> None:
     assert exit_code(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"usage: cosil {argv[0]} ") and err.count("\n") == 2, err
+
+
+def test_resume_flags_are_checked_as_flags(tmp_path, capsys) -> None:
+    assert exit_code(["resume", str(tmp_path), "--designs", "-1"]) == 2
+    assert "argument --designs: '-1' is not allowed; an integer >= 0" in capsys.readouterr().err
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert exit_code(["resume", str(tmp_path), "--cache-dir", str(blocker / "cache")]) == 2
+    err = capsys.readouterr().err
+    assert f"--cache-dir {blocker / 'cache'} is not allowed: " in err and "Traceback" not in err

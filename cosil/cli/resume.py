@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from cosil.cli.sizes import stopped_exit_code, stopped_while_preparing
+from cosil.cli.sizes import at_least, stopped_exit_code, stopped_while_preparing
 
 
 def run_resume(args: argparse.Namespace) -> int:
@@ -33,7 +33,7 @@ def add_parser(subparsers: Any) -> None:
     resume.add_argument("dir", help="the run directory")
     resume.add_argument(
         "--designs",
-        type=int,
+        type=at_least(0),
         default=None,
         metavar="N",
         help="extend the run to N optimised designs (at least its current number); "

@@ -191,9 +191,15 @@ def resume(
 
 
 def _check_cache_flag(path: Path) -> None:
+    """Asked for on the command line: created (with parents) and tried now, needed or not."""
     check_names(path, "--cache-dir")
     if path.exists() and not path.is_dir():
         raise ValueError(f"--cache-dir {path} is not allowed: it is not a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError as exc:
+        raise ValueError(f"--cache-dir {path} is not allowed: {describe_os_error(exc)}") from None
 
 
 def _config_of(run_dir: RunDir, designs: int | None) -> CoDesignConfig:
