@@ -64,6 +64,8 @@ def test_from_dict_names_unknown_fields_and_lists_the_allowed():
     with pytest.raises(ValueError, match=r"unknown config fields \['hidden', 'nope'\]") as e:
         CoDesignConfig.from_dict({"robot": "walker", "hidden": [8], "nope": 1})
     assert "'pso_velocity_init'" in str(e.value) and "'hidden_sizes'" in str(e.value)
+    with pytest.raises(ValueError, match=r"\['omga'\] \('omga': did you mean 'omega'\?\)"):
+        CoDesignConfig.from_dict({"robot": "walker", "omga": 0.1})  # a typo gets a suggestion
 
 
 @pytest.mark.parametrize(

@@ -24,6 +24,7 @@ Field metadata (all optional except ``help`` on a leaf):
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import functools
 import numbers
 import types
@@ -165,7 +166,10 @@ def cast(cls: type, values: dict[str, Any]) -> dict[str, Any]:
     named = {leaf.name: leaf for leaf in leaves(cls)}
     unknown = sorted(set(values) - set(named))
     if unknown:
-        raise ValueError(f"unknown config fields {unknown}; allowed: {list(named)}")
+        near = {k: difflib.get_close_matches(k, named, n=1) for k in unknown}
+        hints = [f"{k!r}: did you mean {m[0]!r}?" for k, m in near.items() if m]
+        hint = f" ({'; '.join(hints)})" if hints else ""
+        raise ValueError(f"unknown config fields {unknown}{hint}; allowed: {list(named)}")
     return {name: _cast(named[name], value) for name, value in values.items()}
 
 
