@@ -81,7 +81,7 @@ POSITIVE = Range(low=0, low_open=True)
 UNIT = Range(low=0, high=1)  #: [0, 1]
 UNIT_OPEN_LOW = Range(low=0, high=1, low_open=True)  #: (0, 1]
 FINITE = Range()
-LAYERS = Range(low=1, items=True, text="positive layer sizes")
+LAYERS = Range(low=1, items=True, text="it must be one or more layer sizes, each >= 1")
 
 
 def integer_fields(cls: type) -> frozenset[str]:

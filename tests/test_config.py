@@ -78,7 +78,7 @@ def test_from_dict_names_unknown_fields_and_lists_the_allowed():
         ("cmaes_population", 1, "cmaes_population = 1 is not allowed; it must be >= 2"),
         ("grad_clip_norm", 0.0, r"grad_clip_norm = 0.0 is not allowed; it must be > 0 \(none"),
         ("sail_betas", (0.5, 1.0), "sail_betas = \\(0.5, 1.0\\) is not allowed"),
-        ("hidden_sizes", (), r"hidden_sizes = \(\) is not allowed; positive layer sizes"),
+        ("hidden_sizes", (), r"hidden_sizes = \(\) is not allowed; it must be one or more layer"),
         ("batch_size", 2.5, "batch_size = 2.5 is not allowed; it must be of type int"),
         ("tau", 2.0, r"tau = 2.0 is not allowed; it must be in \(0, 1\]"),
     ],

@@ -387,7 +387,13 @@ def test_sigterm_during_the_shared_bootstrap_stops_the_run_too(reference, tmp_pa
     assert (boot / "status").read_text().startswith("stopped\n")
     assert (run_dir / "status").read_text().startswith("stopped\n")
     assert metric_rows(run_dir) == 0  # nothing adopted from an unfinished bootstrap
+    heading = f"the shared bootstrap (every method of this seed adopts it) in {boot}: halfcheetah"
+    assert heading in (boot / "log.txt").read_text()  # the log says what trains, and where
     resume_and_compare(reference, run_dir)
+    assert (
+        f"run in {run_dir}: halfcheetah cosil seed 0, 3 designs, from episode "
+        in (run_dir / "log.txt").read_text()
+    )
 
 
 @pytest.mark.slow

@@ -87,8 +87,10 @@ def _parse(path: Path, data: bytes) -> Any:
         text = data.decode("utf-8")
         return tomllib.loads(text) if path.suffix.lower() == ".toml" else json.loads(text)
     except (UnicodeDecodeError, json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
-        kind = "TOML" if path.suffix.lower() == ".toml" else "JSON"
-        raise ValueError(f"--config {path} is not valid {kind}: {exc}") from None
+        suffix = path.suffix.lower()
+        kind = "TOML" if suffix == ".toml" else "JSON"
+        also = "" if suffix in (".toml", ".json") else " (a .toml file is read as TOML)"
+        raise ValueError(f"--config {path} is not valid {kind}{also}: {exc}") from None
     except RecursionError:
         raise ValueError(f"--config {path} is nested too deeply") from None
 

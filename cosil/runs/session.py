@@ -251,11 +251,21 @@ class Session:
         self.save_checkpoint()
 
     # ------------------------------------------------------------------------------ run
+    def _heading(self) -> str:
+        """What runs where: a shared bootstrap (a run of its own in the cache) says so."""
+        c, run = self.config, self.run
+        n = run.total_designs
+        what = f"{c.robot} {c.method} seed {c.seed}, {n} design{'s' * (n != 1)}"
+        shared = self.run_dir.path.parent.name == "bootstrap" and c.schedule.designs == 0
+        kind = "the shared bootstrap (every method of this seed adopts it)" if shared else "run"
+        return f"{kind} in {self.run_dir.path}: {what}, from episode {run.progress.episode}"
+
     def execute(self) -> list[DesignRecord]:
         run, c = self.run, self.config
         total = run.total_designs * c.schedule.episodes_per_design
         self.tb = TBWriter(self.run_dir.tb_dir, purge_step=run.progress.episode)
         self.run_dir.set_status("running")
+        self.logger.info(self._heading())
         try:
             with (
                 GracefulStop() as self.stop,
@@ -282,7 +292,7 @@ class Session:
             best = max(designs, key=lambda d: d.score)
             self.logger.info(
                 f"done: {len(designs)} design{'s' * (len(designs) != 1)}; "
-                f"best {best.design_id} score {best.score:.1f}; "
+                f"best: design {best.design_id} (score {best.score:.1f}); "
                 f"results in {self.run_dir.path}"
             )
         else:
