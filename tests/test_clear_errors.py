@@ -81,6 +81,7 @@ def test_a_config_json_with_a_wrong_type_is_named_on_resume(tmp_path, capsys) ->
         (["render", "walker", "--out", "{tmp}/missing/a.png"], "does not exist"),
         (["render", "walker", "--out", "{tmp}/a.txt"], "allowed file types"),
         (["video", "{tmp}", "--out", "{tmp}/missing/a.mp4"], "does not exist"),
+        (["render", "walker", "--out", "{tmp}/file/a.png"], "file is not a directory"),
         (["report", "{tmp}", "--out", "{tmp}/file"], "is not a directory"),
         (["sweep", "--robots", "walker", "--methods", "cosil", "--out", ""], "--out '' is empty"),
         (["sweep", "--robots", "walker", "--methods", "cosil", "--out", "{tmp}/run"], "is a cosil"),

@@ -47,6 +47,8 @@ def test_demo_writes_its_picture_and_summary(tmp_path) -> None:
     summary = json.loads((out / "demo.json").read_text())
     assert summary["robot"] == "walker" and len(summary["designs"]) == 2
     assert all(d["steps"] <= 5 for d in summary["designs"])
+    random_design = summary["designs"][1]["design"]  # exact, so it can be rendered again
+    assert any(round(v, 4) != v for v in random_design)
     assert (out / "designs.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

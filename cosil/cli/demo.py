@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
             _, reward, terminated, _, _ = env.step(env.action_space.sample())
             total += float(reward)
             steps += 1
-        summary.append({"design": design.round(4).tolist(), "return": total, "steps": steps})
+        summary.append({"design": design.tolist(), "return": total, "steps": steps})  # exact
         print(f"design {i}: {np.round(design, 3)} return {total:8.2f} over {steps} steps")
     scale = common_camera_scale(args.robot, designs)
     for design in designs:
@@ -52,11 +52,16 @@ def add_parser(subparsers: Any, robots: list[str]) -> None:
     demo = subparsers.add_parser("demo", help="random designs of a robot, with a picture of them")
     demo.add_argument("robot", choices=robots, help="the robot")
     demo.add_argument(
-        "--designs", type=at_least(1), default=5, help="how many designs (first: stock; >= 1)"
+        "--designs", type=at_least(1), default=5, help="how many designs (first: stock; default 5)"
     )
     demo.add_argument(
-        "--steps", type=at_least(1), default=300, help="random-action steps per design (>= 1)"
+        "--steps",
+        type=at_least(1),
+        default=300,
+        help="random-action steps per design (default 300)",
     )
-    demo.add_argument("--seed", type=at_least(0), default=0, help="seed of the random designs")
-    demo.add_argument("--out", default="runs/demo", help="output directory")
+    demo.add_argument(
+        "--seed", type=at_least(0), default=0, help="seed of the random designs (default 0)"
+    )
+    demo.add_argument("--out", default="runs/demo", help="output directory (default runs/demo)")
     demo.set_defaults(run=run)

@@ -71,7 +71,8 @@ def check_out_file(out: str | os.PathLike[str], flag: str, suffixes: Sequence[st
     if path.is_dir():
         raise ValueError(f"{flag} {path} is a directory; name a file")
     if not path.parent.is_dir():
-        raise ValueError(f"{flag} {path}: the directory {path.parent} does not exist")
+        what = "is not a directory" if os.path.lexists(path.parent) else "does not exist"
+        raise ValueError(f"{flag} {path}: {path.parent} {what}")
     if not os.access(path.parent, os.W_OK | os.X_OK):
         raise ValueError(f"{flag} {path}: the directory {path.parent} is not writable")
 

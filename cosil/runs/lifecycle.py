@@ -152,7 +152,10 @@ def resume(
     run_dir = RunDir.open(out, writer=True)
     try:
         if run_dir.status == "completed" and designs is None:
-            logging.getLogger("cosil").info(f"{out}: the run is already complete")
+            again = " (--restart does not redo a completed run: train it into a new --out)"
+            logging.getLogger("cosil").info(
+                f"{out}: the run is already complete{again if restart else ''}"
+            )
             return None
         recorded = _config_of(run_dir, designs)
         config = recorded if cache_dir is None else recorded.replace(cache_dir=cache_dir)
