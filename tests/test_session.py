@@ -70,6 +70,16 @@ def metric_rows(run_dir: Path) -> int:
     return max(0, len(path.read_text().splitlines()) - 1) if path.exists() else 0
 
 
+def train_until(run_dir: Path, cache: Path, watched: Path, rows: int) -> subprocess.Popen:
+    """``cosil train`` in a child process, returned once ``watched`` has ``rows`` episodes."""
+    proc = subprocess.Popen(
+        cli_train(run_dir, cache), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    while metric_rows(watched) < rows and proc.poll() is None:
+        time.sleep(0.01)
+    return proc
+
+
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory) -> Path:
     # A fresh process, as the runs compared with it: in a process where earlier tests compiled
@@ -123,11 +133,7 @@ def test_sigterm_checkpoints_and_exits_cleanly_then_a_corrupt_newest_checkpoint_
 ):
     cache = reference.parent / "cache"
     run_dir = tmp_path / "run"
-    proc = subprocess.Popen(
-        cli_train(run_dir, cache), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-    )
-    while metric_rows(run_dir) < 4 and proc.poll() is None:
-        time.sleep(0.01)
+    proc = train_until(run_dir, cache, run_dir, 4)
     proc.send_signal(signal.SIGTERM)
     out, _ = proc.communicate(timeout=300)
     assert proc.returncode == 128 + signal.SIGTERM, out  # pre-empted, not finished
@@ -375,11 +381,7 @@ def test_sigterm_during_the_shared_bootstrap_stops_the_run_too(reference, tmp_pa
     bootstrap at once and train on past the signal), and a resume finishes it identically."""
     cache, run_dir = tmp_path / "cache", tmp_path / "run"
     boot = bootstrap_dir(config(tmp_path))
-    proc = subprocess.Popen(
-        cli_train(run_dir, cache), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-    )
-    while metric_rows(boot) < 1 and proc.poll() is None:
-        time.sleep(0.01)
+    proc = train_until(run_dir, cache, boot, 1)
     proc.send_signal(signal.SIGTERM)
     out, _ = proc.communicate(timeout=300)
     assert proc.returncode == 128 + signal.SIGTERM, out
@@ -399,11 +401,7 @@ def test_sigterm_during_the_shared_bootstrap_stops_the_run_too(reference, tmp_pa
 @pytest.mark.slow
 def test_a_second_ctrl_c_aborts_in_one_line_and_the_run_resumes_identically(reference, tmp_path):
     cache, run_dir = tmp_path / "cache", tmp_path / "run"
-    proc = subprocess.Popen(
-        cli_train(run_dir, cache), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-    )
-    while metric_rows(run_dir) < 4 and proc.poll() is None:
-        time.sleep(0.01)
+    proc = train_until(run_dir, cache, run_dir, 4)
     proc.send_signal(signal.SIGINT)
     seen = []
     for line in proc.stdout:  # the first one handled (its notice printed) ...
