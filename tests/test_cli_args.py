@@ -144,6 +144,6 @@ def test_resume_flags_are_checked_as_flags(tmp_path, capsys) -> None:
     assert "argument --designs: '-1' is not allowed; an integer >= 0" in capsys.readouterr().err
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    assert exit_code(["resume", str(tmp_path), "--cache-dir", str(blocker / "cache")]) == 2
-    err = capsys.readouterr().err
-    assert f"--cache-dir {blocker / 'cache'} is not allowed: " in err and "Traceback" not in err
+    assert exit_code(["resume", str(tmp_path), "--cache-dir", str(blocker)]) == 2
+    err = capsys.readouterr().err  # refused before the run directory is looked at
+    assert f"--cache-dir {blocker} is not allowed: it is not a directory" in err

@@ -386,6 +386,10 @@ def test_unfinished_runs_are_named_and_a_running_run_without_writer_reads_interr
     (note,) = [n for n in rep.notes if "not completed" in n]
     assert "2 runs not completed: b (stopped, 2 designs), c (interrupted, 2 designs)" in note
     assert f"{done.name} (" not in note
+    meta = json.loads((killed / "meta.json").read_text())
+    (killed / "meta.json").write_text(json.dumps(meta | {"hostname": "another-node"}))
+    assert results.load_run(killed).status == "running"  # its writer may be live over there
+    (killed / "meta.json").write_text(json.dumps(meta))
     live = RunDir.open(killed, writer=True)  # a live writer (this process): it is running
     try:
         assert results.load_run(killed).status == "running"

@@ -281,3 +281,11 @@ def test_a_relative_cache_dir_is_recorded_absolute(tmp_path, monkeypatch) -> Non
         train(smoke(Path("my-cache")), tmp_path / "run", interactive=False)
     recorded = json.loads((tmp_path / "run" / "config.json").read_text())["cache_dir"]
     assert recorded == str(tmp_path / "my-cache") and (tmp_path / "my-cache").is_dir()
+
+
+def test_a_cache_dir_flag_that_cannot_be_made_is_refused_changing_nothing(run, tmp_path) -> None:
+    (tmp_path / "file").write_text("x")
+    before = snapshot(run)
+    with pytest.raises(ValueError, match="--cache-dir .*file/cache is not allowed: a parent"):
+        resume(run, interactive=False, cache_dir=tmp_path / "file" / "cache")
+    assert snapshot(run) == before

@@ -395,8 +395,9 @@ class ScriptedEngine:
 
     name = "scripted"
 
-    def __init__(self, fail: dict[str, int]) -> None:
+    def __init__(self, fail: dict[str, int], signalled: tuple[str, ...] = ()) -> None:
         self.fail = dict(fail)  # run name -> how many attempts fail before one succeeds
+        self.signalled = set(signalled)  # runs a signal from outside the sweep stops once
         self.parallel = 2
         self.done: list = []
         self.jobs: list = []
@@ -419,6 +420,12 @@ class ScriptedEngine:
             return
         path = Path(job.payload["run_dir"])
         run = RunDir(path) if path.exists() else RunDir.create(path, job.payload["config"])
+        if job.name in self.signalled:  # e.g. stopped in its shared bootstrap: exit 143
+            self.signalled.discard(job.name)
+            run.set_status("stopped", "scripted")
+            run.release()
+            self.done.append((job, Outcome(143, 0.5, "host", [0])))
+            return
         failing = self.fail.get(job.name, 0) > 0
         self.fail[job.name] = self.fail.get(job.name, 0) - 1
         run.set_status("failed" if failing else "completed", "scripted")
@@ -499,3 +506,18 @@ def test_failed_runs_are_retried_up_to_the_limit_across_reruns(tmp_path, monkeyp
     assert [j.name for j in engine.jobs if j.kind == "prepare"] == []  # shared data is ready
     summary = json.loads((tmp_path / "s" / "summary.json").read_text())["runs"]
     assert [r["attempts"] for r in summary if r["run"] == "walker-cosil-seed0"] == [3]
+
+
+def test_a_run_stopped_by_a_signal_from_outside_is_interrupted_not_failed(tmp_path, monkeypatch):
+    """A batch scheduler's SIGTERM to one job (exit 143, status stopped) spends no retry."""
+    from rich.console import Console
+
+    spec = SweepSpec(["walker"], ["coadapt"], [0], tmp_path / "s", preset="smoke")
+    spec.retries = 0
+    engine = ScriptedEngine({}, signalled=("walker-coadapt-seed0",))
+    monkeypatch.setattr(scheduler, "make_engine", lambda *a: engine)
+    console = Console(file=open(os.devnull, "w"))  # noqa: SIM115
+    (row,) = run_sweep(spec, console=console, live=False).rows
+    assert row["state"] == "interrupted", row
+    (row,) = run_sweep(spec, console=console, live=False).rows  # the same command continues it
+    assert row["state"] == "completed", row

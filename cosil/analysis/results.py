@@ -16,6 +16,7 @@ import datetime as _dt
 import math
 import os
 import re
+import socket
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -177,13 +178,25 @@ def _read_metrics(path: Path) -> dict[str, NDArray]:
 
 
 def _read_status(path: Path) -> str | None:
-    """The status word; ``running`` with no process writing the run (killed, or its machine
-    went down) reads ``interrupted``."""
+    """The status word; ``running`` with no process of this machine writing a run this machine
+    wrote last (it was killed) reads ``interrupted``."""
     try:
         status = read_text(path / "status").split("\n", 1)[0].strip() or None
     except FileNotFoundError:
         return None
-    return "interrupted" if status == "running" and is_written(path) is False else status
+    if status != "running" or _last_writer_host(path) != socket.gethostname():
+        return status  # another machine's run may be live: this one cannot tell
+    return "interrupted" if is_written(path) is False else status
+
+
+def _last_writer_host(path: Path) -> str | None:
+    try:
+        meta = _read_json(path / "meta.json")
+    except ValueError:
+        return None
+    resumes = meta.get("resumes")
+    last = resumes[-1] if isinstance(resumes, list) and resumes else meta
+    return last.get("hostname") if isinstance(last, dict) else None
 
 
 def _read_design_lines(path: Path) -> list[dict[str, Any]]:

@@ -42,6 +42,6 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, RenderingUnavailable, RunDirError) as err:  # clear message, no trace
         print(f"cosil: error: {err}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # a second Ctrl-C (the first asks for a checkpoint and a stop)
+    except KeyboardInterrupt:  # a Ctrl-C no session turned into a checkpoint and a stop
         print("cosil: aborted", file=sys.stderr)
         return 128 + signal.SIGINT

@@ -55,7 +55,10 @@ def _or_none(kind: Callable[[str], Any]) -> Callable[[str], Any]:
             return kind(text)
         except ValueError:
             name = getattr(kind, "__name__", "value")
-            raise argparse.ArgumentTypeError(f"{text!r}; allowed: a {name} or none") from None
+            article = "an" if name[:1] in "aeiou" else "a"
+            raise argparse.ArgumentTypeError(
+                f"{text!r}; allowed: {article} {name} or none"
+            ) from None
 
     return parse
 

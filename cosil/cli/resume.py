@@ -18,7 +18,8 @@ def run_resume(args: argparse.Namespace) -> int:
     except StoppedBySignal as exc:
         return stopped_while_preparing(exc, args.dir)
     if session is None:
-        print(f"{args.dir}: the run is already complete")
+        again = " (--restart does not redo a completed run: train it into a new --out)"
+        print(f"{args.dir}: the run is already complete{again if args.restart else ''}")
     return stopped_exit_code(session)
 
 

@@ -20,7 +20,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "sweep",
         help="run a grid of robots x methods x seeds, locally or on a Ray cluster",
         # the full usage lists every config flag (~46 lines) above each one-line error
-        usage="%(prog)s --robots R [R ...] --methods M [M ...] [--seeds S] --out OUT [options]",
+        usage="%(prog)s --robots R [R ...] --methods M [M ...] [--seeds S ...] --out OUT [options]",
         description="Expand robots x methods x seeds into runs, each its own run directory "
         "OUT/ROBOT-METHOD-seedN, and execute them. Rerunning the same command skips completed "
         "runs, resumes interrupted ones and retries failed ones. Config-field flags apply to "

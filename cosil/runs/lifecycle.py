@@ -114,7 +114,7 @@ def train(
             session = Session(run_dir, config, interactive)
             if bootstrap is not None:
                 session.adopt_bootstrap(*bootstrap)
-        except (StoppedBySignal, KeyboardInterrupt) as exc:  # a second Ctrl-C: aborted
+        except (StoppedBySignal, KeyboardInterrupt) as exc:  # Ctrl-C outside a session: aborted
             run_dir.set_status("stopped", f"{str(exc) or 'aborted'}; continue with cosil resume")
             raise
         except BaseException as exc:  # execute() marks its own failures
@@ -152,11 +152,10 @@ def resume(
     run_dir = RunDir.open(out, writer=True)
     try:
         if run_dir.status == "completed" and designs is None:
-            again = " (--restart does not redo a completed run: train it into a new --out)"
-            logging.getLogger("cosil").info(
-                f"{out}: the run is already complete{again if restart else ''}"
-            )
+            logging.getLogger("cosil").info(f"{out}: the run is already complete")
             return None
+        if cache_dir is not None:
+            _make_cache_flag(Path(cache_dir))  # once the run is known to exist
         recorded = _config_of(run_dir, designs)
         config = recorded if cache_dir is None else recorded.replace(cache_dir=cache_dir)
         _check_designs(run_dir, designs)
@@ -194,10 +193,13 @@ def resume(
 
 
 def _check_cache_flag(path: Path) -> None:
-    """Asked for on the command line: created (with parents) and tried now, needed or not."""
     check_names(path, "--cache-dir")
     if path.exists() and not path.is_dir():
         raise ValueError(f"--cache-dir {path} is not allowed: it is not a directory")
+
+
+def _make_cache_flag(path: Path) -> None:
+    """Asked for on the command line: created (with parents) and tried now, needed or not."""
     try:
         path.mkdir(parents=True, exist_ok=True)
         tempfile.TemporaryFile(dir=path).close()

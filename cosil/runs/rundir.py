@@ -7,8 +7,8 @@ Layout::
                        human-readable and machine-readable, enough to rerun; no YAML dependency
       meta.json        cosil version, git commit (+ dirty flag), python/numpy/jax/mujoco
                        versions, hostname, pid, argv, start time; resumes appended to "resumes"
-      status           one word on the first line: running | completed | failed, then a line
-                       with the UTC time and an optional detail (written atomically)
+      status           one word on the first line: running | stopped | completed | failed,
+                       then a line with the UTC time and an optional detail (written atomically)
       metrics.csv      one row per episode (append-only; see metrics.EpisodeLog)
       diagnostics.csv  one row per episode: what its updates did (coadapt.diagnostics)
       expert.json      the expert behind the demonstrations: design, returns (imitation only)

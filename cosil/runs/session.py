@@ -276,7 +276,7 @@ class Session:
                 designs = run.run()
         except KeyboardInterrupt:  # a second Ctrl-C: no checkpoint now, the last one stands
             self.logger.warning(
-                "aborted by a second SIGINT; resume continues from the last checkpoint"
+                "aborted by a second SIGINT; resume continues from the last checkpoint, if any"
             )
             self.run_dir.set_status("stopped", "aborted; continue with cosil resume")
             raise

@@ -113,8 +113,11 @@ def writer_pid(run_path: Path) -> int | None:
 
 
 def is_written(run_path: Path) -> bool | None:
-    """Whether a process writes the run now (holds its lock); None where this machine cannot
-    tell (no ``/proc/locks``)."""
-    if not os.path.exists("/proc/locks"):
+    """Whether a process of this machine writes the run now (holds its lock); None where this
+    machine cannot tell (no readable ``/proc/locks``). A writer on another machine sharing the
+    folder is not seen: ask only about runs this machine wrote last."""
+    try:
+        open("/proc/locks", encoding="ascii").close()
+    except OSError:
         return None
     return writer_pid(run_path) is not None

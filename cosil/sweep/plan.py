@@ -256,7 +256,10 @@ def _check_existing(run: SweepRun) -> None:
             for k in set(stored) | set(wanted)
             if k != "cache_dir" and stored.get(k) != wanted.get(k)
         ),
-        key=lambda k: (k not in _NAMING_FIELDS, k),  # the preset first: it explains the rest
+        key=lambda k: (
+            k not in _NAMING_FIELDS,
+            k,
+        ),  # robot, method, seed, preset first: they explain the rest
     )
     if differ:
         shown = [f"{k}: stored {stored.get(k)!r}, now {wanted.get(k)!r}" for k in differ[:6]]

@@ -256,7 +256,8 @@ class _Sweep:
             self.say(f"shared data of {group} ready in {outcome.wall_time:.0f} s ({paths})")
             return
         detail = outcome.error or f"exit code {outcome.returncode}; see {job.log_path}"
-        verdict = "interrupted" if outcome.stopped else "failed"
+        signalled = (outcome.returncode or 0) > 128  # the job exits 128 + a signal it obeyed
+        verdict = "interrupted" if outcome.stopped or signalled else "failed"
         self.manifest.close_attempt("prepare", group, outcome, verdict, detail)
         self.prep_tries[group] = self.prep_tries.get(group, 0) + 1
         if verdict == "failed" and self.prep_tries[group] <= self.spec.retries:
@@ -275,7 +276,7 @@ class _Sweep:
             verdict, detail = "completed", ""
         elif (outcome.stopped or self.stopped) and status != "failed":
             verdict, detail = "interrupted", "stopped by the sweep"
-        elif outcome.ok and status in ("running", "stopped"):
+        elif (outcome.ok and status == "running") or status == "stopped":
             verdict, detail = "interrupted", "the run stopped on a signal"
         else:
             verdict = "failed"
