@@ -289,3 +289,11 @@ def test_a_cache_dir_flag_that_cannot_be_made_is_refused_changing_nothing(run, t
     with pytest.raises(ValueError, match="--cache-dir .*file/cache is not allowed: a parent"):
         resume(run, interactive=False, cache_dir=tmp_path / "file" / "cache")
     assert snapshot(run) == before
+
+
+def test_restart_of_a_completed_run_says_it_does_not_redo_it(finished, tmp_path, capsys) -> None:
+    copy = tmp_path / "done"
+    shutil.copytree(finished, copy, ignore=shutil.ignore_patterns(".lock"))
+    assert cli_main(["resume", str(copy), "--restart"]) == 0
+    out = capsys.readouterr().out
+    assert "already complete (--restart does not redo a completed run" in out
