@@ -164,7 +164,7 @@ def test_a_refused_out_creates_no_cache(tmp_path, capsys, monkeypatch, own_cache
 
 def test_a_cache_dir_from_a_runs_config_is_never_made_with_parents(tmp_path) -> None:
     from cosil.coadapt.presets import make_config
-    from cosil.runs.lifecycle import ensure_cache
+    from cosil.runs.preflight import ensure_cache
 
     origin = tmp_path / "run" / "config.json"
 
