@@ -136,9 +136,17 @@ def _read_json(path: Path) -> dict[str, Any]:
     return value
 
 
-def _start_time(path: Path) -> float | None:
+def _read_meta(path: Path) -> dict[str, Any]:
+    """``meta.json`` (optional: ``{}`` when missing or unreadable)."""
     try:
-        stamp = _read_json(path / "meta.json").get("start_time")
+        return _read_json(path / "meta.json")
+    except ValueError:
+        return {}
+
+
+def _start_time(meta: dict[str, Any]) -> float | None:
+    try:
+        stamp = meta.get("start_time")
         return _dt.datetime.fromisoformat(stamp).timestamp() if stamp else None
     except (ValueError, TypeError):
         return None
@@ -177,23 +185,19 @@ def _read_metrics(path: Path) -> dict[str, NDArray]:
     }
 
 
-def _read_status(path: Path) -> str | None:
+def _read_status(path: Path, meta: dict[str, Any]) -> str | None:
     """The status word; ``running`` with no process of this machine writing a run this machine
     wrote last (it was killed) reads ``interrupted``."""
     try:
         status = read_text(path / "status").split("\n", 1)[0].strip() or None
     except FileNotFoundError:
         return None
-    if status != "running" or _last_writer_host(path) != socket.gethostname():
+    if status != "running" or _last_writer_host(meta) != socket.gethostname():
         return status  # another machine's run may be live: this one cannot tell
     return "interrupted" if is_written(path) is False else status
 
 
-def _last_writer_host(path: Path) -> str | None:
-    try:
-        meta = _read_json(path / "meta.json")
-    except ValueError:
-        return None
+def _last_writer_host(meta: dict[str, Any]) -> str | None:
     resumes = meta.get("resumes")
     last = resumes[-1] if isinstance(resumes, list) and resumes else meta
     return last.get("hostname") if isinstance(last, dict) else None
@@ -270,6 +274,7 @@ def load_run(path: str | Path) -> RunData:
                 f"{path / 'config.json'}: field {key!r} = {config.get(key)!r}; expected a string"
             )
     cols = _read_metrics(path / "metrics.csv")
+    meta = _read_meta(path)
     top = top_fraction(config, path / "config.json")
     notes: list[str] = []
     designs: list[DesignRecord] = []
@@ -286,9 +291,9 @@ def load_run(path: str | Path) -> RunData:
     return RunData(
         path=path,
         config=config,
-        status=_read_status(path),
+        status=_read_status(path, meta),
         designs=tuple(designs),
-        start_time=_start_time(path),
+        start_time=_start_time(meta),
         notes=tuple(notes),
         diagnostics=diagnostics,
         expert=expert,

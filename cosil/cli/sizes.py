@@ -5,13 +5,13 @@ from __future__ import annotations
 import argparse
 import os
 import re
-import signal
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from cosil.runs.files import check_names
+from cosil.runs.signals import signal_exit_code
 
 
 def at_least(minimum: int) -> Callable[[str], int]:
@@ -92,8 +92,3 @@ def stopped_while_preparing(exc: Any, out: str | os.PathLike[str]) -> int:
     """A signal stopped the shared bootstrap a run was preparing: say so, exit as it does."""
     print(f"{exc}; continue with cosil resume {out}", file=sys.stderr)
     return signal_exit_code(exc.signal_name)
-
-
-def signal_exit_code(name: str | None) -> int:
-    """128 + the number of the signal ``name`` (``SIGTERM``: 143), as a shell reports it."""
-    return 128 + signal.Signals[name] if name in signal.Signals.__members__ else 1

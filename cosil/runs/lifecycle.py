@@ -73,7 +73,7 @@ def train(
             if bootstrap is not None:
                 session.adopt_bootstrap(*bootstrap)
         except (StoppedBySignal, KeyboardInterrupt) as exc:  # Ctrl-C outside a session: aborted
-            run_dir.set_status("stopped", f"{str(exc) or 'aborted'}; continue with cosil resume")
+            _mark_stopped(run_dir, exc)
             raise
         except BaseException as exc:  # execute() marks its own failures
             run_dir.set_status("failed", f"{type(exc).__name__}: {exc}")
@@ -134,9 +134,7 @@ def resume(
             try:
                 _start_over(session, restart)
             except (StoppedBySignal, KeyboardInterrupt) as exc:
-                run_dir.set_status(
-                    "stopped", f"{str(exc) or 'aborted'}; continue with cosil resume"
-                )
+                _mark_stopped(run_dir, exc)
                 raise
         else:
             session.restore(checkpoint)
@@ -148,6 +146,12 @@ def resume(
     finally:
         close_run_logger()  # also when it refused or failed before execute() closed it
         run_dir.release()
+
+
+def _mark_stopped(run_dir: RunDir, exc: BaseException) -> None:
+    """Stopped outside a session's loop (in the shared bootstrap, or a Ctrl-C it did not turn
+    into a checkpoint): the run's last checkpoint stands and resume continues from it."""
+    run_dir.set_status("stopped", f"{str(exc) or 'aborted'}; continue with cosil resume")
 
 
 def _config_of(run_dir: RunDir, designs: int | None) -> CoDesignConfig:

@@ -46,8 +46,7 @@ def ensure_cache(config: CoDesignConfig, origin: Path | None = None) -> Path:
     if origin is not None and not cache.exists() and not cache.parent.is_dir():
         raise ValueError(f"{field} = {str(cache)!r} does not exist on this machine; {fix}")
     try:
-        cache.mkdir(parents=origin is None, exist_ok=True)
-        tempfile.TemporaryFile(dir=cache).close()
+        _make_writable(cache, parents=origin is None)
     except OSError as exc:
         raise ValueError(
             f"{field} = {str(cache)!r} is not allowed: {describe_os_error(exc)}; {fix}"
@@ -72,7 +71,12 @@ def check_cache_flag(path: Path) -> None:
 def make_cache_flag(path: Path) -> None:
     """Asked for on the command line: created (with parents) and tried now, needed or not."""
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        tempfile.TemporaryFile(dir=path).close()
+        _make_writable(path, parents=True)
     except OSError as exc:
         raise ValueError(f"--cache-dir {path} is not allowed: {describe_os_error(exc)}") from None
+
+
+def _make_writable(path: Path, parents: bool) -> None:
+    """``path`` created if missing and a file made and removed in it (raises ``OSError``)."""
+    path.mkdir(parents=parents, exist_ok=True)
+    tempfile.TemporaryFile(dir=path).close()

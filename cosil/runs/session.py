@@ -22,7 +22,7 @@ from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.diagnostics import DIAGNOSTIC_FIELDS
 from cosil.coadapt.loop import CoDesignRun, DesignRecord, EpisodeRecord, Hooks
 from cosil.runs.atomic import RunDirError, atomic_write_json
-from cosil.runs.cache import cached_expert
+from cosil.runs.cache import bootstrap_dir, cached_expert
 from cosil.runs.checkpoint import CheckpointError
 from cosil.runs.checkpoints import CheckpointManager
 from cosil.runs.chunks import ChunkedArrayStore
@@ -256,7 +256,7 @@ class Session:
         c, run = self.config, self.run
         n = run.total_designs
         what = f"{c.robot} {c.method} seed {c.seed}, {n} design{'s' * (n != 1)}"
-        shared = self.run_dir.path.parent.name == "bootstrap" and c.schedule.designs == 0
+        shared = self.run_dir.path.resolve() == bootstrap_dir(c).resolve()
         kind = "the shared bootstrap (every method of this seed adopts it)" if shared else "run"
         return f"{kind} in {self.run_dir.path}: {what}, from episode {run.progress.episode}"
 

@@ -15,7 +15,7 @@ import threading
 from types import FrameType
 from typing import Any
 
-__all__ = ["GracefulStop"]
+__all__ = ["GracefulStop", "signal_exit_code"]
 
 
 class GracefulStop:
@@ -71,3 +71,9 @@ class GracefulStop:
             # None means the old handler was installed from C; the default is the best restore.
             signal.signal(s, prev if prev is not None else signal.SIG_DFL)
         self._previous.clear()
+
+
+def signal_exit_code(name: str | None) -> int:
+    """128 + the number of the signal ``name`` (``SIGTERM``: 143), as a shell reports a process
+    a signal ended; 1 for anything else."""
+    return 128 + signal.Signals[name] if name in signal.Signals.__members__ else 1

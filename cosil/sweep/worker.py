@@ -4,7 +4,6 @@ in the job's result file."""
 from __future__ import annotations
 
 import json
-import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -13,8 +12,6 @@ from cosil.sweep.jobs import Job
 from cosil.sweep.rundirs import clear_unstarted, has_checkpoint_files, run_dir_state
 
 __all__ = ["worker_main"]
-
-SIGNALS = signal.Signals.__members__
 
 
 def _run(payload: dict[str, Any]) -> str:
@@ -56,6 +53,7 @@ def worker_main(argv: list[str]) -> int:
     """Entry of a job's child process: ``argv[0]`` is the job as JSON."""
     from cosil.runs.files import write_in_dir
     from cosil.runs.lifecycle import StoppedBySignal
+    from cosil.runs.signals import signal_exit_code
 
     job = Job.from_dict(json.loads(argv[0]))
     start = time.time()
@@ -69,7 +67,7 @@ def worker_main(argv: list[str]) -> int:
             raise ValueError(f"job kind = {job.kind!r}; allowed: run, prepare")
     except StoppedBySignal as exc:  # checkpointed: the next sweep continues it
         print(f"# {exc}", flush=True)
-        return 128 + signal.Signals[exc.signal_name] if exc.signal_name in SIGNALS else 1
+        return signal_exit_code(exc.signal_name)
     result["wall_time"] = time.time() - start
     # never through a link in place of .sweep/results
     write_in_dir(job.result_path, (json.dumps(result, allow_nan=False) + "\n").encode())
