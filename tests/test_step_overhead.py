@@ -1,0 +1,31 @@
+"""benchmarks/step_overhead.py runs and reports what the README's table quotes (no timing is
+asserted: speed is only read from benchmark output, never judged by a test)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_step_overhead_reports_both_methods_and_the_flop_ratio():
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "step_overhead.py"), "--rounds", "1",
+         "--steps", "2"],
+        capture_output=True, text=True, timeout=900,  # a guard against a hang
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    for method in ("cosil", "coadapt"):
+        m = out[method]
+        assert m["step_ms"] > 0 and m["update_ms"] > 0 and m["single_update_ms"] > 0
+        # one round: the medians are that round's times, and the ratios are theirs
+        assert abs(m["ratio"] - m["step_ms"] / m["update_ms"]) < 0.01
+        assert abs(m["ratio_single"] - m["step_ms"] / m["single_update_ms"]) < 0.01
+    assert out["cost_ratio"] == round(out["cosil"]["step_ms"] / out["coadapt"]["step_ms"], 3)
+    # CoSIL's fused update adds the SAIL critic and the IL critics to SAC's: more FLOPs
+    assert 1.2 < out["flop_ratio"] < 4
+    assert out["clock"] == "wall" and out["device"].startswith("cpu")
