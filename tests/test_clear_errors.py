@@ -162,6 +162,19 @@ def test_a_refused_out_creates_no_cache(tmp_path, capsys, monkeypatch, own_cache
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "notarun"]
 
 
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux's /proc")
+def test_a_place_that_refuses_new_directories_is_refused_first(tmp_path, capsys, monkeypatch):
+    """/proc takes no new directory, even from root (for whom ``os.access`` says yes)."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    err = error_of(capsys, [*TRAIN, "--out", "/proc/cosil-test/run"])
+    assert "--out /proc/cosil-test/run cannot be created: /proc cannot hold" in err
+    assert cli_main(["demo", "walker", "--out", "/proc/cosil-test"]) == 2
+    out, err = capsys.readouterr()
+    assert "--out /proc/cosil-test: /proc is not a writable directory" in err
+    assert "design 0" not in out  # refused before any episode
+    assert list(tmp_path.iterdir()) == []  # no cache made for the refused run
+
+
 def test_a_cache_dir_from_a_runs_config_is_never_made_with_parents(tmp_path) -> None:
     from cosil.coadapt.presets import make_config
     from cosil.runs.preflight import ensure_cache

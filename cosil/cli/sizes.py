@@ -10,7 +10,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from cosil.runs.files import check_names
+from cosil.runs.files import check_names, creatable_under
 from cosil.runs.signals import signal_exit_code
 
 
@@ -58,8 +58,9 @@ def check_out_dir(out: str | os.PathLike[str], flag: str) -> None:
     if path.exists() and not path.is_dir():
         raise ValueError(f"{flag} {path} exists and is not a directory; choose a directory")
     parent = next((p for p in (path, *path.parents) if p.exists()), Path("."))
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise ValueError(f"{flag} {path}: {parent} is not a writable directory")
+    cause = "not a directory" if not parent.is_dir() else creatable_under(parent)
+    if cause is not None:
+        raise ValueError(f"{flag} {path}: {parent} is not a writable directory ({cause})")
 
 
 def check_out_file(out: str | os.PathLike[str], flag: str, suffixes: Sequence[str]) -> None:

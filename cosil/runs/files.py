@@ -32,6 +32,7 @@ __all__ = [
     "UnreadableFile",
     "check_dir",
     "check_names",
+    "creatable_under",
     "loads_json",
     "open_dir",
     "read_bytes",
@@ -117,6 +118,19 @@ def check_names(path: str | os.PathLike[str], flag: str) -> None:
                 f"{flag} {str(path)[:60]}...: the name {part[:20]}... has "
                 f"{len(os.fsencode(part))} bytes; allowed: at most {limit} per name here"
             )
+
+
+def creatable_under(ancestor: Path) -> str | None:
+    """Why a directory cannot be made in ``ancestor`` (an existing directory), or None: tried
+    by making and removing one, since ``os.access`` says yes to root where the file system says
+    no (``/proc``, a read-only mount). Leaves nothing behind."""
+    import tempfile
+
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".cosil-probe-", dir=ancestor))
+    except OSError as exc:
+        return describe_os_error(exc)
+    return None
 
 
 def _link_error(path: Path) -> RunDirError:

@@ -50,7 +50,7 @@ from cosil.runs.atomic import (
     atomic_write_text,
     describe_os_error,
 )
-from cosil.runs.files import UnreadableFile, check_names, read_json, read_text
+from cosil.runs.files import UnreadableFile, check_names, creatable_under, read_json, read_text
 from cosil.runs.writerlock import LOCK_NAME, WriterLock, writer_pid
 
 __all__ = ["LOCK_NAME", "RUN_STATUSES", "RunDir", "WriterLock", "collect_meta", "writer_pid"]
@@ -151,8 +151,10 @@ def _check_creatable(path: Path) -> None:
     """Refuse ``path`` (absent) whose nearest existing ancestor cannot hold new directories,
     before anything (e.g. the cache) is created for the run."""
     ancestor = next((p for p in path.parents if os.path.lexists(p)), Path("."))
-    why = "is not a directory" if not ancestor.is_dir() else "is not writable (permission denied)"
-    if not ancestor.is_dir() or not os.access(ancestor, os.W_OK | os.X_OK):
+    why = "is not a directory" if not ancestor.is_dir() else None
+    if why is None and (cause := creatable_under(ancestor)) is not None:
+        why = f"cannot hold a new directory ({cause})"
+    if why is not None:
         raise RunDirError(
             f"--out {path} cannot be created: {ancestor} {why}; choose another output directory",
             path,
