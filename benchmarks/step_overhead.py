@@ -5,14 +5,15 @@ batches already on the device (its per-update cost with dispatch amortised), and
 same update called alone once a call, as the step makes it (``ratio_single``: what the step's
 own work adds; the gap between the two baselines is what calling one update costs).
 
-Both run in one process, interleaved round by round, so the machine's drift (this machine's
-matmul peak moves 40-140 GFLOP/s from run to run) cancels in each round's ratio. HalfCheetah
-paper sizes: 23 obs, 6 actions, 8 marker features, C holding 20 episodes of 1000 steps, P
-200k rows, D 10 episodes. Prints one JSON line last:
-``{"cosil": {"ratio": ..., "ratio_single": ..., "step_ms": ..., "update_ms": ...,
-"single_update_ms": ...}, "coadapt": {...}, ...}`` with
-``cost_ratio`` (CoSIL step / Co-Adaptation step) beside ``flop_ratio`` (XLA's FLOPs of the two
-updates). ``--cpu-time`` with XLA single-threaded
+Both methods run in one process, interleaved round by round (each round times CoSIL's step
+and its two baselines, then Co-Adaptation's), so the machine's drift (this machine's matmul
+peak moves 40-140 GFLOP/s from run to run, and within minutes) cancels in each round's ratios,
+the cost ratio between the methods included. HalfCheetah paper sizes: 23 obs, 6 actions, 8
+marker features, C holding 20 episodes of 1000 steps, P 200k rows, D 10 episodes. Prints one
+JSON line last: ``{"cosil": {"ratio": ..., "ratio_single": ..., "step_ms": ..., "update_ms":
+..., "single_update_ms": ...}, "coadapt": {...}, ...}`` with ``cost_ratio`` (CoSIL's step /
+Co-Adaptation's, per round) beside ``update_cost_ratio`` (the same for the updates alone) and
+``flop_ratio`` (XLA's FLOPs of the two updates). ``--cpu-time`` with XLA single-threaded
 (``XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"``) reads
 process CPU time instead of wall time: steadier on a loaded machine.
 """
@@ -134,27 +135,43 @@ def update_flops(case: Case) -> float:
     return float((cost[0] if isinstance(cost, list | tuple) else cost)["flops"])
 
 
-def measure(case: Case, rounds: int, n: int) -> dict:
-    """``ratio``: step / update with dispatch amortised (k a call); ``ratio_single``: step /
-    the update alone called once a step, as the step calls it (what the step adds to it)."""
-    case.steps(3)
-    case.updates()
-    case.single(3)  # compile all three
-    steps, updates, singles = [], [], []
+def measure(cases: dict[str, Case], rounds: int, n: int) -> dict:
+    """Each round times every case in turn (step, amortised update, single update), so both
+    baselines and both methods share the round's machine state: ``ratio`` is step / update
+    with dispatch amortised (k a call), ``ratio_single`` step / the update alone called once a
+    step, as the step calls it (what the step adds to it), and ``cost_ratio`` CoSIL's step /
+    Co-Adaptation's in the same round; each the median over rounds."""
+    for case in cases.values():
+        case.steps(3)
+        case.updates()
+        case.single(3)  # compile all three
+    times = {name: {"step": [], "update": [], "single": []} for name in cases}
     for _ in range(rounds):
-        steps.append(case.steps(n))
-        updates.append(case.updates())
-        singles.append(case.single(n))
-    ratios = [s / u for s, u in zip(steps, updates, strict=True)]
-    ratios_single = [s / u for s, u in zip(steps, singles, strict=True)]
+        for name, case in cases.items():
+            times[name]["step"].append(case.steps(n))
+            times[name]["update"].append(case.updates())
+            times[name]["single"].append(case.single(n))
+    out = {name: _summary(t) for name, t in times.items()}
+    cosil, coadapt = times["cosil"], times["coadapt"]
+    costs = [a / b for a, b in zip(cosil["step"], coadapt["step"], strict=True)]
+    updates = [a / b for a, b in zip(cosil["update"], coadapt["update"], strict=True)]
+    out["cost_ratio"] = _median(costs)
+    out["cost_ratio_range"] = [round(min(costs), 3), round(max(costs), 3)]
+    out["update_cost_ratio"] = _median(updates)
+    return out
+
+
+def _summary(t: dict[str, list[float]]) -> dict:
+    ratios = [s / u for s, u in zip(t["step"], t["update"], strict=True)]
+    ratios_single = [s / u for s, u in zip(t["step"], t["single"], strict=True)]
     return {
         "ratio": _median(ratios),
         "ratio_range": [round(min(ratios), 3), round(max(ratios), 3)],
         "ratio_single": _median(ratios_single),
         "ratio_single_range": [round(min(ratios_single), 3), round(max(ratios_single), 3)],
-        "step_ms": _median(steps, 1e3),
-        "update_ms": _median(updates, 1e3),
-        "single_update_ms": _median(singles, 1e3),
+        "step_ms": _median(t["step"], 1e3),
+        "update_ms": _median(t["update"], 1e3),
+        "single_update_ms": _median(t["single"], 1e3),
     }
 
 
@@ -164,22 +181,17 @@ def _median(xs: list[float], scale: float = 1.0) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rounds", type=int, default=7)
-    parser.add_argument("--steps", type=int, default=60, help="env steps per round")
+    parser.add_argument("--rounds", type=int, default=15)
+    parser.add_argument("--steps", type=int, default=120, help="env steps per round")
     parser.add_argument("--cpu-time", action="store_true", help="time by process CPU time")
     args = parser.parse_args()
     if args.cpu_time:
         global clock
         clock = time.process_time
     peak_before = matmul_peak(chain=100, repeats=3)
-    out = {}
-    flops = {}
-    for name, imitate in (("cosil", True), ("coadapt", False)):
-        case = Case(imitate, args.steps)
-        out[name] = measure(case, args.rounds, args.steps)
-        flops[name] = update_flops(case)
-    out["cost_ratio"] = round(out["cosil"]["step_ms"] / out["coadapt"]["step_ms"], 3)
-    out["update_cost_ratio"] = round(out["cosil"]["update_ms"] / out["coadapt"]["update_ms"], 3)
+    cases = {"cosil": Case(True, args.steps), "coadapt": Case(False, args.steps)}
+    out = measure(cases, args.rounds, args.steps)
+    flops = {name: update_flops(case) for name, case in cases.items()}
     out["flop_ratio"] = round(flops["cosil"] / flops["coadapt"], 3)
     out["clock"] = "cpu" if args.cpu_time else "wall"
     out["peak_gflops"] = [round(peak_before, 1), round(matmul_peak(chain=100, repeats=3), 1)]

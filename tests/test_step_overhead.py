@@ -25,7 +25,13 @@ def test_step_overhead_reports_both_methods_and_the_flop_ratio():
         # one round: the medians are that round's times, and the ratios are theirs
         assert abs(m["ratio"] - m["step_ms"] / m["update_ms"]) < 0.01
         assert abs(m["ratio_single"] - m["step_ms"] / m["single_update_ms"]) < 0.01
-    assert out["cost_ratio"] == round(out["cosil"]["step_ms"] / out["coadapt"]["step_ms"], 3)
+    # the methods share each round: the cost ratio is that round's step times'
+    assert abs(out["cost_ratio"] - out["cosil"]["step_ms"] / out["coadapt"]["step_ms"]) < 0.01
+    assert out["cost_ratio_range"] == [out["cost_ratio"]] * 2
+    assert (
+        abs(out["update_cost_ratio"] - out["cosil"]["update_ms"] / out["coadapt"]["update_ms"])
+        < 0.01
+    )
     # CoSIL's fused update adds the SAIL critic and the IL critics to SAC's: more FLOPs
     assert 1.2 < out["flop_ratio"] < 4
     assert out["clock"] == "wall" and out["device"].startswith("cpu")
