@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -81,6 +82,16 @@ def test_the_same_data_gives_the_same_svg(
     for kind in ("intervals", "design-drop", "diagnostics"):
         name = f"{ROBOT}-{kind}.svg"
         assert (again.out / name).read_bytes() == (built.out / name).read_bytes(), kind
+    # one run's Q_RL moved: the diagnostics figure changes, the scores' figure does not
+    changed = tmp_path / "changed"
+    shutil.copytree(sweep, changed)
+    write_diagnostics(changed / "cosil-s1", q_rl=250.0)
+    other = report.build_report(
+        [changed], tmp_path / "other", strips=False, videos=False, bootstrap_reps=REPS
+    )
+    svg = lambda rep, kind: (rep.out / f"{ROBOT}-{kind}.svg").read_bytes()  # noqa: E731
+    assert svg(other, "diagnostics") != svg(built, "diagnostics")
+    assert svg(other, "intervals") == svg(built, "intervals")
 
 
 def test_report_json_holds_intervals_drop_and_exploration(built: report.Report) -> None:
@@ -94,7 +105,10 @@ def test_report_json_holds_intervals_drop_and_exploration(built: report.Report) 
         best = sorted(entry["best_per_run"])
         assert entry["best_iqm"]["value"] == pytest.approx(np.mean(best))  # n=3: trims 0
         assert entry["best_iqm"]["low"] <= entry["best_iqm"]["value"] <= entry["best_iqm"]["high"]
-    assert 0 <= iv["improvement"]["cosil"]["best"]["value"] <= 1
+    # P(X > Y) over every (CoSIL run, Co-Adaptation run) pair, ties half (Mann-Whitney)
+    x, y = (iv["methods"][m]["best_per_run"] for m in ("cosil", "coadapt"))
+    wins = [float(a > b) + 0.5 * float(a == b) for a in x for b in y]
+    assert iv["improvement"]["cosil"]["best"]["value"] == pytest.approx(np.mean(wins))
     drop = task["design_drop"]["methods"]["cosil"]
     assert task["design_drop"]["k"] == 5
     assert all(p["k"] == EPISODES_PER_DESIGN for p in drop["per_run"])

@@ -96,7 +96,11 @@ def test_render_accepts_a_design_and_names_it_in_help(tmp_path, capsys) -> None:
     out = Path(tmp_path) / "w.png"
     argv = ["render", "walker", "--design", "0.5", "0.5", "0.5", "0.2"]
     assert cli_main([*argv, "--width", "32", "--height", "32", "--out", str(out)]) == 0
-    assert out.stat().st_size > 0
+    from cosil.envs.render import png_bytes, render_design
+
+    design = [0.5, 0.5, 0.5, 0.2]  # the picture is that design's, not the stock one
+    assert out.read_bytes() == png_bytes(render_design("walker", design, width=32, height=32))
+    assert out.read_bytes() != png_bytes(render_design("walker", None, width=32, height=32))
 
 
 @pytest.mark.parametrize(

@@ -207,18 +207,17 @@ def test_alternating_random_designs(cache):
 
 @pytest.mark.parametrize(
     "field, value, message",
-    [
-        ("omega", 1.5, "omega = 1.5"),
-        ("episodes_per_design", 0, "episodes_per_design = 0"),
-        ("designs", -1, "designs = -1"),
-        ("optimiser", "bayes", "optimiser = 'bayes'"),
-        ("markers", ("hand",), "markers"),
-        ("reward_norm_scale", 0.0, "reward_norm_scale = 0.0"),
-        ("reward_norm_shift", float("nan"), "reward_norm_shift = nan"),
+    [  # numeric fields: every declared range is checked in test_config_ranges.py
+        ("optimiser", "bayes", "optimiser = 'bayes' is not allowed; choose one of "
+         "['pso', 'random', 'cmaes']"),
+        ("markers", ("hand",), "markers = ('hand',) is not allowed; choose a non-empty subset "
+         "of ('foot', 'knee') for walker"),
+        ("reward_norm_shift", float("nan"), "reward_norm_shift = nan is not allowed; it must be "
+         "a finite number"),
     ],
-)
+)  # fmt: skip
 def test_bad_config_values_name_field_value_and_allowed(field, value, message):
-    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
         make_config("walker", "cosil", "smoke", **{field: value})
 
 

@@ -123,3 +123,27 @@ def test_nan_values_are_never_selected_and_zero_iterations_is_initial_swarm():
         neg_sphere, -np.ones(3), np.ones(3), jax.random.key(3)
     )
     assert res0.evaluations == 30 and res0.history.shape == (1,)
+
+
+@pytest.mark.parametrize(
+    ("start", "low", "high"), [("box", -20.0, 20.0), ("pyswarms", 0.0, 1.0)]
+)  # box: U(-0.1, 0.1) x the width 200; pyswarms (the authors'): U[0, 1) in design units
+def test_initial_velocities_follow_velocity_start(start, low, high):
+    config = PSOConfig(n_particles=400, iterations=1, w=1.0, c1=0.0, c2=0.0, boundary="clip",
+                       velocity_start=start, record_positions=True)  # fmt: skip
+    lower, upper = -100.0 * np.ones(2), 100.0 * np.ones(2)
+    res = PSO(config).optimise(neg_sphere_2d, lower, upper, jax.random.key(0))
+    v = np.asarray(res.positions[1] - res.positions[0])  # one move, no pulls: x1 = x0 + v0
+    inside = np.all(np.abs(np.asarray(res.positions[0])) < 79.0, axis=1)  # no bound reached
+    v = v[inside]
+    assert len(v) > 200 and v.min() >= low - 1e-4 and v.max() <= high + 1e-4
+    assert v.min() < low + 0.1 * (high - low) and v.max() > high - 0.1 * (high - low)
+
+
+def test_an_unknown_velocity_start_is_refused():
+    with pytest.raises(ValueError, match="velocity_start must be one of"):
+        PSOConfig(velocity_start="zero")
+
+
+def neg_sphere_2d(x: jax.Array) -> jax.Array:
+    return -jnp.sum(x**2, axis=1)

@@ -19,7 +19,6 @@ Flipping the sign of the imitation reward (the negative control below) fails bot
 
 from __future__ import annotations
 
-import os
 import sys
 from dataclasses import dataclass
 
@@ -167,11 +166,7 @@ def test_coil_gets_more_expert_like_and_q_il_ranks_expert_transitions_first():
     assert check.auc > MIN_AUC, check
 
 
-@pytest.mark.slow
-@pytest.mark.skipif(
-    not os.environ.get("COSIL_NEGATIVE_CONTROLS"),
-    reason="recompiles every step (about a minute); set COSIL_NEGATIVE_CONTROLS=1 to run",
-)
+@pytest.mark.slow  # recompiles every step (about 30 s): kept, the check's only negative control
 def test_the_check_fails_when_the_imitation_reward_is_negated(flipped_il_reward):
     check = imitation_check(seed=0)
     assert check.rise < MIN_RISE and check.auc < MIN_AUC, check

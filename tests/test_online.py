@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import jax
 import numpy as np
+import pytest
 
 from cosil.coadapt.learner import learner_for, make_env
 from cosil.coadapt.online import OnlineAgent, train_episode, transition_buffer
@@ -102,10 +103,14 @@ def test_each_env_step_is_one_compiled_call(monkeypatch) -> None:
     assert agent.updates > 0 and len(C) == 2 * ep.length
 
 
-def test_individual_batches_can_mix_in_P() -> None:
-    """``individual_p_fraction`` > 0 (the Co-Adaptation code's 90/10): C and P both sampled."""
+@pytest.mark.parametrize("fraction", [0.5, 0.0])
+def test_individual_batches_mix_in_P_only_when_asked(monkeypatch, fraction) -> None:
+    """``individual_p_fraction`` > 0 (the Co-Adaptation code's 90/10): every update step
+    samples P beside C, split as asked; 0: P is never handed to the step."""
+    import cosil.coadapt.online as online_module
+
     config = make_config("halfcheetah", "coadapt", "smoke", random_steps=0,
-                         individual_p_fraction=0.5)  # fmt: skip
+                         individual_p_fraction=fraction)  # fmt: skip
     env, learner = make_env(config), learner_for(config)
     env.reset(seed=0, options={"design": env.default_design})
     agent = OnlineAgent(learner.init_agent(jax.random.PRNGKey(0)), None)
@@ -114,9 +119,19 @@ def test_individual_batches_can_mix_in_P() -> None:
     P = transition_buffer(1000, *dims)
     rng = np.random.default_rng(0)
     P.add_rows({k: rng.normal(size=(100, *a.shape[1:])) for k, a in P.arrays.items()}, 100)
-    before = jax.tree_util.tree_map(np.asarray, agent.agent.critic)
+    seen, real_step = [], online_module.individual_step
+
+    def spy(agent_, sail, C_, stage, P_, *rest):
+        seen.append((rest[-2], P_))  # (update, the P it was given)
+        return real_step(agent_, sail, C_, stage, P_, *rest)
+
+    monkeypatch.setattr(online_module, "individual_step", spy)
     train_episode(env, learner, agent, C, P, None, rng, jax.random.PRNGKey(1), imitate=False)
-    assert learner.step_settings.counts == (8, 8) and agent.updates > 0
-    after = jax.tree_util.tree_map(np.asarray, agent.agent.critic)
-    pairs = zip(jax.tree_util.tree_leaves(before), jax.tree_util.tree_leaves(after), strict=True)
-    assert not all(np.array_equal(a, b) for a, b in pairs)
+    given = [p for update, p in seen if update]
+    assert agent.updates > 0 and len(given) == agent.updates
+    if fraction:
+        assert learner.step_settings.counts == (8, 8)  # half of the smoke batch of 16 from P
+        assert all(p is P.buf for p in given)
+    else:
+        assert learner.step_settings.counts == (16,)
+        assert all(p is None for _, p in seen)

@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 from test_probe_readers import error_of, report
 
+from cosil.runs.checkpoint import CheckpointError
+
 
 @pytest.mark.parametrize(
     ("field", "value", "expected"),
@@ -84,10 +86,14 @@ def test_a_policy_of_the_wrong_shape_or_dtype_is_refused(tmp_path, hostile_write
     write_policy(tmp_path, bad)
     with pytest.raises(ValueError, match="not those of a policy network"):
         load_policy(tmp_path, 0)
-    bad = good_params(5)
-    bad["params"]["MLP_0"]["Dense_0"]["kernel"] = np.zeros((5, 8), "<U2")
+    bad = good_params(5)  # a numeric dtype the decoder allows, but not the network's float32
+    bad["params"]["MLP_0"]["Dense_0"]["kernel"] = np.zeros((5, 8), "f8")
     write_policy(tmp_path, bad)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="not those of a policy network"):
+        load_policy(tmp_path, 0)
+    bad["params"]["MLP_0"]["Dense_0"]["kernel"] = np.zeros((5, 8), "<U2")  # not even numeric
+    write_policy(tmp_path, bad)
+    with pytest.raises(CheckpointError, match=r"design-0000\.cosil"):
         load_policy(tmp_path, 0)
     write_policy(tmp_path, good_params(5), hidden=(10**9,))
     with pytest.raises(ValueError, match="hidden = "):

@@ -5,8 +5,11 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import re
 import shutil
+import subprocess
+import sys
 import time
 from collections import defaultdict
 from datetime import UTC, datetime
@@ -274,9 +277,24 @@ def test_colours_are_fixed_per_method_in_every_figure(drawn: tuple[report.Report
     page = (built.out / "index.html").read_text()
     for colour in EXPECTED_COLOURS.values():
         assert f"background:{colour}" in page
-    # Another method's colour comes from a CRC of its name: the same in every process.
-    assert style.method_color("my-method") == "#e377c2"
-    assert style.method_color("my-method") not in style.PALETTE.values()
+    # Another method's colour comes from its name alone: the same in every process (Python's
+    # str hash, which differs per process, must not pick it) and none of the paper's four.
+    names = ["my-method", "sac-ablation", "cosil-v2"]
+    code = (
+        f"from cosil.analysis.style import method_color; print([method_color(m) for m in {names}])"
+    )
+    seen = {
+        subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            check=True,
+            env={**os.environ, "PYTHONHASHSEED": seed},
+        ).stdout  # fmt: skip
+        for seed in ("1", "2")
+    }
+    assert seen == {f"{[style.method_color(m) for m in names]}\n"}
+    assert not {style.method_color(m) for m in names} & set(style.PALETTE.values())
 
 
 def test_table_lists_the_best_design_per_method(built: report.Report, sweep: Path) -> None:
@@ -311,7 +329,10 @@ def test_html_escapes_hostile_run_names_and_config_values(tmp_path: Path) -> Non
 def test_strip_shows_designs_in_evolved_order(built: report.Report) -> None:
     strip = built.data["tasks"][ROBOT]["figures"]["cosil-strip"]
     assert strip["design_ids"] == sorted(strip["design_ids"]) and len(strip["design_ids"]) == 3
-    assert strip["design_ids"][0] == 0  # first and last designs are always shown
+    lines = (Path(strip["run"]) / "designs.jsonl").read_text().splitlines()
+    designs = [json.loads(line)["design_id"] for line in lines]
+    assert len(designs) > 3  # more designs than the strip holds: it had to choose
+    assert strip["design_ids"][0] == designs[0] and strip["design_ids"][-1] == designs[-1]
     assert stats.strip_indices(20, 10)[-1] == 19 and len(stats.strip_indices(20, 10)) == 10
 
 
@@ -490,10 +511,8 @@ def test_cli_video_records_the_best_design_with_the_loader(
 def test_cli_video_uses_cosil_coadapt_policy_io(
     sweep: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    policy_io = pytest.importorskip(
-        "cosil.runs.policy_io",
-        reason="cosil.runs.policy_io (the policy loader) not written yet",
-    )
+    import cosil.runs.policy_io as policy_io
+
     calls = []
 
     def load_policy(run_dir: Path, design_id: int) -> SinePolicy:

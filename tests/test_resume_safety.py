@@ -7,7 +7,9 @@ buffer chunk, an edited config.json, a poisoned cache entry.
 
 from __future__ import annotations
 
+import csv
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -18,6 +20,7 @@ import pytest
 
 from cosil.cli import main as cli_main
 from cosil.coadapt.presets import make_config
+from cosil.runs.atomic import RunDirError
 from cosil.runs.cache import bootstrap_dir, expert_cache_path
 from cosil.runs.checkpoint import read_meta
 from cosil.runs.lifecycle import prepare_bootstrap, prepare_shared, resume, train
@@ -191,12 +194,23 @@ def test_a_truncated_expert_is_reported_set_aside_and_rebuilt(tmp_path) -> None:
 
 
 def test_a_bootstrap_larger_than_the_buffer_is_adopted(tmp_path) -> None:
-    """The bootstrap wrote more rows than P holds: the run takes over its chunk files."""
+    """The bootstrap wrote more rows than P holds: the run takes over its chunk files (byte
+    for byte) and its P store goes on from all of the bootstrap's rows."""
     config = smoke(tmp_path / "c", bootstrap_designs=3, episodes_per_design=1, buffer_capacity=50)
     train(config, tmp_path / "run", interactive=False)
     assert RunDir(tmp_path / "run").status == "completed"
     rows = (tmp_path / "run" / "metrics.csv").read_text().splitlines()
     assert len(rows) == 1 + 3 + config.schedule.designs
+    shared, checkpoint = prepare_bootstrap(config)  # the cached one, not trained again
+    theirs = checkpoint.meta["p_manifest"]
+    assert theirs["n_rows"] > 50  # more than P holds: the case under test
+    for chunk in theirs["chunks"]:
+        copied = tmp_path / "run" / "buffers" / "P" / chunk["file"]
+        assert copied.read_bytes() == (shared / "buffers" / "P" / chunk["file"]).read_bytes()
+    ours = read_meta(checkpoints(tmp_path / "run")[-1])["p_manifest"]
+    assert ours["chunks"][: len(theirs["chunks"])] == theirs["chunks"]
+    lengths = [int(r["episode_length"]) for r in csv.DictReader(rows)][3:]  # this run's own
+    assert ours["n_rows"] == theirs["n_rows"] + sum(lengths)
 
 
 def test_restart_with_designs_records_the_extension(finished, tmp_path) -> None:
@@ -217,7 +231,7 @@ def test_a_link_planted_in_a_shared_bootstrap_is_not_copied(tmp_path) -> None:
     policy = sorted((path / "policies").glob("design-*.cosil"))[0]
     policy.unlink()
     policy.symlink_to(secret)
-    with pytest.raises(Exception, match="not a plain file"):
+    with pytest.raises(RunDirError, match=f"{re.escape(str(policy))}.*not a plain file"):
         train(config, tmp_path / "run", interactive=False)
     copied = tmp_path / "run" / "policies" / policy.name
     assert not copied.exists() and RunDir(tmp_path / "run").status == "failed"

@@ -322,7 +322,8 @@ def test_manager_validates_arguments(tmp_path: Path) -> None:
 
 
 def test_optax_state_round_trip_continues_training(tmp_path: Path) -> None:
-    optax = pytest.importorskip("optax")
+    import optax
+
     params = {"w": jnp.ones((3, 2)), "b": jnp.zeros(2)}
     opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(1e-2))
     state = opt.init(params)

@@ -9,6 +9,7 @@ import json
 import logging
 import os
 import re
+import struct
 from pathlib import Path
 
 import pytest
@@ -198,11 +199,26 @@ def test_design_log_round_trip_and_truncate(tmp_path: Path) -> None:
         DesignLog(path).append(9, [1.0], float("nan"), 1)
 
 
+def tb_scalars(path: Path) -> list[tuple[str, int, float]]:
+    """(tag, step, value) of every scalar in a TensorBoard event file (TFRecord framing: a
+    length, its CRC, the record, its CRC)."""
+    from tensorboardX.proto.event_pb2 import Event
+
+    data, out, at = path.read_bytes(), [], 0
+    while at < len(data):
+        (n,) = struct.unpack_from("<Q", data, at)
+        event = Event.FromString(data[at + 12 : at + 12 + n])
+        at += 12 + n + 4
+        out += [(v.tag, event.step, v.simple_value) for v in event.summary.value]
+    return out
+
+
 def test_tb_writer_writes_events_and_survives_failure(tmp_path: Path, monkeypatch) -> None:
     with TBWriter(tmp_path / "tb") as tb:
         assert tb.enabled
         tb.scalars({"return/env": 1.5, "return/il": None}, step=1)
-    assert list((tmp_path / "tb").glob("events.out.tfevents.*"))
+    (events,) = (tmp_path / "tb").glob("events.out.tfevents.*")
+    assert tb_scalars(events) == [("return/env", 1, 1.5)]  # a None is not logged
 
     tb = TBWriter(tmp_path / "tb2")
 

@@ -170,16 +170,20 @@ def test_train_refuses_an_existing_run_and_resume_of_a_completed_run_says_so(ref
 
 
 def test_unwritable_output_fails_before_any_work(tmp_path):
+    """The installed command (not only the in-process CLI): exit 2, one message, nothing made
+    (not even the --cache-dir it was given)."""
     target = tmp_path / "file"
     target.write_text("not a directory")
     result = subprocess.run(
-        cli_train(target / "run", tmp_path),
+        cli_train(target / "run", tmp_path / "cache"),
         capture_output=True,
         text=True,
         env={**os.environ, "CI": "true"},
     )
-    assert result.returncode != 0
-    assert str(target) in result.stderr and "Traceback" not in result.stderr
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr.startswith(f"cosil: error: --out {target / 'run'}")
+    assert "Traceback" not in result.stderr and "episode" not in result.stderr
+    assert [p.name for p in tmp_path.iterdir()] == ["file"]
 
 
 # ------------------------------------------------------------- kills that are made to fire

@@ -84,7 +84,9 @@ def assert_all_completed(out: Path, names: list[str] = NAMES) -> list[dict[str, 
         rows = list(csv.DictReader(f))
     assert [r["run"] for r in rows] == names
     assert all(r["state"] == "completed" for r in rows)
-    assert all(float(r["best_score"]) == float(r["best_score"]) for r in rows)  # a number
+    for r in rows:  # the run's best design score, as its designs.jsonl holds them
+        scores = [json.loads(line)["score"] for line in (out / r["run"] / "designs.jsonl").open()]
+        assert float(r["best_score"]) == pytest.approx(max(scores), rel=1e-6)
     assert all(r["designs_done"] == r["designs_total"] == "2" for r in rows)
     assert all(float(r["wall_time_s"]) > 0 for r in rows)
     return rows

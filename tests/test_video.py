@@ -99,11 +99,13 @@ def test_render_of_two_designs_differs_where_the_legs_are() -> None:
 
 
 # ----------------------------------------------------------------------------- video
-@pytest.mark.parametrize("robot", ROBOTS)
-def test_frame_stride_films_about_30_frames_a_second_in_real_time(robot: str) -> None:
+@pytest.mark.parametrize(
+    ("robot", "expected"), [("halfcheetah", 1), ("walker", 4), ("humanoid", 2), ("go1", 3)]
+)  # control steps of 50, 8, 15 and 10 ms
+def test_frame_stride_films_about_30_frames_a_second_in_real_time(robot, expected) -> None:
     dt = cosil.envs.make(robot).unwrapped.dt
     stride = video.frame_stride(dt)
-    assert stride == max(1, round(1 / (30 * dt)))
+    assert stride == expected
     fps = 1 / (stride * dt)
     # 30 fps within rounding, or every step when the env is slower than 30 Hz (HalfCheetah).
     assert abs(fps - 30) < 4 or (stride == 1 and fps < 30)

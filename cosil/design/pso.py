@@ -17,9 +17,10 @@ Differences from pyswarms, each a config field:
   ``docs/results/``), where the paper's designs keep changing. Velocities are left unmodified
   at a bound, as pyswarms does.
 * Initial velocities are ``U(-s, s) * (upper - lower)`` with ``s = velocity_init`` (default 0.1)
-  instead of pyswarms' ``U[0, 1)`` in absolute units: the latter depends on the units of the
-  design (a HalfCheetah box is ~0.2 wide, so it moves every particle several box widths in one
-  direction on the first step); scaling by the box width and centring on zero removes the bias.
+  instead of pyswarms' ``U[0, 1)`` in absolute units (``velocity_start="pyswarms"``, the
+  authors'): the latter depends on the units of the design (a HalfCheetah box is ~0.2 wide, so
+  it moves every particle several box widths in one direction on the first step); scaling by
+  the box width and centring on zero removes the bias.
 * The swarm is evaluated at its initial positions and after each of the ``iterations`` moves,
   i.e. ``n_particles * (iterations + 1)`` evaluations; pyswarms' last move is never evaluated.
 * Random numbers come from a Philox generator seeded by the JAX key (``cosil.design.rng``),
@@ -49,6 +50,7 @@ from cosil.design.base import (
 from cosil.ranges import AT_LEAST_0, AT_LEAST_1, check_fields
 
 BOUNDARY_MODES = ("clip", "periodic")
+VELOCITY_STARTS = ("box", "pyswarms")
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,13 @@ class PSOConfig:
             "range": AT_LEAST_0,
         },
     )
+    velocity_start: Literal["box", "pyswarms"] = field(
+        default="box",
+        metadata={
+            "help": "PSO initial velocities: box (U(-s, s) times the box width, s = "
+            "velocity_init) or pyswarms (U[0, 1) in design units, the authors')"
+        },
+    )
     boundary: Literal["clip", "periodic"] = field(
         default="periodic",
         metadata={"help": "PSO bounds: periodic (pyswarms, the authors') or clip to the bound"},
@@ -104,6 +113,10 @@ class PSOConfig:
         check_fields(self)
         if self.boundary not in BOUNDARY_MODES:
             raise ValueError(f"boundary must be one of {BOUNDARY_MODES}, got {self.boundary!r}")
+        if self.velocity_start not in VELOCITY_STARTS:
+            raise ValueError(
+                f"velocity_start must be one of {VELOCITY_STARTS}, got {self.velocity_start!r}"
+            )
         if not isinstance(self.record_positions, bool):
             raise ValueError(f"record_positions must be a bool, got {self.record_positions!r}")
 
@@ -125,7 +138,10 @@ def _pso_run(
     span = upper - lower
     state, u = rng.uniform(rng.philox_state(key), (2, n, d))
     x = jnp.clip(lower + u[0] * span, lower, upper)
-    v = (2.0 * u[1] - 1.0) * config.velocity_init * span
+    if config.velocity_start == "pyswarms":  # its default velocity clamp (0, 1), absolute
+        v = u[1]
+    else:
+        v = (2.0 * u[1] - 1.0) * config.velocity_init * span
     f = evaluate(objective, x)
     g_idx = jnp.argmax(f)
 
