@@ -221,19 +221,7 @@ def sac_step(state: SACState, batch: Batch, config: SACConfig) -> tuple[SACState
     q_next = ensemble_apply([state.target[s] for s in streams], batch["next_obs"], next_a)
     target = soft_td_target(reward, done, _stream_min(q_next, n_s), next_logp, config.gamma, alpha)
 
-    def critic_loss_fn(critic: dict[str, Params]) -> tuple[jax.Array, jax.Array]:
-        q = ensemble_apply([critic[s] for s in streams], batch["obs"], batch["action"])
-        q = q.reshape(n_s, 2, -1)
-        losses = jax.vmap(critic_td_loss)(q, target)  # (S,)
-        return jnp.sum(losses), (losses, jnp.mean(q, axis=(1, 2)))
-
-    active = {s: state.critic[s] for s in streams}
-    (_, (c_losses, q_means)), c_grads = jax.value_and_grad(critic_loss_fn, has_aux=True)(active)
-    tx = _critic_tx(config)
-    critic, critic_opt = dict(state.critic), dict(state.critic_opt)
-    for s in streams:
-        upd, critic_opt[s] = tx.update(c_grads[s], state.critic_opt[s], state.critic[s])
-        critic[s] = optax.apply_updates(state.critic[s], upd)
+    critic, critic_opt, c_losses, q_means = _critic_update(state, batch, target, streams, config)
 
     # Eq. (13) with the freshly updated critics.
     def actor_loss_fn(policy: Params) -> tuple[jax.Array, jax.Array]:
@@ -251,13 +239,7 @@ def sac_step(state: SACState, batch: Batch, config: SACConfig) -> tuple[SACState
     upd, policy_opt = _policy_tx(config).update(p_grads, state.policy_opt, state.policy)
     policy = optax.apply_updates(state.policy, upd)
 
-    log_alpha, alpha_opt = state.log_alpha, state.alpha_opt
-    if config.auto_entropy:
-        h_target = -float(act_dim) if config.target_entropy is None else config.target_entropy
-        a_grad = jax.grad(alpha_loss)(state.log_alpha, logp, h_target)
-        upd, alpha_opt = _alpha_tx(config).update(a_grad, state.alpha_opt, state.log_alpha)
-        log_alpha = optax.apply_updates(state.log_alpha, upd)
-
+    log_alpha, alpha_opt = _alpha_update(state, logp, config)
     tgt = dict(state.target)
     for s in streams:
         tgt[s] = polyak(state.target[s], critic[s], config.tau)
@@ -282,6 +264,39 @@ def sac_step(state: SACState, batch: Batch, config: SACConfig) -> tuple[SACState
         metrics[f"reward_{s}"], metrics[f"reward_{s}_std"] = _mean_std(rewards[s])
         metrics[f"raw_reward_{s}"], metrics[f"raw_reward_{s}_std"] = _mean_std(raw[s])
     return new_state, metrics
+
+
+def _critic_update(
+    state: SACState, batch: Batch, target: jax.Array, streams: tuple[str, ...], config: SACConfig
+) -> tuple[dict, dict, jax.Array, jax.Array]:
+    """One step of every active stream's twin critics on its Eq. (12) ``target`` (S, B), in one
+    ensemble call; returns the critics, their optimiser states, per-stream losses and mean Q."""
+    n_s = len(streams)
+
+    def critic_loss_fn(critic: dict[str, Params]) -> tuple[jax.Array, jax.Array]:
+        q = ensemble_apply([critic[s] for s in streams], batch["obs"], batch["action"])
+        q = q.reshape(n_s, 2, -1)
+        losses = jax.vmap(critic_td_loss)(q, target)  # (S,)
+        return jnp.sum(losses), (losses, jnp.mean(q, axis=(1, 2)))
+
+    active = {s: state.critic[s] for s in streams}
+    (_, (c_losses, q_means)), c_grads = jax.value_and_grad(critic_loss_fn, has_aux=True)(active)
+    tx = _critic_tx(config)
+    critic, critic_opt = dict(state.critic), dict(state.critic_opt)
+    for s in streams:
+        upd, critic_opt[s] = tx.update(c_grads[s], state.critic_opt[s], state.critic[s])
+        critic[s] = optax.apply_updates(state.critic[s], upd)
+    return critic, critic_opt, c_losses, q_means
+
+
+def _alpha_update(state: SACState, logp: jax.Array, config: SACConfig) -> tuple[jax.Array, Any]:
+    """The entropy temperature's step (``auto_entropy``; else it stays fixed, Table 2)."""
+    if not config.auto_entropy:
+        return state.log_alpha, state.alpha_opt
+    h_target = -float(state.act_dim) if config.target_entropy is None else config.target_entropy
+    a_grad = jax.grad(alpha_loss)(state.log_alpha, logp, h_target)
+    upd, alpha_opt = _alpha_tx(config).update(a_grad, state.alpha_opt, state.log_alpha)
+    return optax.apply_updates(state.log_alpha, upd), alpha_opt
 
 
 def _mean_std(x: jax.Array) -> tuple[jax.Array, jax.Array]:
