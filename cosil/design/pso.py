@@ -56,7 +56,7 @@ VELOCITY_STARTS = ("box", "pyswarms")
 @dataclass(frozen=True)
 class PSOConfig:
     """Global-best PSO settings; defaults are the authors' pyswarms options
-    (``docs/authors-code.md``).
+    (``docs/authors-code.md``) but for the initial velocities (the module docstring says why).
     Each field's meaning is its ``help`` metadata; ``name`` is its short command-line name."""
 
     n_particles: int = field(
