@@ -49,7 +49,7 @@ COMMON = {
     "updates_per_step", "hidden_sizes", "lr", "gamma", "tau", "alpha", "auto_entropy",
     "target_entropy", "q_weight_decay", "grad_clip_norm", "batch_size", "rl_reward_scale",
     "log_std_min", "log_std_max", "reward_norm_mode", "reward_norm_scale", "reward_norm_shift",
-    "reward_norm_eps",
+    "reward_norm_eps", "design_bounds",
 }  # fmt: skip
 EXPERT = COMMON | {"expert_episodes", "demos"}
 BOOTSTRAP = COMMON | {
@@ -64,6 +64,7 @@ OTHER = {
     "preset": {"preset": "quick"},
     "markers": {"markers": ("foot", "knee")},
     "sail_betas": {"sail_betas": (0.6, 0.9)},
+    "design_bounds": {"design_bounds": (0.5, 2.0)},
     "design_sequence": {"design_sequence": ((0.4, 0.45, 0.5, 0.2),) * 2},
 }
 

@@ -343,7 +343,7 @@ def test_parser_builds_the_grid_and_config_overrides(tmp_path):
 
 @pytest.mark.parametrize(
     ("flag", "value", "allowed"),
-    [("--robots", "hopper", "halfcheetah"), ("--methods", "sac", "coadapt")],
+    [("--robots", "dog", "halfcheetah"), ("--methods", "sac", "coadapt")],
 )
 def test_unknown_names_fail_at_once(tmp_path, capsys, flag, value, allowed):
     args = ["--robots", "walker", "--methods", "cosil", "--out", str(tmp_path / "s")]

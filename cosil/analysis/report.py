@@ -63,6 +63,7 @@ from cosil.analysis.results import (
     RunData,
     Task,
     default_policy_loader,
+    design_bounds,
     group_runs,
     robot_space,
 )
@@ -228,7 +229,7 @@ def _check_counts(**counts: int) -> None:
 
 def _task_section(task: Task, out: Path, opts: _Options, media: _Media) -> _Section:
     """One task's figures, strips, videos and tables (``report.json``'s ``tasks[label]``)."""
-    names, bounds, default, space_note = robot_space(task.robot)
+    names, bounds, default, space_note = robot_space(task.robot, design_bounds(task))
     tdata: dict[str, Any] = {"robot": task.robot, "figures": {}, "notes": [], "items": []}
     section = _Section(out, task.slug, tdata)
     notes = [space_note, unfinished_note(task)]

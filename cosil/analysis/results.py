@@ -46,6 +46,7 @@ __all__ = [
     "group_runs",
     "load_run",
     "resolve_design",
+    "design_bounds",
     "robot_space",
 ]
 
@@ -315,25 +316,42 @@ class Task:
 
 
 def group_runs(runs: Sequence[RunData]) -> list[Task]:
-    """Group by robot and, where runs of a robot differ, episodes per design and steps."""
+    """Group by robot and, where runs of a robot differ, episodes per design, steps and the
+    design box (scores of different boxes are different tasks)."""
     by_robot: dict[str, list[RunData]] = {}
     for r in runs:
         by_robot.setdefault(r.robot, []).append(r)
     tasks = []
     for robot in sorted(by_robot):
-
-        def schedule(r: RunData) -> tuple[Any, Any]:
-            return r.config.get("episodes_per_design"), r.config.get("max_episode_steps")
-
-        schedules = sorted({schedule(r) for r in by_robot[robot]}, key=str)
+        schedules = sorted({_schedule(r) for r in by_robot[robot]}, key=str)
         for sched in schedules:
             label = robot if len(schedules) == 1 else f"{robot}-E{sched[0]}-T{sched[1]}"
-            members = [r for r in by_robot[robot] if schedule(r) == sched]
+            if len(schedules) > 1 and sched[2] != str(DEFAULT_BOUNDS):
+                label += "-box" + re.sub(r"[^0-9.]+", "-", sched[2]).strip("-")
+            members = [r for r in by_robot[robot] if _schedule(r) == sched]
             by_method: dict[str, list[RunData]] = {}
             for r in sorted(members, key=lambda r: (str(r.seed), str(r.path))):
                 by_method.setdefault(r.method, []).append(r)
             tasks.append(Task(label, robot, by_method))
     return tasks
+
+
+DEFAULT_BOUNDS = [0.2, 2.0]  #: the design box of runs whose config.json predates the field
+
+
+def _schedule(r: RunData) -> tuple[Any, Any, str]:
+    box = r.config.get("design_bounds", DEFAULT_BOUNDS)
+    return r.config.get("episodes_per_design"), r.config.get("max_episode_steps"), str(box)
+
+
+def design_bounds(task: Task) -> tuple[float, float] | None:
+    """The design box (multiples of the stock design) of a task's runs; None where a
+    config.json holds no valid box (the plots then show no bounds)."""
+    run = next(r for runs in task.runs_by_method.values() for r in runs)
+    box = run.config.get("design_bounds", DEFAULT_BOUNDS)
+    ok = isinstance(box, list) and len(box) == 2
+    ok = ok and all(isinstance(b, int | float) and not isinstance(b, bool) for b in box)
+    return (float(box[0]), float(box[1])) if ok else None
 
 
 def resolve_design(run: RunData, which: str | int) -> DesignRecord:
@@ -354,12 +372,18 @@ def resolve_design(run: RunData, which: str | int) -> DesignRecord:
     raise ValueError(f"design = {did}; {run.path} has designs {[d.design_id for d in run.designs]}")
 
 
-def robot_space(robot: str) -> tuple[list[str] | None, tuple | None, list[float] | None, str]:
-    """Design names, bounds and stock design of a registered robot, or a note why not."""
+def robot_space(
+    robot: str, design_bounds: tuple[float, float] | None = (0.2, 2.0)
+) -> tuple[list[str] | None, tuple | None, list[float] | None, str]:
+    """Design names, bounds (of the box ``design_bounds`` x the stock design) and stock design
+    of a registered robot, or a note why not."""
     try:
         import cosil.envs
 
-        env = cosil.envs.make(robot).unwrapped
+        if design_bounds is None:
+            raise ValueError("config.json holds no valid design_bounds")
+        options = {"design_bounds": design_bounds} if design_bounds != (0.2, 2.0) else {}
+        env = cosil.envs.make(robot, **options).unwrapped
         try:
             space = env.design_space
             return (

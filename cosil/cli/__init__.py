@@ -21,6 +21,15 @@ def build_parser() -> argparse.ArgumentParser:
     robots = sorted(cosil.envs.ROBOTS)
     parser = argparse.ArgumentParser(prog="cosil", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"cosil {cosil.__version__}")
+    parser.add_argument(
+        "--robot-module",
+        action="append",
+        default=[],
+        metavar="FILE_OR_MODULE",
+        help="import a module that registers robots of your own (cosil.envs.register_robot) "
+        "before the command: a .py file or a module name; repeatable. Also read from "
+        "$COSIL_ROBOT_MODULES (separated by ':'), and passed on to sweep jobs",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     demo.add_parser(sub, robots)
     render.add_parser(sub, robots)
@@ -32,11 +41,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _import_robot_modules(argv: list[str]) -> None:
+    """The ``--robot-module`` files or modules of ``argv`` (and ``$COSIL_ROBOT_MODULES``),
+    imported so that their robots are registered before the parser lists the robots."""
+    import cosil
+
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--robot-module", action="append", default=[])
+    known, _ = pre.parse_known_args(argv)
+    cosil.envs.import_robot_modules(known.robot_module)
+
+
 def main(argv: list[str] | None = None) -> int:
     from cosil.envs.base import RenderingUnavailable
     from cosil.runs.atomic import RunDirError
 
-    args = build_parser().parse_args(argv)
+    try:
+        _import_robot_modules(sys.argv[1:] if argv is None else argv)
+    except ValueError as err:
+        print(f"cosil: error: {err}", file=sys.stderr)
+        return 2
+    args = build_parser().parse_args(argv)  # the robots' names are choices: registered first
     try:
         return args.run(args)
     except (ValueError, RenderingUnavailable, RunDirError) as err:  # clear message, no trace

@@ -10,7 +10,8 @@ from cosil.analysis.discovery import is_run_dir
 from cosil.cli.flags import config_flags, config_overrides
 from cosil.cli.sizes import check_out_dir, signal_exit_code
 from cosil.coadapt.config import METHODS
-from cosil.coadapt.presets import ROBOT_PRESETS, SIZE_PRESETS
+from cosil.coadapt.presets import SIZE_PRESETS
+from cosil.envs import ROBOTS
 from cosil.sweep import ENGINES, SweepSpec, run_sweep
 
 
@@ -31,7 +32,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         nargs="+",
         required=True,
         metavar="ROBOT",
-        help=f"robots: {', '.join(sorted(ROBOT_PRESETS))}",
+        help=f"robots: {', '.join(sorted(ROBOTS))}",
     )
     p.add_argument(
         "--methods",

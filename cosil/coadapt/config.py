@@ -176,6 +176,19 @@ class DesignConfig:
         0.1, "omega_opt: weight of Q_IL in the design objective, Eq. 14",
         expert=False, bootstrap=False, range=UNIT,
     )  # fmt: skip
+    bounds: tuple[float, float] = field(
+        default=(0.2, 2.0),
+        metadata={
+            "name": "design_bounds",
+            "help": "the design box as multiples of the stock design, LOW HIGH with "
+            "0 < LOW < 1 <= HIGH: the paper's 0.2 2.0 (Appendix C); the authors' code 0.5 2.0",
+            "expert": True,  # the expert trains on a design drawn from the box
+            "bootstrap": True,
+            "range": Range(
+                0, low_open=True, items=True, length=2, text="it must be two numbers > 0"
+            ),
+        },
+    )
     start_states: int = _f(
         32,
         "start states s0 ~ R0 averaged in Eq. 14",
@@ -247,7 +260,7 @@ class CoDesignConfig:
     alike (Sec. 3.4)."""
 
     robot: str = _f(
-        "halfcheetah", "robot to co-design (halfcheetah, walker, humanoid, go1)",
+        "halfcheetah", "robot to co-design: halfcheetah, walker, humanoid, go1 or one registered",
         expert=True, bootstrap=True,
     )  # fmt: skip
     method: str = _f(

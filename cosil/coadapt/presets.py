@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import gymnasium as gym
+
 from cosil.coadapt.config import METHODS, CoDesignConfig
 
 #: Appendix C and F. Go1's omega and demonstration count are not given: Walker's are used.
@@ -101,6 +103,23 @@ SIZE_ROBOT_PRESETS: dict[tuple[str, str], dict[str, Any]] = {
 }
 
 
+def robot_preset(robot: str) -> dict[str, Any]:
+    """The first layer of a robot's config: its registered episode length and defaults, and
+    (the paper's four) Appendix C and F. A robot of the user's whose marker kinds leave out
+    "foot" (the default marker) marks all of its kinds."""
+    from cosil.envs import ROBOTS, unknown_robot
+
+    if robot not in ROBOTS:
+        raise ValueError(unknown_robot(robot))
+    entry = ROBOTS[robot]
+    values: dict[str, Any] = {"max_episode_steps": entry.max_episode_steps}
+    if robot not in ROBOT_PRESETS:
+        kinds = gym.envs.registration.load_env_creator(entry.entry_point).marker_kinds
+        if "foot" not in kinds:
+            values["markers"] = tuple(kinds)
+    return values | dict(entry.config) | ROBOT_PRESETS.get(robot, {})
+
+
 def make_config(
     robot: str,
     method: str = "cosil",
@@ -114,14 +133,13 @@ def make_config(
 
     ``omega_opt`` follows an overridden ``omega`` unless it is given too, so that Eq. 13 and
     Eq. 14 weigh the imitation stream alike (the paper uses one omega for both)."""
-    if robot not in ROBOT_PRESETS:
-        raise ValueError(f"robot = {robot!r} is not allowed; choose one of {sorted(ROBOT_PRESETS)}")
+    base = robot_preset(robot)
     if method not in METHODS:
         raise ValueError(f"method = {method!r} is not allowed; choose one of {list(METHODS)}")
     if preset not in SIZE_PRESETS:
         raise ValueError(f"preset = {preset!r} is not allowed; choose one of {list(SIZE_PRESETS)}")
     values: dict[str, Any] = {"robot": robot, "method": method, "preset": preset, "seed": seed}
-    values |= ROBOT_PRESETS[robot]
+    values |= base
     values |= METHOD_PRESETS[method]
     values |= SIZE_PRESETS[preset]
     values |= SIZE_ROBOT_PRESETS.get((preset, robot), {})

@@ -62,7 +62,9 @@ def _design_sequence(v: dict[str, Any], need: Any) -> None:
             f"needs {designs} (set designs to {held} or fewer)"
         )
     need(not v["alternate_random"], "alternate_random", "no random designs with a sequence")
-    space = _robot_class(v["robot"])().design_space
+    box = tuple(v["design_bounds"])
+    options = {"design_bounds": box} if box != (0.2, 2.0) else {}  # Go1's box is absolute
+    space = _robot_class(v["robot"])(**options).design_space
     for i, design in enumerate(sequence):
         ok = len(design) == space.shape[0] and all(map(math.isfinite, design))
         ok = ok and bool(space.contains(np.asarray(design, space.dtype)))
@@ -83,12 +85,15 @@ def _across(v: dict[str, Any], need: Any) -> None:
     """What spans several fields."""
     need(v["log_std_min"] < v["log_std_max"], "log_std_min", "it must be < log_std_max")
     need(v["buffer_capacity"] >= v["batch_size"], "buffer_capacity", "it must be >= batch_size")
+    low, high = v["design_bounds"]
+    need(low < 1 <= high, "design_bounds", "it must be LOW HIGH with 0 < LOW < 1 <= HIGH")
 
 
 def _method(v: dict[str, Any], need: Any) -> None:
-    from cosil.envs import ROBOTS
+    from cosil.envs import ROBOTS, unknown_robot
 
-    need(v["robot"] in ROBOTS, "robot", f"choose one of {sorted(ROBOTS)}")
+    if v["robot"] not in ROBOTS:
+        raise ValueError(unknown_robot(v["robot"]))
     need(v["method"] in METHODS, "method", f"choose one of {list(METHODS)}")
     method, omega = v["method"], v["omega"]
     if method == "coadapt":

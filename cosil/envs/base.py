@@ -85,8 +85,8 @@ class CoDesignEnv(MujocoSimEnv):
     ==================  ==========================================================================
     key                 value
     ==================  ==========================================================================
-    ``reward_*``        the reward's terms (see each robot)
-    ``x_velocity``      the forward velocity the reward uses (m/s)
+    ``reward_*``        the reward's terms (see each robot; the four add ``x_velocity``, the forward
+                        velocity their reward uses, m/s: a robot of yours returns what it likes)
     ``x_position``      the forward position after the step (m)
     ``features``        phi(s), the marker features (``feature_dim`` numbers; not in the obs)
     ``design``          the current design xi

@@ -15,6 +15,7 @@ import os
 import time
 from typing import Any
 
+from cosil.envs import ROBOT_MODULES_ENV
 from cosil.sweep.jobs import Job, Outcome
 from cosil.sweep.spawn import Running, execute_job, spawn
 
@@ -106,7 +107,9 @@ class RayEngine:
         self.address = address
         self.parallel = parallel
         self.refs: dict[Any, Job] = {}
-        self.remote = ray.remote(_ray_task)
+        modules = os.environ.get(ROBOT_MODULES_ENV)  # robot modules: on every node's path
+        env = {"env_vars": {ROBOT_MODULES_ENV: modules}} if modules else None
+        self.remote = ray.remote(runtime_env=env)(_ray_task) if env else ray.remote(_ray_task)
 
     def describe(self) -> str:
         res = self.ray.cluster_resources()

@@ -12,7 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from cosil.coadapt.config import METHODS, CoDesignConfig
-from cosil.coadapt.presets import ROBOT_PRESETS, SIZE_PRESETS, make_config
+from cosil.coadapt.presets import SIZE_PRESETS, make_config
+from cosil.envs import ROBOTS
 from cosil.runs.files import read_json
 from cosil.sweep.engines import ENGINES
 from cosil.sweep.rundirs import run_dir_state
@@ -107,7 +108,7 @@ class SweepSpec:
     retries: int = 2  #: a run that has failed 1 + retries times is not started again
 
     def __post_init__(self) -> None:
-        self.robots = _unique(self.robots, "robots", sorted(ROBOT_PRESETS))
+        self.robots = _unique(self.robots, "robots", sorted(ROBOTS))
         self.methods = _unique(self.methods, "methods", METHODS)
         self.seeds = parse_seeds(self.seeds)
         self.out = Path(self.out).resolve()  # absolute: jobs may run on other nodes

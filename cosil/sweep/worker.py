@@ -51,11 +51,13 @@ def _prepare(payload: dict[str, Any]) -> list[str]:
 
 def worker_main(argv: list[str]) -> int:
     """Entry of a job's child process: ``argv[0]`` is the job as JSON."""
+    from cosil.envs import import_robot_modules
     from cosil.runs.files import write_in_dir
     from cosil.runs.lifecycle import StoppedBySignal
     from cosil.runs.signals import signal_exit_code
 
     job = Job.from_dict(json.loads(argv[0]))
+    import_robot_modules()  # the sweep's robot modules ($COSIL_ROBOT_MODULES)
     start = time.time()
     result: dict[str, Any] = {"kind": job.kind, "name": job.name, "attempt": job.attempt}
     try:

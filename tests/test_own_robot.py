@@ -1,0 +1,90 @@
+"""A robot of the user's own, as the README's "Adding a robot" describes: registered in a
+module, it trains, resumes, sweeps and reports like the paper's four; the command line imports
+its module only when the user names it (``--robot-module``), never from a run directory."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import hopper_robot
+import pytest
+
+from cosil.coadapt.presets import make_config
+from cosil.envs import ROBOTS, register_robot
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "hopper_robot.py"
+
+
+class TipHopper(hopper_robot.HopperEnv):
+    marker_kinds = ("tip",)
+
+
+def test_a_registered_robot_brings_its_episode_length_and_defaults(monkeypatch) -> None:
+    monkeypatch.setitem(ROBOTS, "hopper", ROBOTS["hopper"])  # restored after the test
+    register_robot("hopper", "cosil/Hopper-v0", "hopper_robot:HopperEnv", 300,
+                   config={"omega": 0.3, "demos": 7})  # fmt: skip
+    config = make_config("hopper", "cosil")
+    assert config.schedule.max_episode_steps == 300  # the registered length, not 1000
+    assert (config.sac.omega, config.imitation.demos) == (0.3, 7)
+    assert config.imitation.markers == ("foot",)
+    assert make_config("hopper", "coadapt").sac.omega == 0.0  # the method wins
+    assert make_config("hopper", "cosil", "smoke").schedule.max_episode_steps == 25  # the size
+    assert make_config("hopper", "cosil", demos=3).imitation.demos == 3  # the user's setting
+
+
+def test_a_robot_without_feet_marks_all_its_kinds(monkeypatch) -> None:
+    monkeypatch.setitem(ROBOTS, "tiphopper", None)
+    register_robot("tiphopper", "cosil/TipHopper-v0", f"{__name__}:TipHopper", 1000)
+    assert make_config("tiphopper", "cosil").imitation.markers == ("tip",)
+
+
+def test_an_unregistered_robot_says_how_to_register_one() -> None:
+    with pytest.raises(ValueError, match=r"robot = 'inchworm' is not allowed: .*--robot-module"):
+        make_config("inchworm", "cosil")
+
+
+def cosil_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k != "COSIL_ROBOT_MODULES"}
+    return subprocess.run(
+        [sys.executable, "-m", "cosil", *args], capture_output=True, text=True, cwd=cwd,
+        env={**env, "CI": "true"}, timeout=600,
+    )  # fmt: skip
+
+
+def test_a_robot_module_trains_sweeps_resumes_and_reports(tmp_path) -> None:
+    module = ["--robot-module", str(EXAMPLE)]
+    cache = ["--cache-dir", str(tmp_path / "cache")]
+    printed = cosil_cli(*module, "train", "hopper", "--print-config", cwd=tmp_path)
+    assert printed.returncode == 0, printed.stderr
+    assert json.loads(printed.stdout)["robot"] == "hopper"
+    # a sweep's jobs are processes of their own: they import the module too
+    sweep = ["sweep", "--robots", "hopper", "--methods", "coadapt", "--seeds", "0"]
+    done = cosil_cli(*module, *sweep, "--preset", "smoke", "--out", "sw", *cache, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-3000:]
+    run = tmp_path / "sw" / "hopper-coadapt-seed0"
+    assert (run / "status").read_text().startswith("completed")
+    assert json.loads((run / "config.json").read_text())["robot"] == "hopper"
+    # a run directory never imports code: without the module the robot is unknown
+    refused = cosil_cli("resume", str(run), "--designs", "3", cwd=tmp_path)
+    assert refused.returncode == 2 and "Traceback" not in refused.stderr
+    assert (
+        "robot = 'hopper' is not allowed" in refused.stderr and "--robot-module" in refused.stderr
+    )
+    resumed = cosil_cli(*module, "resume", str(run), "--designs", "3", cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert len((run / "designs.jsonl").read_text().splitlines()) == 4
+    report = cosil_cli(*module, "report", str(run), "--out", "rep", "--no-video", cwd=tmp_path)
+    assert report.returncode == 0, report.stderr[-3000:]
+    page = (tmp_path / "rep" / "index.html").read_text()
+    assert "thigh" in page and "leg" in page  # the design's parameter names, from the robot
+
+
+def test_a_missing_robot_module_is_one_error_line(tmp_path) -> None:
+    for spec, expected in (("nosuch.py", "no such file"), ("nosuch_mod", "cannot be imported")):
+        result = cosil_cli("--robot-module", spec, "train", "hopper", cwd=tmp_path)
+        assert result.returncode == 2 and expected in result.stderr
+        assert "Traceback" not in result.stderr and list(tmp_path.iterdir()) == []
