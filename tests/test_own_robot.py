@@ -88,3 +88,27 @@ def test_a_missing_robot_module_is_one_error_line(tmp_path) -> None:
         result = cosil_cli("--robot-module", spec, "train", "hopper", cwd=tmp_path)
         assert result.returncode == 2 and expected in result.stderr
         assert "Traceback" not in result.stderr and list(tmp_path.iterdir()) == []
+
+
+ONLY_IN_THE_PARENT = """
+import os, sys
+sys.path.insert(0, {examples!r})
+import hopper_robot
+from cosil.envs import register_robot
+os.environ.setdefault("ONLY_PARENT_PID", str(os.getpid()))
+if os.environ["ONLY_PARENT_PID"] == str(os.getpid()):  # a sweep job would not know the robot
+    register_robot("parentonly", "cosil/ParentOnly-v0", "hopper_robot:HopperEnv", 1000)
+"""
+
+
+def test_a_job_that_refuses_its_input_is_not_retried_and_says_why(tmp_path) -> None:
+    module = tmp_path / "parent_only.py"
+    module.write_text(ONLY_IN_THE_PARENT.format(examples=str(EXAMPLE.parent)))
+    args = ["sweep", "--robots", "parentonly", "--methods", "coadapt", "--seeds", "0",
+            "--preset", "smoke", "--out", "sw", "--cache-dir", str(tmp_path / "cache")]  # fmt: skip
+    done = cosil_cli("--robot-module", str(module), *args, cwd=tmp_path)
+    assert done.returncode != 0
+    assert "refused: robot = 'parentonly' is not allowed" in done.stdout, done.stdout[-3000:]
+    assert "retrying" not in done.stdout  # the same job would refuse again
+    logs = sorted(p.name for p in (tmp_path / "sw" / ".sweep" / "logs").iterdir())
+    assert logs == ["prepare-parentonly-seed0.1.log"]

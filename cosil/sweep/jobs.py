@@ -9,10 +9,28 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-__all__ = ["STOP_GRACE_S", "Job", "Outcome"]
+__all__ = ["REFUSED", "STOP_GRACE_S", "Job", "Outcome", "refusal"]
 
 #: Seconds a stopped child gets to checkpoint and exit before it is killed.
 STOP_GRACE_S = 300.0
+
+#: The exit code of a job that refused its input (a config, a robot, a file it cannot use), as
+#: ``cosil`` exits 2: the same job would refuse again, so it is not retried.
+REFUSED = 2
+_REFUSAL_PREFIX = "cosil: error: "
+
+
+def refusal(log_path: str) -> str | None:
+    """The refusal a job's log ends with (its last ``cosil: error:`` line), if any."""
+    try:
+        with open(log_path, "rb") as f:
+            f.seek(0, 2)
+            f.seek(max(0, f.tell() - 65536))
+            lines = f.read().decode("utf-8", "replace").splitlines()
+    except OSError:
+        return None
+    found = [ln[len(_REFUSAL_PREFIX) :] for ln in lines if ln.startswith(_REFUSAL_PREFIX)]
+    return found[-1][:500] if found else None
 
 
 @dataclasses.dataclass(frozen=True)

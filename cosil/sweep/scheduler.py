@@ -16,7 +16,7 @@ from cosil.coadapt.config import CoDesignConfig
 from cosil.runs.files import read_json
 from cosil.runs.rundir import writer_pid
 from cosil.sweep.engines import make_engine
-from cosil.sweep.jobs import STOP_GRACE_S, Job, Outcome
+from cosil.sweep.jobs import REFUSED, STOP_GRACE_S, Job, Outcome, refusal
 from cosil.sweep.lock import SweepLock
 from cosil.sweep.manifest import MANIFEST, Manifest, now
 from cosil.sweep.plan import SweepRun, SweepSpec, available_cores, config_digest, plan_runs
@@ -255,12 +255,13 @@ class _Sweep:
             paths = ", ".join(Path(p).name for p in result["paths"]) or "nothing to share"
             self.say(f"shared data of {group} ready in {outcome.wall_time:.0f} s ({paths})")
             return
-        detail = outcome.error or f"exit code {outcome.returncode}; see {job.log_path}"
+        detail = _failure(job, outcome)
         signalled = (outcome.returncode or 0) > 128  # the job exits 128 + a signal it obeyed
         verdict = "interrupted" if outcome.stopped or signalled else "failed"
         self.manifest.close_attempt("prepare", group, outcome, verdict, detail)
         self.prep_tries[group] = self.prep_tries.get(group, 0) + 1
-        if verdict == "failed" and self.prep_tries[group] <= self.spec.retries:
+        retry = outcome.returncode != REFUSED and self.prep_tries[group] <= self.spec.retries
+        if verdict == "failed" and retry:
             self.say(f"[red]preparing {group} failed[/red] ({detail}); retrying")
             self.queue_prep[group] = self.preps[group]
             return
@@ -280,7 +281,7 @@ class _Sweep:
             verdict, detail = "interrupted", "the run stopped on a signal"
         else:
             verdict = "failed"
-            detail = outcome.error or f"exit code {outcome.returncode}; see {job.log_path}"
+            detail = _failure(job, outcome)
         self.manifest.close_attempt("run", run.name, outcome, verdict, detail)
         if verdict == "completed":
             scores = [d["score"] for d in read_designs(run.path) if d.get("score") is not None]
@@ -289,12 +290,22 @@ class _Sweep:
         elif verdict == "failed":
             failures = self.manifest.failures(run.name)
             again = failures <= self.spec.retries and not self.stopped
+            again = again and outcome.returncode != REFUSED  # it would refuse again
             tail = f"retrying ({failures}/{self.spec.retries + 1})" if again else "giving up"
             self.say(f"[red]failed[/red] {run.name}: {detail}; {tail}")
             if again:
                 self.waiting.append(run)
         else:
             self.say(f"[yellow]interrupted[/yellow] {run.name}: {detail}")
+
+
+def _failure(job: Job, outcome: Outcome) -> str:
+    """What to say of a failed job: its refusal where it refused, else its exit and log."""
+    if outcome.error:
+        return outcome.error
+    if outcome.returncode == REFUSED and (why := refusal(job.log_path)):
+        return f"refused: {why} (see {job.log_path})"
+    return f"exit code {outcome.returncode}; see {job.log_path}"
 
 
 def run_sweep(

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from cosil.sweep.jobs import Job
+from cosil.sweep.jobs import REFUSED, Job
 from cosil.sweep.rundirs import clear_unstarted, has_checkpoint_files, run_dir_state
 
 __all__ = ["worker_main"]
@@ -70,6 +70,9 @@ def worker_main(argv: list[str]) -> int:
     except StoppedBySignal as exc:  # checkpointed: the next sweep continues it
         print(f"# {exc}", flush=True)
         return signal_exit_code(exc.signal_name)
+    except ValueError as exc:  # a refusal: one line, as the command line gives it
+        print(f"cosil: error: {exc}", flush=True)
+        return REFUSED
     result["wall_time"] = time.time() - start
     # never through a link in place of .sweep/results
     write_in_dir(job.result_path, (json.dumps(result, allow_nan=False) + "\n").encode())
