@@ -11,6 +11,7 @@ import shutil
 import subprocess
 import sys
 import time
+import warnings
 from collections import defaultdict
 from datetime import UTC, datetime
 from pathlib import Path
@@ -474,6 +475,27 @@ def test_cli_report_from_a_sweep_dir_overwrites_only_its_own_files(
     assert "open" in capsys.readouterr().out
     data = json.loads((out / "report.json").read_text())
     assert len(data["runs"]) == len(METHODS) * len(SEEDS)
+
+
+def test_a_figure_not_made_is_said_once_by_the_cli_and_warned_in_the_library(
+    sweep: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch
+) -> None:
+    def broken(*args: object, **kwargs: object) -> None:
+        raise ValueError("no axes today")
+
+    monkeypatch.setattr(plots, "plot_order_scores", broken)
+    argv = ["report", str(sweep), "--out", str(tmp_path / "cli"), "--no-render",
+            "--bootstrap-reps", "100"]  # fmt: skip
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        args = _parser().parse_args(argv)
+        assert args.run(args) == 0
+    err = capsys.readouterr().err
+    assert err.count("no axes today") == 1 and f"note: {ROBOT}: Fig. 4" in err
+    assert not [w for w in seen if "no axes today" in str(w.message)]
+    with pytest.warns(RuntimeWarning, match="Fig. 4.*not made.*no axes today"):
+        report.build_report([sweep], tmp_path / "lib", strips=False, videos=False,
+                            bootstrap_reps=50)  # fmt: skip
 
 
 def test_cli_video_records_the_best_design_with_the_loader(

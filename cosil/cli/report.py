@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -22,20 +23,23 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or default_out(args.dirs)
     check_out_dir(out, "--out")
     try:
-        report = build_report(
-            args.dirs,
-            out,
-            include_bootstrap=not args.no_bootstrap,
-            strips=not args.no_render,
-            videos=not (args.no_render or args.no_video),
-            max_strip_designs=args.strip_designs,
-            tile=args.tile,
-            video_steps=args.video_steps,
-            video_size=args.video_size,
-            bootstrap_reps=args.bootstrap_reps,
-            drop_episodes=args.drop_episodes,
-            paired_reference=args.paired_reference,
-        )
+        with warnings.catch_warnings():
+            # a figure not made is a warning for library callers; here its note says it once
+            warnings.filterwarnings("ignore", r".*: not made \(", RuntimeWarning)
+            report = build_report(
+                args.dirs,
+                out,
+                include_bootstrap=not args.no_bootstrap,
+                strips=not args.no_render,
+                videos=not (args.no_render or args.no_video),
+                max_strip_designs=args.strip_designs,
+                tile=args.tile,
+                video_steps=args.video_steps,
+                video_size=args.video_size,
+                bootstrap_reps=args.bootstrap_reps,
+                drop_episodes=args.drop_episodes,
+                paired_reference=args.paired_reference,
+            )
     except RunDirError as exc:
         print(f"cosil: error: {exc}", file=sys.stderr)
         return 2
