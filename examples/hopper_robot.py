@@ -7,6 +7,10 @@ reward is; then ``register_robot``. Run ``python examples/hopper_robot.py`` to t
 
 from __future__ import annotations
 
+# isort: off
+import cosil  # noqa: F401  (first: without a display it picks EGL before MuJoCo loads)
+
+# isort: on
 import mujoco
 import numpy as np
 from numpy.typing import NDArray

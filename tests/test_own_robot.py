@@ -112,3 +112,16 @@ def test_a_job_that_refuses_its_input_is_not_retried_and_says_why(tmp_path) -> N
     assert "retrying" not in done.stdout  # the same job would refuse again
     logs = sorted(p.name for p in (tmp_path / "sw" / ".sweep" / "logs").iterdir())
     assert logs == ["prepare-parentonly-seed0.1.log"]
+
+
+class MisspeltHopper(hopper_robot.HopperEnv):
+    def _geometry(self, design):
+        geometry = super()._geometry(design)
+        kind, name, attr = next(iter(geometry))
+        geometry[(kind, name + "x", attr)] = geometry.pop((kind, name, attr))
+        return geometry
+
+
+def test_a_misspelt_geometry_key_is_named() -> None:
+    with pytest.raises(ValueError, match=r"MisspeltHopper._geometry: \('geom', 'thigh_geomx'"):
+        MisspeltHopper()

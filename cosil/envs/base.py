@@ -260,13 +260,24 @@ class CoDesignEnv(MujocoSimEnv):
         return getattr(self, "_height_scale", 1.0)
 
     def _read(self, key: SpecKey) -> NDArray[np.float64]:
+        return np.array(getattr(self._element(key), key[2]), dtype=np.float64)
+
+    def _element(self, key: SpecKey) -> Any:
+        """The spec element a ``_geometry`` key names, or a ValueError saying what is wrong."""
         kind, name, attr = key
-        return np.array(getattr(getattr(self._spec, kind)(name), attr), dtype=np.float64)
+        find = getattr(self._spec, kind, None)
+        element = find(name) if callable(find) else None
+        if element is None or not hasattr(element, attr):
+            raise ValueError(
+                f"{type(self).__name__}._geometry: {key!r} names no spec {kind} {name!r} with "
+                f"an attribute {attr!r} (kinds: body, geom, joint, site, ...; names as in "
+                "the model)"
+            )
+        return element
 
     def _compile(self, design: NDArray[np.float64]) -> None:
         for key, value in self._geometry(design).items():
-            kind, name, attr = key
-            element = getattr(self._spec, kind)(name)
+            element, attr = self._element(key), key[2]
             # stock + delta: exactly the stock number at the default design.
             setattr(element, attr, self._stock_values[key] + (value - self._default_geometry[key]))
             if attr == "fromto":  # after a compile, fromto capsules need size set alongside
