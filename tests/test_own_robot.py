@@ -125,3 +125,25 @@ class MisspeltHopper(hopper_robot.HopperEnv):
 def test_a_misspelt_geometry_key_is_named() -> None:
     with pytest.raises(ValueError, match=r"MisspeltHopper._geometry: \('geom', 'thigh_geomx'"):
         MisspeltHopper()
+
+
+#: The example's class without its root_z_qpos (a copy of its namespace: an attribute a class
+#: inherits cannot be deleted from a subclass).
+NoRootHopper = type(
+    "NoRootHopper",
+    (hopper_robot.CoDesignEnv,),
+    {k: v for k, v in vars(hopper_robot.HopperEnv).items()
+     if k not in ("root_z_qpos", "__init__", "__dict__", "__weakref__")},
+)  # fmt: skip
+
+
+class WrongLimbHopper(hopper_robot.HopperEnv):
+    def _limb_lengths(self, design):
+        return {"shin": 1.0}
+
+
+def test_a_robot_class_missing_a_declaration_is_named_at_construction() -> None:
+    with pytest.raises(ValueError, match=r"NoRootHopper: set root_z_qpos"):
+        NoRootHopper(reset_noise_scale=5e-3)
+    with pytest.raises(ValueError, match=r"WrongLimbHopper: markers normalise by limbs \['leg'\]"):
+        WrongLimbHopper()

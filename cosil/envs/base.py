@@ -141,7 +141,14 @@ class CoDesignEnv(MujocoSimEnv):
         self._markers_used = [m for m in self._markers() if m.kind in self.marker_set]
 
         self.design = stock.copy()
+        if not hasattr(self, "root_z_qpos"):
+            raise ValueError(f"{type(self).__name__}: set root_z_qpos (the root height's qpos)")
         self._compile(stock)
+        if unknown := sorted({m.limb for m in self._markers_used} - set(self._limbs)):
+            raise ValueError(
+                f"{type(self).__name__}: markers normalise by limbs {unknown} that "
+                f"_limb_lengths does not return (it returns {sorted(self._limbs)})"
+            )
         self._stock_clearance = self._lowest_point()
         self._stock_height = self._standing_height()
         # The camera is fitted to the default design (on first use: most envs never render).
