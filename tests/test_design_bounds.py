@@ -26,6 +26,12 @@ def test_the_box_reaches_the_environment_and_the_cache_keys() -> None:
     np.testing.assert_allclose(env.design_space.high, 2.0 * stock)
     paper = make_env(make_config("walker", "cosil")).design_space
     np.testing.assert_allclose(paper.low, 0.2 * stock)
+    # Go1's paper box is Appendix F's absolute one: the default passes through unchanged
+    from cosil.envs.go1 import DESIGN_HIGH, DESIGN_LOW
+
+    go1 = make_env(make_config("go1", "cosil")).design_space
+    np.testing.assert_allclose(go1.low, DESIGN_LOW)
+    np.testing.assert_allclose(go1.high, DESIGN_HIGH)
     # the expert trains on a design drawn from the box, the bootstrap designs are drawn from it
     assert "design_bounds" in key_fields("expert") and "design_bounds" in key_fields("bootstrap")
 

@@ -32,6 +32,7 @@ from cosil.analysis.runfiles import (
     whole_lines,
 )
 from cosil.coadapt.score import design_score
+from cosil.envs.base import PAPER_DESIGN_BOUNDS
 from cosil.runs.atomic import describe_os_error
 from cosil.runs.files import loads_json, read_json, read_text
 from cosil.runs.metrics import EPISODE_FIELDS
@@ -336,7 +337,8 @@ def group_runs(runs: Sequence[RunData]) -> list[Task]:
     return tasks
 
 
-DEFAULT_BOUNDS = [0.2, 2.0]  #: the design box of runs whose config.json predates the field
+#: the design box of runs whose config.json predates the field (as JSON holds it)
+DEFAULT_BOUNDS = list(PAPER_DESIGN_BOUNDS)
 
 
 def _schedule(r: RunData) -> tuple[Any, Any, str]:
@@ -373,7 +375,7 @@ def resolve_design(run: RunData, which: str | int) -> DesignRecord:
 
 
 def robot_space(
-    robot: str, design_bounds: tuple[float, float] | None = (0.2, 2.0)
+    robot: str, design_bounds: tuple[float, float] | None = PAPER_DESIGN_BOUNDS
 ) -> tuple[list[str] | None, tuple | None, list[float] | None, str]:
     """Design names, bounds (of the box ``design_bounds`` x the stock design) and stock design
     of a registered robot, or a note why not."""
@@ -382,8 +384,7 @@ def robot_space(
 
         if design_bounds is None:
             raise ValueError("config.json holds no valid design_bounds")
-        options = {"design_bounds": design_bounds} if design_bounds != (0.2, 2.0) else {}
-        env = cosil.envs.make(robot, **options).unwrapped
+        env = cosil.envs.make(robot, design_bounds=design_bounds).unwrapped
         try:
             space = env.design_space
             return (

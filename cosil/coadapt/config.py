@@ -23,6 +23,7 @@ from cosil.coadapt import fields
 from cosil.coadapt.validate import METHODS, validate
 from cosil.design import CMAESConfig, PSOConfig, RandomSearchConfig
 from cosil.design.registry import OPTIMISERS
+from cosil.envs.base import PAPER_DESIGN_BOUNDS
 from cosil.imitation import SailConfig
 from cosil.ranges import AT_LEAST_0, AT_LEAST_1, POSITIVE, UNIT, UNIT_OPEN_LOW, Range
 
@@ -177,7 +178,7 @@ class DesignConfig:
         expert=False, bootstrap=False, range=UNIT,
     )  # fmt: skip
     bounds: tuple[float, float] = field(
-        default=(0.2, 2.0),
+        default=PAPER_DESIGN_BOUNDS,
         metadata={
             "name": "design_bounds",
             "help": "the design box as multiples of the stock design, LOW HIGH with "

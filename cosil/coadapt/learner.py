@@ -281,21 +281,11 @@ class Learner:
         return float(total)
 
 
-PAPER_BOUNDS = (0.2, 2.0)  #: Appendix C's box, every environment's default
-
-
 def make_env(config: CoDesignConfig) -> cosil.envs.CoDesignEnv:
-    """The (unwrapped) environment of ``config``'s robot with its marker sets."""
-    return cosil.envs.make(config.robot, **env_options(config)).unwrapped
-
-
-def env_options(config: CoDesignConfig) -> dict:
-    """The environment's options of ``config``: its markers, and a design box other than the
-    paper's (Go1, whose box is absolute, takes none)."""
-    box = config.design.bounds
-    return {"markers": config.imitation.markers} | (
-        {"design_bounds": box} if box != PAPER_BOUNDS else {}
-    )
+    """The (unwrapped) environment of ``config``'s robot with its marker sets and design box."""
+    return cosil.envs.make(
+        config.robot, markers=config.imitation.markers, design_bounds=config.design.bounds
+    ).unwrapped
 
 
 def learner_for(config: CoDesignConfig) -> Learner:

@@ -62,9 +62,7 @@ def _design_sequence(v: dict[str, Any], need: Any) -> None:
             f"needs {designs} (set designs to {held} or fewer)"
         )
     need(not v["alternate_random"], "alternate_random", "no random designs with a sequence")
-    box = tuple(v["design_bounds"])
-    options = {"design_bounds": box} if box != (0.2, 2.0) else {}  # Go1's box is absolute
-    space = _robot_class(v["robot"])(**options).design_space
+    space = _robot_class(v["robot"])(design_bounds=tuple(v["design_bounds"])).design_space
     for i, design in enumerate(sequence):
         ok = len(design) == space.shape[0] and all(map(math.isfinite, design))
         ok = ok and bool(space.contains(np.asarray(design, space.dtype)))

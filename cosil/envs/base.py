@@ -32,7 +32,10 @@ from numpy.typing import NDArray
 from cosil.envs.camera import Framing, View, reference
 from cosil.envs.simulation import MujocoSimEnv, RenderingUnavailable, lowest_point
 
-__all__ = ["CoDesignEnv", "Marker", "RenderingUnavailable", "SpecKey"]
+__all__ = ["PAPER_DESIGN_BOUNDS", "CoDesignEnv", "Marker", "RenderingUnavailable", "SpecKey"]
+
+#: Appendix C's design box, as multiples of the stock design: every robot's default.
+PAPER_DESIGN_BOUNDS = (0.2, 2.0)
 
 #: ``(element kind, element name, attribute)``, e.g. ``("geom", "bthigh", "size")``.
 SpecKey = tuple[str, str, str]
@@ -115,7 +118,7 @@ class CoDesignEnv(MujocoSimEnv):
         *,
         design: NDArray[np.floating] | None = None,
         markers: tuple[str, ...] = ("foot",),
-        design_bounds: tuple[float, float] = (0.2, 2.0),
+        design_bounds: tuple[float, float] = PAPER_DESIGN_BOUNDS,
         reset_noise_scale: float,
         render_mode: str | None = None,
         width: int = 480,

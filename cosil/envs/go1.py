@@ -13,7 +13,7 @@ Menagerie's stock range, 0.863 rad, lies outside the paper's box, so the default
 stock calves with r = 0.8, the nearest value in the box; ``build_go1_spec`` in ``go1_model``
 still builds the exact stock model (r = 0.863). A calf change stretches the calf along its axis:
 foot, capsules, centre of mass and inertia move together (see ``go1_model``); the design box is
-the paper's absolute box, not multiples of the default (``design_bounds`` is refused).
+the paper's absolute box, not multiples of the default (another ``design_bounds`` is refused).
 
 Start pose: Menagerie's ``home`` keyframe joints (0, 0.9, -1.8) per leg, trunk level, trunk
 height chosen so the lowest foot sphere is ``start_clearance`` (1 mm) above the floor: the robot
@@ -55,7 +55,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from cosil.envs import go1_model as g1
-from cosil.envs.base import CoDesignEnv, Marker, SpecKey
+from cosil.envs.base import PAPER_DESIGN_BOUNDS, CoDesignEnv, Marker, SpecKey
 from cosil.envs.camera import View
 
 #: The paper's design box (Appendix F): four calf lengths (m), then the abduction range (rad).
@@ -93,7 +93,7 @@ class Go1Env(CoDesignEnv):
     ``terminate_when_unhealthy``  True               end the episode on a fall
     ``start_clearance``           1e-3               lowest foot above the floor at the start (m)
     ``reset_noise_scale``         1e-2               uniform noise on joint angles and velocities
-    ``design_bounds``             None               refused: the box is Appendix F's
+    ``design_bounds``             ``(0.2, 2.0)``     the paper's: here Appendix F's box; no other
     ============================  =================  ===========================================
 
     Observation (40 numbers; ``observation_structure`` ``{"qpos": 17, "qvel": 18, "design":
@@ -161,10 +161,10 @@ class Go1Env(CoDesignEnv):
         terminate_when_unhealthy: bool = True,
         start_clearance: float = 1e-3,
         reset_noise_scale: float = 1e-2,
-        design_bounds: tuple[float, float] | None = None,
+        design_bounds: tuple[float, float] = PAPER_DESIGN_BOUNDS,
         **kwargs: Any,
     ) -> None:
-        if design_bounds is not None:
+        if tuple(design_bounds) != PAPER_DESIGN_BOUNDS:
             raise ValueError(
                 f"go1: design_bounds={design_bounds!r} is not allowed; Go1's design box is "
                 f"Appendix F's absolute box, low {DESIGN_LOW}, high {DESIGN_HIGH}"
