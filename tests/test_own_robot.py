@@ -147,3 +147,16 @@ def test_a_robot_class_missing_a_declaration_is_named_at_construction() -> None:
         NoRootHopper(reset_noise_scale=5e-3)
     with pytest.raises(ValueError, match=r"WrongLimbHopper: markers normalise by limbs \['leg'\]"):
         WrongLimbHopper()
+
+
+def test_a_refusal_is_read_from_its_log_never_through_a_link(tmp_path) -> None:
+    from cosil.sweep.jobs import refusal
+
+    log = tmp_path / "job.log"
+    log.write_text("x" * 70000 + "\ncosil: error: first\nmore\ncosil: error: robot = 'a'\n")
+    assert refusal(str(log)) == "robot = 'a'"  # the last one, from the log's tail
+    secret = tmp_path / "secret"
+    secret.write_text("cosil: error: private\n")
+    (tmp_path / "planted.log").symlink_to(secret)
+    assert refusal(str(tmp_path / "planted.log")) is None
+    assert refusal(str(tmp_path / "missing.log")) is None

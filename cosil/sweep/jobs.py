@@ -7,7 +7,10 @@ preparation of a group of runs (:func:`cosil.runs.lifecycle.prepare_shared`).
 from __future__ import annotations
 
 import dataclasses
+import os
 from typing import Any
+
+from cosil.runs.atomic import RunDirError, open_nofollow
 
 __all__ = ["REFUSED", "STOP_GRACE_S", "Job", "Outcome", "refusal"]
 
@@ -21,14 +24,18 @@ _REFUSAL_PREFIX = "cosil: error: "
 
 
 def refusal(log_path: str) -> str | None:
-    """The refusal a job's log ends with (its last ``cosil: error:`` line), if any."""
+    """The refusal a job's log ends with (its last ``cosil: error:`` line), if any; read from
+    its last 64 KiB, never through a link planted in its place."""
     try:
-        with open(log_path, "rb") as f:
-            f.seek(0, 2)
-            f.seek(max(0, f.tell() - 65536))
-            lines = f.read().decode("utf-8", "replace").splitlines()
-    except OSError:
+        fd = open_nofollow(log_path, os.O_RDONLY)
+    except (OSError, RunDirError):
         return None
+    try:
+        size = os.fstat(fd).st_size
+        tail = os.pread(fd, 65536, max(0, size - 65536))
+    finally:
+        os.close(fd)
+    lines = tail.decode("utf-8", "replace").splitlines()
     found = [ln[len(_REFUSAL_PREFIX) :] for ln in lines if ln.startswith(_REFUSAL_PREFIX)]
     return found[-1][:500] if found else None
 
