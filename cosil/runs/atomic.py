@@ -198,20 +198,26 @@ def _atomic_write_at(dir_fd: int, path: Path, writer: Callable[[BinaryIO], Any],
 def atomic_write_bytes(
     path: str | os.PathLike[str],
     data: bytes | bytearray | memoryview,
+    *,
+    dir_fd: int | None = None,
 ) -> None:
-    """Atomically write ``data`` to ``path``."""
-    atomic_write(path, lambda f: f.write(data))
+    """Atomically write ``data`` to ``path`` (``dir_fd``: see :func:`atomic_write`)."""
+    atomic_write(path, lambda f: f.write(data), dir_fd=dir_fd)
 
 
-def atomic_write_text(path: str | os.PathLike[str], text: str, encoding: str = "utf-8") -> None:
-    """Atomically write ``text`` to ``path``."""
-    atomic_write_bytes(path, text.encode(encoding))
+def atomic_write_text(
+    path: str | os.PathLike[str], text: str, encoding: str = "utf-8", *, dir_fd: int | None = None
+) -> None:
+    """Atomically write ``text`` to ``path`` (``dir_fd``: see :func:`atomic_write`)."""
+    atomic_write_bytes(path, text.encode(encoding), dir_fd=dir_fd)
 
 
-def atomic_write_json(path: str | os.PathLike[str], obj: Any, *, indent: int | None = 2) -> None:
+def atomic_write_json(
+    path: str | os.PathLike[str], obj: Any, *, indent: int | None = 2, dir_fd: int | None = None
+) -> None:
     """Atomically write ``obj`` as JSON (strict: NaN/inf are rejected, they are not JSON)."""
     try:
         text = json.dumps(obj, indent=indent, allow_nan=False, ensure_ascii=False)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"cannot write {path}: value is not JSON-serialisable ({exc})") from exc
-    atomic_write_text(path, text + "\n")
+    atomic_write_text(path, text + "\n", dir_fd=dir_fd)

@@ -36,7 +36,7 @@ from cosil.coadapt.fields import dependent
 from cosil.coadapt.learner import learner_for, make_env
 from cosil.imitation import Demonstrations
 from cosil.runs.atomic import open_nofollow
-from cosil.runs.files import check_dir, write_in_dir
+from cosil.runs.files import TABLE_LIMIT, check_dir, read_bytes, write_in_dir
 
 
 def key_fields(kind: str) -> tuple[str, ...]:
@@ -130,7 +130,9 @@ def _load_expert(path: Path, wanted: dict[str, Any], width: int) -> tuple[Demons
     """The demonstrations in ``path``, checked whole, against the key's field values and
     against the robot's feature width (finite real numbers only)."""
     try:
-        with np.load(path, allow_pickle=False) as f:
+        # read as bytes first: a FIFO or device planted under the entry's name would block
+        # np.load (and ignore SIGTERM) or read forever
+        with np.load(io.BytesIO(read_bytes(path, TABLE_LIMIT)), allow_pickle=False) as f:
             features, lengths, returns = f["features"], f["lengths"], f["returns"]
             info = json.loads(str(f["info"]))
     except Exception as exc:  # noqa: BLE001 - any unreadable file (zip, npy, JSON) is bad

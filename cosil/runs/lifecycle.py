@@ -29,7 +29,7 @@ from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.learner import learner_for
 from cosil.coadapt.loop import CoDesignRun, Hooks
 from cosil.coadapt.presets import bootstrap_config
-from cosil.runs.atomic import RunDirError, atomic_write_json
+from cosil.runs.atomic import RunDirError
 from cosil.runs.cache import (
     bootstrap_dir,
     cached_expert,
@@ -299,8 +299,8 @@ def _extend(
     old = run_dir.config["designs"]
     meta = run_dir.meta
     meta.setdefault("extensions", []).append({"designs": designs, "from": old})
-    atomic_write_json(run_dir.meta_path, meta)
-    atomic_write_json(run_dir.config_path, recorded.to_dict())
+    run_dir.write_json(run_dir.meta_path, meta)
+    run_dir.write_json(run_dir.config_path, recorded.to_dict())
     session.logger.info(f"extended from {old} to {designs} optimised designs, as asked")
 
 

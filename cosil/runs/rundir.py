@@ -50,7 +50,15 @@ from cosil.runs.atomic import (
     atomic_write_text,
     describe_os_error,
 )
-from cosil.runs.files import UnreadableFile, check_names, creatable_under, read_json, read_text
+from cosil.runs.files import (
+    HeldDir,
+    UnreadableFile,
+    check_dir,
+    check_names,
+    creatable_under,
+    read_json,
+    read_text,
+)
 from cosil.runs.writerlock import LOCK_NAME, WriterLock, writer_pid
 
 __all__ = ["LOCK_NAME", "RUN_STATUSES", "RunDir", "WriterLock", "collect_meta", "writer_pid"]
@@ -61,6 +69,7 @@ _ENTRIES = (
     "config.json", "meta.json", "status", "metrics.csv", "diagnostics.csv", "expert.json",
     "designs.jsonl", "log.txt", "tb", "checkpoints", "buffers", "policies", LOCK_NAME,
 )  # fmt: skip
+_FOLDERS = ("tb", "checkpoints", "buffers", "policies")
 _MIN_FREE_BYTES = 1 << 30  # below this a multi-day run will likely fill the disk: warn
 
 
@@ -161,12 +170,19 @@ def _check_creatable(path: Path) -> None:
         )
 
 
-def _check_no_links(path: Path) -> None:
+def _check_entries(path: Path) -> None:
+    """No entry is a link, and a folder cosil keeps is a folder if it is there at all."""
     for name in _ENTRIES:
         if (path / name).is_symlink():
             raise RunDirError(
                 f"{path / name} is a symbolic link; cosil never writes through links "
                 "(copy the run without links, e.g. cp -r without -s, or remove the link)",
+                path / name,
+            )
+        if name in _FOLDERS and os.path.lexists(path / name) and not (path / name).is_dir():
+            raise RunDirError(
+                f"{path / name} is not a directory; cosil keeps its {name} folder there "
+                "(move the file away, or restore the folder from a copy of the run)",
                 path / name,
             )
 
@@ -211,6 +227,9 @@ class RunDir:
 
     path: Path
     lock: WriterLock | None = dataclasses.field(default=None, compare=False, repr=False)
+    #: the run directory itself, held open by a writer: its own files are written through this
+    #: descriptor, so a link swapped in for the directory mid-run is never written through
+    held: HeldDir | None = dataclasses.field(default=None, compare=False, repr=False)
 
     config_path = _Entry("config.json")
     meta_path = _Entry("meta.json")
@@ -269,19 +288,24 @@ class RunDir:
             raise RunDirError(
                 f"cannot create run directory {path}: {describe_os_error(exc)}", path, exc.errno
             ) from exc
-        lock = WriterLock(path)  # two creators of one path: the second stops here
+        held = HeldDir(path)  # refuses a link swapped in since check_new
+        try:
+            lock = WriterLock(path)  # two creators of one path: the second stops here
+        except BaseException:
+            held.close()
+            raise
+        run = cls(path, lock, held)
         try:
             if any(p.name != LOCK_NAME for p in path.iterdir()):
                 raise _not_empty(path)
             _check_writable(path)
-            run = cls(path, lock)
             run.start_writing()
-            atomic_write_json(run.config_path, dict(config))
+            run.write_json(run.config_path, dict(config))
             meta = {**collect_meta(), "resumes": [], **dict(extra_meta or {})}
-            atomic_write_json(run.meta_path, meta)
+            run.write_json(run.meta_path, meta)
             run.set_status("running")
         except BaseException:
-            lock.release()  # a failed creation holds nothing
+            run.release()  # a failed creation holds nothing
             raise
         return run
 
@@ -300,10 +324,15 @@ class RunDir:
                 path,
             )
         _check_is_run(path)
-        _check_no_links(path)
+        _check_entries(path)
         if not writer:
             return cls(path)
-        run = cls(path, WriterLock(path, announce=False))
+        held = HeldDir(path)
+        try:
+            run = cls(path, WriterLock(path, announce=False), held)
+        except BaseException:
+            held.close()
+            raise
         try:
             _check_writable(path)
         except BaseException:
@@ -315,15 +344,30 @@ class RunDir:
         """Claim the run for this writer (its PID in ``.lock``) and make its folders."""
         if self.lock is None:
             raise RunDirError(f"{self.path} was opened to read; open it with writer=True")
+        self.check()
         if not self.lock.announced:
             self.lock.announce()
         for d in (self.tb_dir, self.checkpoints_dir, self.buffers_dir):
-            d.mkdir(exist_ok=True)
+            check_dir(d, create=True)  # a file or link under a folder's name is refused
 
     def release(self) -> None:
         """Give up the writer lock (another process may then continue the run)."""
         if self.lock is not None:
             self.lock.release()
+        if self.held is not None:
+            self.held.close()
+
+    def check(self) -> None:
+        """Refuse to go on once the run's path no longer names the directory this writer
+        holds (swapped for a link or another directory): called before anything is opened by
+        path under it (a no-op for a reader)."""
+        if self.held is not None:
+            self.held.check()
+
+    def write_json(self, path: Path, obj: Any) -> None:
+        """Atomically write one of the run's own files (``path``: one of its entries), through
+        the held directory when this is the writer."""
+        atomic_write_json(path, obj, dir_fd=None if self.held is None else self.held.fd)
 
     def record_resume(
         self, *, from_step: int | None = None, extra: Mapping[str, Any] | None = None
@@ -343,7 +387,7 @@ class RunDir:
                 **dict(extra or {}),
             }
         )
-        atomic_write_json(self.meta_path, meta)
+        self.write_json(self.meta_path, meta)
         self.set_status("running", f"resumed from step {from_step}")
 
     # -- small state files ----------------------------------------------------------------
@@ -367,7 +411,10 @@ class RunDir:
         if status not in RUN_STATUSES:
             raise ValueError(f"status = {status!r}; allowed: {RUN_STATUSES}")
         detail = " ".join(detail.split())  # one line, whatever the exception text looked like
-        atomic_write_text(self.status_path, f"{status}\n{_now()} {detail}".rstrip() + "\n")
+        text = f"{status}\n{_now()} {detail}".rstrip() + "\n"
+        atomic_write_text(
+            self.status_path, text, dir_fd=None if self.held is None else self.held.fd
+        )
 
     @property
     def status(self) -> str | None:

@@ -21,7 +21,7 @@ import numpy as np
 from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.diagnostics import DIAGNOSTIC_FIELDS
 from cosil.coadapt.loop import CoDesignRun, DesignRecord, EpisodeRecord, Hooks
-from cosil.runs.atomic import RunDirError, atomic_write_json
+from cosil.runs.atomic import RunDirError
 from cosil.runs.cache import bootstrap_dir, cached_expert
 from cosil.runs.checkpoint import CheckpointError
 from cosil.runs.checkpoints import CheckpointManager
@@ -88,6 +88,7 @@ class Session:
     """Wires a :class:`CoDesignRun` to its run directory."""
 
     def __init__(self, run_dir: RunDir, config: CoDesignConfig, interactive: bool | None = None):
+        run_dir.check()  # what follows opens files by path under it
         self.run_dir = run_dir
         self.config = config
         self.interactive = interactive
@@ -115,7 +116,7 @@ class Session:
     def _expert(self) -> tuple[Any, dict]:
         """D^E from the cache (or trained), its description kept beside the run's logs."""
         demos, info = cached_expert(self.config, self.logger.info)
-        atomic_write_json(self.run_dir.expert_path, info)
+        self.run_dir.write_json(self.run_dir.expert_path, info)
         returns = info.get("training_returns") or [float("nan")]
         self.logger.info(
             f"expert: demonstrations mean return {np.mean(info['demo_returns']):.1f} "
@@ -125,6 +126,7 @@ class Session:
 
     # --------------------------------------------------------------------------- hooks
     def _on_episode(self, r: EpisodeRecord) -> None:
+        self.run_dir.check()  # the run directory swapped for a link mid-run: stop here
         row = asdict(r)
         diagnostics = row.pop("diagnostics")
         self.episodes.append(row)
@@ -151,6 +153,7 @@ class Session:
             )
 
     def _on_design(self, r: DesignRecord, policy: Any) -> None:
+        self.run_dir.check()
         hidden = self.config.sac.hidden_sizes
         act_dim = self.run.learner.act_dim
         save_policy(self.run_dir.path, r.design_id, policy, hidden, r.design, act_dim=act_dim)
@@ -227,6 +230,7 @@ class Session:
         n = manifest["n_rows"]
         keep = min(n, self.run.P.capacity)
         restore_run(self.run, checkpoint.state, store.load(n, start=n - keep), bootstrap=True)
+        self.run_dir.check()
         # This run's P store starts as the bootstrap's (all its rows, even those P's ring no
         # longer holds): its chunk files, copied.
         own = self.run_dir.buffers_dir / "P"
@@ -263,6 +267,7 @@ class Session:
     def execute(self) -> list[DesignRecord]:
         run, c = self.run, self.config
         total = run.total_designs * c.schedule.episodes_per_design
+        self.run_dir.check()
         self.tb = TBWriter(self.run_dir.tb_dir, purge_step=run.progress.episode)
         self.run_dir.set_status("running")
         self.logger.info(self._heading())
