@@ -9,6 +9,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from cosil.analysis.results import RunData, load_run
+from cosil.runs.atomic import RunDirError
 
 __all__ = ["discover_runs", "is_run_dir", "load_runs"]
 
@@ -30,17 +31,18 @@ def discover_runs(paths: Iterable[str | Path]) -> list[Path]:
 
 def load_runs(paths: Iterable[str | Path]) -> tuple[list[RunData], list[str]]:
     """The runs of :func:`discover_runs`, read, and a note for each run found inside a
-    directory that cannot be read (it is left out). A run named itself, or none readable at
-    all, raises the ``ValueError`` of :func:`load_run`."""
+    directory that cannot be read: ``"RUN: left out of the report: WHY"`` (the rest are
+    reported). A run named itself, or none readable at all, raises the ``ValueError`` of
+    :func:`load_run`."""
     runs, skipped, first_error = [], [], None
     for path, named in _named_runs(paths):
         try:
             runs.append(load_run(path))
-        except ValueError as exc:
+        except (ValueError, RunDirError) as exc:
             if named:
                 raise
             first_error = first_error or exc
-            skipped.append(f"left out, unreadable: {exc}")
+            skipped.append(f"{path}: left out of the report: {exc}")
     if first_error is not None and not runs:
         raise first_error
     return runs, skipped

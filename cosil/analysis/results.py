@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import datetime as _dt
+import functools
 import math
 import os
 import re
@@ -111,19 +112,33 @@ class RunData:
     def n_episodes(self) -> int:
         return int(self.episode.size)
 
+    def _adopted(self) -> NDArray[np.bool_]:
+        """Episodes adopted from a shared bootstrap run (they keep its wall times): the
+        bootstrap designs' rows of a run whose config says it shares them; for a config.json
+        older than ``share_bootstrap``, the rows older than the run's start."""
+        if self.config.get("share_bootstrap") is True and self.config.get("bootstrap_designs"):
+            ids = [d.design_id for d in self.designs if d.phase == "bootstrap"]
+            return np.isin(self.design_id, ids)
+        if self.start_time is None:
+            return np.zeros(self.wall_time.shape, bool)
+        return self.wall_time < self.start_time
+
     @property
     def adopted_episodes(self) -> int:
-        """Episodes that finished before the run started: adopted from a shared bootstrap run
-        (they keep its wall times)."""
-        return 0 if self.start_time is None else int((self.wall_time < self.start_time).sum())
+        """Episodes that this run adopted from a shared bootstrap run rather than ran."""
+        return int(self._adopted().sum())
 
     def elapsed(self, until: float | None = None) -> float | None:
-        """Seconds from the run's start (meta.json) to ``until`` (default: its last episode).
-        Episodes adopted from a shared bootstrap run keep that run's older wall times, so the
-        start is meta.json's whenever it is known; without it, the first episode's."""
+        """The run's own seconds, from its start to ``until`` (default: its last episode). Its
+        start is meta.json's, or the last adopted episode's if later: a run that trained the
+        shared bootstrap on its way (the first of its seed) began its own work after that."""
         if self.wall_time.size == 0:
             return None
-        start = self.start_time if self.start_time is not None else float(self.wall_time.min())
+        adopted = self._adopted()
+        starts = [] if self.start_time is None else [self.start_time]
+        if adopted.any():
+            starts.append(float(self.wall_time[adopted].max()))
+        start = max(starts) if starts else float(self.wall_time.min())
         end = float(self.wall_time.max()) if until is None else until
         return max(0.0, end - start)
 
@@ -158,23 +173,21 @@ _NEEDED = EPISODE_FIELDS
 
 
 def _read_metrics(path: Path) -> dict[str, NDArray]:
-    columns: dict[str, list[str]] = {k: [] for k in _NEEDED}
+    columns: dict[str, list[float]] = {k: [] for k in _NEEDED}
     if os.path.lexists(path):
-        reader = csv.DictReader(whole_lines(path))
-        missing = [k for k in _NEEDED if k not in (reader.fieldnames or [])]
+        reader = csv.reader(whole_lines(path))
+        header = next(reader, [])
+        missing = [k for k in _NEEDED if k not in header]
         if missing:
             raise ValueError(f"{path}: header lacks {missing}; expected {list(_NEEDED)}")
-        for row in reader:
-            for k in _NEEDED:
-                columns[k].append(row[k])
+        where = [header.index(k) for k in _NEEDED]
+        for cells in reader:
+            row = _metrics_row(cells, len(header), where, f"{path} line {reader.line_num}")
+            for k, v in zip(_NEEDED, row, strict=True):
+                columns[k].append(v)
 
     def num(k: str, dtype: Any) -> NDArray:
-        try:
-            return np.array(
-                [float(v) if v != "" else math.nan for v in columns[k]], dtype=float
-            ).astype(dtype)
-        except ValueError as exc:
-            raise ValueError(f"{path}: column {k!r} has a non-number: {exc}") from exc
+        return np.array(columns[k], dtype=float).astype(dtype)
 
     return {
         "design_id": num("design_id", np.int64),
@@ -185,6 +198,24 @@ def _read_metrics(path: Path) -> dict[str, NDArray]:
         "unstable": num("unstable", np.float64) > 0,
         "wall_time": num("wall_time", np.float64),
     }
+
+
+def _metrics_row(cells: list[str], width: int, where: list[int], line: str) -> list[float]:
+    """One episode row's values (``il_return`` may be empty: NaN), or a ``ValueError`` naming
+    the line: a short row, a non-number, a NaN or infinite value (no run writes one)."""
+    if len(cells) != width:
+        raise ValueError(f"{line} has {len(cells)} cells; expected {width} (the header's)")
+    values = []
+    for k, i in zip(_NEEDED, where, strict=True):
+        cell = cells[i].strip()
+        try:
+            value = math.nan if cell == "" and k == "il_return" else float(cell)
+        except ValueError:
+            value = None
+        if value is None or (k != "il_return" and not math.isfinite(value)):
+            raise ValueError(f"{line}: {k} = {cell[:40]!r}; allowed: a finite number")
+        values.append(value)
+    return values
 
 
 def _read_status(path: Path, meta: dict[str, Any]) -> str | None:
@@ -205,17 +236,41 @@ def _last_writer_host(meta: dict[str, Any]) -> str | None:
     return last.get("hostname") if isinstance(last, dict) else None
 
 
-def _read_design_lines(path: Path) -> list[dict[str, Any]]:
-    """The records of ``designs.jsonl`` (none if it is missing), in file order."""
+def _read_design_lines(path: Path, robot: str) -> list[dict[str, Any]]:
+    """The records of ``designs.jsonl`` (none if it is missing), in file order, each design of
+    ``robot``'s width (one of another width would break every plot of its task)."""
     if not os.path.lexists(path):
         return []
+    width = _design_width(robot)
     records = []
     for n, line in enumerate(whole_lines(path), 1):
         if line.strip():
             record = loads_json(line, f"{path} line {n}")
             check_design_record(record, path, n)
+            if width is not None and len(record["design"]) != width:
+                raise ValueError(
+                    f"{path} line {n}: design has {len(record['design'])} values; allowed: "
+                    f"{width} ({robot}'s design parameters)"
+                )
+            width = len(record["design"]) if width is None else width
             records.append(record)
     return records
+
+
+@functools.lru_cache(maxsize=32)
+def _design_width(robot: str) -> int | None:
+    """How many design parameters ``robot`` has; None if it cannot be made here (a robot of a
+    module not imported: then the run's first record sets the width)."""
+    try:
+        import cosil.envs
+
+        env = cosil.envs.make(robot).unwrapped
+        try:
+            return int(env.design_space.shape[0])
+        finally:
+            env.close()
+    except Exception:  # noqa: BLE001 - an unknown robot is reported elsewhere, by name
+        return None
 
 
 def _join_design(
@@ -280,7 +335,7 @@ def load_run(path: str | Path) -> RunData:
     top = top_fraction(config, path / "config.json")
     notes: list[str] = []
     designs: list[DesignRecord] = []
-    records = _read_design_lines(path / "designs.jsonl")
+    records = _read_design_lines(path / "designs.jsonl", config["robot"])
     for rec in sorted(records, key=lambda r: int(r["design_id"])):
         cum = designs[-1].end_episode if designs else 0
         design = _join_design(rec, cols, top, cum, notes)

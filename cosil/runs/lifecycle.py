@@ -194,24 +194,37 @@ def _choose_checkpoint(
                 run_dir.path, config.schedule.buffer_capacity, template
             )
         del template
-    designs = _lines(run_dir.designs_path)
-    if checkpoint is None and (rejected or designs):
-        raise NoUsableCheckpoint(_refusal(run_dir, rejected, designs), run_dir.path)
+    if checkpoint is None and (rejected or (lost := _checkpoint_written(run_dir))):
+        raise NoUsableCheckpoint(_refusal(run_dir, rejected, lost), run_dir.path)
     return checkpoint, rejected
 
 
-def _refusal(run_dir: RunDir, rejected: list, designs: int) -> str:
+def _checkpoint_written(run_dir: RunDir) -> str | None:
+    """Why the run must have written a checkpoint (then lost: deleted), or None for a run
+    killed before its first one. Every design's end writes one, and each writes P's chunks."""
+    designs = _lines(run_dir.designs_path)
+    if designs:
+        return f"although {designs} design{'s' * (designs != 1)} finished (each writes one)"
+    if any((run_dir.buffers_dir / "P").glob("chunk-*")):
+        return f"although {run_dir.buffers_dir / 'P'} holds the chunks a checkpoint wrote"
+    try:
+        last = read_bytes(run_dir.metrics_path, TABLE_LIMIT).rstrip(b"\n").rsplit(b"\n", 1)[-1]
+    except FileNotFoundError:
+        return None
+    if last.split(b",", 1)[0] not in (b"0", b"design_id", b""):
+        return "although its episodes reach a later design (each design's end writes one)"
+    return None
+
+
+def _refusal(run_dir: RunDir, rejected: list, lost: str | None) -> str:
     if rejected:
         why = "; ".join(f"{p.name}: {reason}" for p, reason in rejected)
         reason = f"no usable checkpoint in {run_dir.checkpoints_dir} ({why})."
     else:
-        # Every design's end writes a checkpoint: finished designs without one mean
-        # checkpoints were lost (deleted), not a run killed before its first one.
         rows = max(0, _lines(run_dir.metrics_path) - 1)
         reason = (
             f"{run_dir.metrics_path} has {rows} episode rows but no checkpoint covers them, "
-            f"although {designs} design{'s' * (designs != 1)} finished (each writes one): "
-            "were the checkpoints deleted?"
+            f"{lost}: were the checkpoints deleted?"
         )
     return f"{reason} Nothing was changed. `cosil resume {run_dir.path} --restart` starts it over"
 

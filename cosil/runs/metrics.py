@@ -60,7 +60,7 @@ class _LineLog:
             )
             self._truncate_bytes(keep)
             data = data[:keep]
-        lines = data.decode("utf-8").splitlines(keepends=True)
+        lines = self._decode(data).splitlines(keepends=True)
         if not lines and self._header:
             self._write("".join(self._header))
             lines = list(self._header)
@@ -127,8 +127,18 @@ class _LineLog:
         self._f.flush()
         return os.pread(self._f.fileno(), os.fstat(self._f.fileno()).st_size, 0)
 
+    def _decode(self, data: bytes) -> str:
+        try:
+            return data.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise RunDirError(
+                f"{self.path} is not UTF-8 text (byte {exc.start}); the file was damaged: "
+                "restore it from a copy of the run",
+                self.path,
+            ) from None
+
     def _lines(self) -> list[str]:
-        return self._read_all().decode("utf-8").splitlines()[len(self._header) :]
+        return self._decode(self._read_all()).splitlines()[len(self._header) :]
 
     def close(self) -> None:
         if not self._f.closed:
@@ -211,8 +221,9 @@ class EpisodeLog(_LineLog):
 
 
 def _number_or_empty(cell: str) -> bool:
+    """A finite number or empty: no episode cosil writes has a NaN or infinite value."""
     try:
-        return cell == "" or isinstance(float(cell), float)
+        return cell == "" or math.isfinite(float(cell))
     except ValueError:
         return False
 

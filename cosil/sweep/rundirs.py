@@ -12,7 +12,6 @@ from cosil.runs.files import TABLE_LIMIT, loads_json, read_bytes, read_text
 __all__ = [
     "clear_unstarted",
     "episodes_done",
-    "has_checkpoint_files",
     "last_write",
     "read_designs",
     "run_dir_state",
@@ -100,8 +99,3 @@ def clear_unstarted(path: Path) -> None:
             p.unlink()
         else:
             raise RuntimeError(f"{path}: unexpected {p} in an unstarted run directory")
-
-
-def has_checkpoint_files(path: Path) -> bool:
-    """Whether the run wrote any checkpoint (usable or not); read-only."""
-    return any((path / "checkpoints").glob("ckpt-*.cosil"))

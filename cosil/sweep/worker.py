@@ -3,15 +3,20 @@ in the job's result file."""
 
 from __future__ import annotations
 
+import errno
 import json
 import time
 from pathlib import Path
 from typing import Any
 
+from cosil.runs.atomic import RunDirError
 from cosil.sweep.jobs import REFUSED, Job
-from cosil.sweep.rundirs import clear_unstarted, has_checkpoint_files, run_dir_state
+from cosil.sweep.rundirs import clear_unstarted, run_dir_state
 
 __all__ = ["worker_main"]
+
+#: Failures that another attempt may not meet (the command line refuses the rest, exit 2).
+_TRANSIENT = (errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EAGAIN)
 
 
 def _run(payload: dict[str, Any]) -> str:
@@ -29,9 +34,9 @@ def _run(payload: dict[str, Any]) -> str:
             clear_unstarted(path)
         train(CoDesignConfig.from_dict(payload["config"]), path, interactive=False)
         return "trained"
-    # Killed before its first checkpoint, a run can only start over (resume logs the rows it
-    # drops); with checkpoints none usable, resume refuses and the job fails with the reason.
-    resume(path, interactive=False, restart=not has_checkpoint_files(path))
+    # As plain `cosil resume`: killed before its first checkpoint, the run starts over (resume
+    # logs the rows it drops); rows no checkpoint covers, or none usable, are a refusal.
+    resume(path, interactive=False)
     return "resumed"
 
 
@@ -70,8 +75,10 @@ def worker_main(argv: list[str]) -> int:
     except StoppedBySignal as exc:  # checkpointed: the next sweep continues it
         print(f"# {exc}", flush=True)
         return signal_exit_code(exc.signal_name)
-    except ValueError as exc:  # a refusal: one line, as the command line gives it
-        print(f"cosil: error: {exc}", flush=True)
+    except (ValueError, RunDirError) as exc:
+        if isinstance(exc, RunDirError) and exc.errno in _TRANSIENT:
+            raise  # a full disk may have room again: the scheduler retries
+        print(f"cosil: error: {exc}", flush=True)  # a refusal: one line, as `cosil` gives it
         return REFUSED
     result["wall_time"] = time.time() - start
     # never through a link in place of .sweep/results
