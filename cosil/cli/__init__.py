@@ -6,17 +6,18 @@ import argparse
 import signal
 import sys
 
-from cosil.cli import demo, render, report, resume, sweep, train, video
-
 DESCRIPTION = (
     "Co-design robot bodies and behaviour with self-imitation learning (CoSIL) and its "
-    "baselines: train a run, resume it, sweep robots x methods x seeds, and report the "
-    "results with intervals, plots and videos. `cosil COMMAND --help` for each command."
+    "baselines: train a run, resume it, sweep robots x methods x seeds, report the "
+    "results with intervals, plots and videos, and export a design with its policy. "
+    "`cosil COMMAND --help` for each command."
 )
 
 
 def build_parser() -> argparse.ArgumentParser:
+    # The commands are imported here, not with this package: `cosil --version` needs none.
     import cosil
+    from cosil.cli import demo, export, render, report, resume, sweep, train, video
 
     robots = sorted(cosil.envs.ROBOTS)
     parser = argparse.ArgumentParser(prog="cosil", description=DESCRIPTION)
@@ -37,6 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     resume.add_parser(sub)
     report.add_parser(sub)
     video.add_parser(sub)
+    export.add_parser(sub)
     sweep.add_parser(sub)
     return parser
 
@@ -53,11 +55,17 @@ def _import_robot_modules(argv: list[str]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv == ["--version"]:  # answered before the commands (and JAX) are imported
+        from cosil import __version__
+
+        print(f"cosil {__version__}")
+        return 0
     from cosil.envs.base import RenderingUnavailable
     from cosil.runs.atomic import RunDirError
 
     try:
-        _import_robot_modules(sys.argv[1:] if argv is None else argv)
+        _import_robot_modules(argv)
     except ValueError as err:
         print(f"cosil: error: {err}", file=sys.stderr)
         return 2

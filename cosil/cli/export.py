@@ -1,0 +1,61 @@
+"""``cosil export RUN [--design best|last|ID] --out DIR``: a design and its policy, as files."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+
+def run(args: argparse.Namespace) -> int:
+    from cosil.analysis.discovery import discover_runs
+    from cosil.analysis.results import load_run, resolve_design
+    from cosil.runs.export import check_out, export_design
+
+    check_out(args.out)  # before any work: a link, or a folder with other files, is refused
+    check_design(args.design)
+    dirs = discover_runs([args.run_dir])
+    if len(dirs) != 1 or Path(dirs[0]).resolve() != Path(args.run_dir).resolve():
+        raise ValueError(
+            f"{args.run_dir} is not one run directory (found {len(dirs)} inside); "
+            "cosil export takes one run directory"
+        )
+    record = resolve_design(load_run(dirs[0]), args.design)
+    out = export_design(dirs[0], record.design_id, record.design, record.score, args.out)
+    print(
+        f"wrote {out}/ (robot.xml, design.json, policy.npz, policy.json): design "
+        f"{record.design_id}, score {record.score:.1f}; run it with "
+        f"python examples/run_exported.py {out}"
+    )
+    return 0
+
+
+def check_design(which: str) -> None:
+    """``--design`` is best, last or a design id (a whole number >= 0)."""
+    if which in ("best", "last") or (which.isdigit() and which.isascii()):
+        return
+    raise ValueError(f"--design {which!r}; allowed: best, last or a design id (0, 1, ...)")
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``cosil export RUN [--design best|last|ID] --out DIR``."""
+    p = subparsers.add_parser(
+        "export",
+        help="write a run's design and its policy as robot.xml (MJCF), design.json, "
+        "policy.npz and policy.json, usable without cosil",
+        description="Write one design of a run and the policy trained on it to DIR: "
+        "robot.xml (the environment's MuJoCo model at that design, its start state as the "
+        "keyframe 'start'), design.json, policy.npz (plain arrays) and policy.json (how "
+        "to compute an action from them). examples/run_exported.py runs it with numpy.",
+        usage="%(prog)s RUN [--design best|last|ID] --out DIR",
+    )
+    p.add_argument("run_dir", metavar="RUN", help="run directory")
+    p.add_argument("--design", default="best", help="best, last or a design id (default best)")
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="folder to write (new, empty, or an earlier export; never a link)",
+    )
+    p.set_defaults(run=run)
+    return p

@@ -1,0 +1,304 @@
+"""A design and its trained policy, taken out of a run: files any MuJoCo and numpy user reads.
+
+``export_design`` writes four files into one folder:
+
+* ``robot.xml``: the environment's model at the design (:mod:`cosil.runs.mjcf`), with the
+  design's start state as the keyframe ``start``;
+* ``design.json``: robot, Gymnasium id and options, design vector and parameter names, the
+  run, design id and score;
+* ``policy.npz``: the policy network's weights as plain arrays (``allow_pickle=False``);
+* ``policy.json``: how to compute an action from them (layer order, activations, the output's
+  split into mean and log-std, the squashing) and the observation's layout.
+
+:class:`NumpyPolicy` is the same policy in numpy alone, with the ``predict`` of
+Stable-Baselines3. Reading a run uses its readers (no pickle, no link followed); the export
+folder is written through a descriptor of it, refusing a link in its place.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+import cosil.envs
+from cosil.envs.base import PAPER_DESIGN_BOUNDS
+from cosil.runs.atomic import atomic_write
+from cosil.runs.checkpoint import load_tree
+from cosil.runs.files import HeldDir, check_names, read_json
+from cosil.runs.mjcf import START_KEY, exact_mjcf
+from cosil.runs.policy_io import policy_path
+
+#: The files an export folder holds; a folder with anything else in it is not overwritten.
+EXPORT_FILES = ("robot.xml", "design.json", "policy.npz", "policy.json")
+FORMAT = "cosil-policy-1"
+_MAX_LAYERS, _MAX_WIDTH = 16, 1 << 16
+
+
+@dataclass(frozen=True)
+class NumpyPolicy:
+    """A trained policy as numpy arrays: ``tanh`` of the mean of a ReLU MLP's Gaussian.
+
+    ``predict(obs)`` returns ``(action, None)`` as Stable-Baselines3's does (the ``None`` is
+    its recurrent state); ``policy(obs)`` returns the action alone. ``obs`` is one observation
+    ``(obs_dim,)`` or a batch ``(B, obs_dim)``, the environment's, design included.
+    """
+
+    kernels: tuple[NDArray[np.float32], ...]
+    biases: tuple[NDArray[np.float32], ...]
+    log_std_min: float = -20.0
+    log_std_max: float = 2.0
+    #: the design it was trained on (as its policy file records it)
+    design: NDArray[np.float64] | None = field(default=None, compare=False)
+    rng: np.random.Generator = field(default_factory=np.random.default_rng, compare=False)
+
+    @property
+    def obs_dim(self) -> int:
+        return int(self.kernels[0].shape[0])
+
+    @property
+    def act_dim(self) -> int:
+        return int(self.kernels[-1].shape[1]) // 2
+
+    def distribution(self, obs: Any) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """The pre-tanh Gaussian's mean and log-std for ``obs``."""
+        x = np.asarray(obs, np.float32)
+        if x.shape[-1:] != (self.obs_dim,) or x.ndim > 2:
+            raise ValueError(
+                f"observation shape {x.shape}; allowed: ({self.obs_dim},) or (B, {self.obs_dim})"
+            )
+        for i, (kernel, bias) in enumerate(zip(self.kernels, self.biases, strict=True)):
+            x = x @ kernel + bias
+            if i < len(self.kernels) - 1:
+                x = np.maximum(x, 0.0)
+        mean, log_std = x[..., : self.act_dim], x[..., self.act_dim :]
+        return mean, np.clip(log_std, self.log_std_min, self.log_std_max)
+
+    def __call__(self, obs: Any, deterministic: bool = True) -> NDArray[np.float32]:
+        mean, log_std = self.distribution(obs)
+        if deterministic:
+            return np.tanh(mean)
+        noise = self.rng.standard_normal(mean.shape).astype(np.float32)
+        return np.tanh(mean + np.exp(log_std) * noise)
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float32], None]:
+        """Stable-Baselines3's ``predict``: ``(action, None)``; actions lie in [-1, 1]."""
+        return self(observation, deterministic), None
+
+
+def read_policy(run_dir: str | Path, design_id: int, config: Mapping[str, Any]) -> NumpyPolicy:
+    """The policy trained on design ``design_id`` of ``run_dir`` (its ``config.json`` is
+    ``config``), checked layer by layer; a ``ValueError`` names the file and what is wrong."""
+    path = policy_path(run_dir, design_id)
+    try:
+        tree = load_tree(path)
+    except FileNotFoundError:
+        raise ValueError(f"no policy for design {design_id}: {path} does not exist") from None
+    try:
+        layers = tree["policy"]["params"]["MLP_0"]
+        names = [f"Dense_{i}" for i in range(len(layers))]
+        if sorted(layers) != sorted(names) or not 2 <= len(names) <= _MAX_LAYERS + 1:
+            raise KeyError(sorted(layers))
+        kernels = tuple(np.asarray(layers[n]["kernel"]) for n in names)
+        biases = tuple(np.asarray(layers[n]["bias"]) for n in names)
+    except (KeyError, TypeError) as exc:
+        raise ValueError(
+            f"{path}: not a cosil policy (policy/params/MLP_0/Dense_i: {exc})"
+        ) from None
+    _check_layers(kernels, biases, path)
+    std = [config.get(k, d) for k, d in (("log_std_min", -20.0), ("log_std_max", 2.0))]
+    if not all(_finite(v) for v in std) or std[0] > std[1]:
+        raise ValueError(
+            f"{run_dir}/config.json: log_std_min, log_std_max = {std}; allowed: numbers, min <= max"
+        )
+    design = np.asarray(tree.get("design", ()), np.float64).ravel()
+    return NumpyPolicy(kernels, biases, float(std[0]), float(std[1]), design)
+
+
+def _check_layers(
+    kernels: tuple[np.ndarray, ...], biases: tuple[np.ndarray, ...], path: Path
+) -> None:
+    """Float32 layers that chain: each kernel ``(in, out)`` with a bias ``(out,)``, the next
+    kernel's ``in`` its ``out``, the last ``out`` even (mean and log-std)."""
+    width = kernels[0].shape[0] if kernels[0].ndim == 2 else 0
+    for i, (k, b) in enumerate(zip(kernels, biases, strict=True)):
+        ok = k.dtype == np.float32 == b.dtype and k.ndim == 2 and b.shape == k.shape[1:]
+        if not ok or k.shape[0] != width or not 1 <= k.shape[1] <= _MAX_WIDTH:
+            raise ValueError(
+                f"{path}: layer Dense_{i} has kernel {k.shape} {k.dtype} and bias {b.shape} "
+                f"{b.dtype}; allowed: float32 ({width}, n) and (n,), n in [1, {_MAX_WIDTH}]"
+            )
+        width = k.shape[1]
+    if width % 2:
+        raise ValueError(f"{path}: the output has {width} numbers; allowed: 2 x the action size")
+
+
+def _finite(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def run_env(run_dir: str | Path, config: Mapping[str, Any]) -> cosil.envs.CoDesignEnv:
+    """The (unwrapped) environment a run trained in: its robot and design box."""
+    robot = config.get("robot")
+    if not isinstance(robot, str):
+        raise ValueError(f"{run_dir}/config.json: robot = {robot!r}; allowed: a robot's name")
+    box = config.get("design_bounds", list(PAPER_DESIGN_BOUNDS))
+    if not (isinstance(box, list) and len(box) == 2 and all(_finite(v) for v in box)):
+        raise ValueError(
+            f"{run_dir}/config.json: design_bounds = {box!r:.80}; allowed: [LOW, HIGH]"
+        )
+    return cosil.envs.make(robot, design_bounds=tuple(box)).unwrapped
+
+
+def check_out(out: str | os.PathLike[str]) -> Path:
+    """``--out`` checked before any work: a new folder in an existing one, an empty folder or
+    an earlier export (only its four files), never a link."""
+    out = Path(out)
+    check_names(out, "--out")
+    if out.is_symlink():
+        raise ValueError(f"--out {out} is a symbolic link; cosil never writes through links")
+    if not out.exists():
+        if not out.parent.is_dir():
+            raise ValueError(f"--out {out}: its folder {out.parent} does not exist")
+        return out
+    if not out.is_dir():
+        raise ValueError(f"--out {out} is not a folder")
+    if other := sorted(set(os.listdir(out)) - set(EXPORT_FILES)):
+        raise ValueError(
+            f"--out {out} holds files an export does not write ({', '.join(other[:5])}); "
+            "allowed: a new or empty folder, or an earlier export"
+        )
+    return out
+
+
+def export_design(
+    run_dir: str | Path, design_id: int, design: Any, score: float, out: str | Path
+) -> Path:
+    """Write design ``design_id`` of ``run_dir`` (vector ``design``, score ``score``) and its
+    policy to the folder ``out`` (see the module's docstring); returns ``out``."""
+    run_dir, out = Path(run_dir), check_out(out)
+    config = read_json(run_dir / "config.json")
+    if not isinstance(config, dict):
+        raise ValueError(f"{run_dir}/config.json: not a JSON object")
+    env = run_env(run_dir, config)
+    policy = read_policy(run_dir, design_id, config)
+    xi = env.validate_design(design)
+    if policy.design is not None and not np.array_equal(policy.design, xi):
+        raise ValueError(
+            f"{policy_path(run_dir, design_id)} was trained on design {policy.design.tolist()}, "
+            f"designs.jsonl records {xi.tolist()} for design {design_id}"
+        )
+    dims = (env.observation_space.shape[0], env.action_space.shape[0])
+    if (policy.obs_dim, policy.act_dim) != dims:
+        raise ValueError(
+            f"{policy_path(run_dir, design_id)}: a policy of {policy.obs_dim} observations and "
+            f"{policy.act_dim} actions; {env.robot} has {dims[0]} and {dims[1]}"
+        )
+    env.set_design(xi)
+    files = {
+        "robot.xml": exact_mjcf(env).encode(),
+        "design.json": _json(_design_info(env, config, run_dir, design_id, score)),
+        "policy.npz": _npz(policy),
+        "policy.json": _json(_policy_info(env, policy)),
+    }
+    held = HeldDir(out, create=True)  # a link swapped in for ``out`` is refused
+    try:
+        for name, data in files.items():
+            atomic_write(out / name, lambda f, data=data: f.write(data), dir_fd=held.check())
+    finally:
+        held.close()
+    return out
+
+
+def _json(obj: Any) -> bytes:
+    return (json.dumps(obj, indent=2, allow_nan=False) + "\n").encode()
+
+
+def _npz(policy: NumpyPolicy) -> bytes:
+    arrays = {f"kernel_{i}": k for i, k in enumerate(policy.kernels)}
+    arrays |= {f"bias_{i}": b for i, b in enumerate(policy.biases)}
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    return buffer.getvalue()
+
+
+def _design_info(
+    env: cosil.envs.CoDesignEnv, config: Mapping[str, Any], run_dir: Path, did: int, score: float
+) -> dict[str, Any]:
+    entry = cosil.envs.ROBOTS[env.robot]
+    return {
+        "robot": env.robot,
+        "env_id": entry.env_id,
+        "env_kwargs": {"design_bounds": list(config.get("design_bounds", PAPER_DESIGN_BOUNDS))},
+        "max_episode_steps": config.get("max_episode_steps", entry.max_episode_steps),
+        "design": env.design.tolist(),
+        "design_names": list(env.design_names),
+        "design_id": did,
+        "score": float(score),
+        "run": str(run_dir.resolve()),
+        "method": config.get("method"),
+        "seed": config.get("seed"),
+        "cosil_version": cosil.__version__,
+        "model": "robot.xml",
+        "start_keyframe": START_KEY,
+        "frame_skip": env.frame_skip,
+        "timestep": env.model.opt.timestep,
+    }
+
+
+def _policy_info(env: cosil.envs.CoDesignEnv, policy: NumpyPolicy) -> dict[str, Any]:
+    n = len(policy.kernels)
+    layout, start = [], 0
+    for name, size in env.observation_structure.items():
+        layout.append({"name": name, "start": start, "size": size})
+        start += size
+    return {
+        "format": FORMAT,
+        "weights": "policy.npz",
+        "dtype": "float32",
+        "layers": [
+            {
+                "kernel": f"kernel_{i}",
+                "bias": f"bias_{i}",
+                "shape": list(policy.kernels[i].shape),
+                "activation": "relu" if i < n - 1 else "none",
+            }
+            for i in range(n)
+        ],
+        "forward": "x = obs; for each layer: x = activation(x @ kernel + bias)",
+        "output": {
+            "mean": [0, policy.act_dim],
+            "log_std": [policy.act_dim, 2 * policy.act_dim],
+            "log_std_clip": [policy.log_std_min, policy.log_std_max],
+        },
+        "action": {
+            "deterministic": "tanh(mean)",
+            "stochastic": "tanh(mean + exp(log_std) * normal(0, 1))",
+            "size": policy.act_dim,
+            "to_env": "passed to env.step as is (in [-1, 1]); MuJoCo clamps each actuator's "
+            "control to its ctrlrange",
+            "ctrlrange": env.model.actuator_ctrlrange.tolist(),
+        },
+        "observation": {
+            "size": policy.obs_dim,
+            "layout": layout,
+            "design_at": [layout[-1]["start"], policy.obs_dim],
+            "normaliser": None,
+            "note": "the environment's observation, raw (no normaliser): the robot's state "
+            "followed by the design vector, as the policy was trained on it",
+        },
+    }
