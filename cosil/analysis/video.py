@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import shutil
 import tempfile
 import warnings
 from collections.abc import Callable, Sequence
@@ -11,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
+
+from cosil.runs.atomic import RunDirError, describe_os_error
 
 __all__ = [
     "VIDEO_SIZE",
@@ -24,6 +28,9 @@ __all__ = [
 #: A deterministic policy: observation -> action.
 Policy = Callable[[np.ndarray], np.ndarray]
 
+
+_DISK_ERRORS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EIO)
+_MIN_FREE = 1 << 20  # below this a failed write is taken for a full disk
 
 #: Default video frame size: 16:9, large enough to see a limb's length.
 VIDEO_SIZE = (640, 360)
@@ -67,6 +74,13 @@ def rollout_frames(
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
         env.close()
         raise ValueError(f"steps = {steps!r}; allowed: an integer >= 1")
+    most = _most_frames(width, height) * every
+    if steps > most:
+        env.close()
+        raise ValueError(
+            f"steps = {steps}; allowed here: at most {most} (the frames of {width}x{height} "
+            "are held in memory until written, and half this machine's memory holds that many)"
+        )
     base.camera_scale = camera_scale
     options = {"design": np.asarray(design, dtype=np.float64)}
     low, high = env.action_space.low, env.action_space.high
@@ -77,7 +91,13 @@ def rollout_frames(
         for t in range(steps):
             if t % every == 0:
                 frames.append(_render(env, shadows))
-            action = np.clip(np.asarray(policy(obs), dtype=np.float64), low, high)
+            action = np.asarray(policy(obs), dtype=np.float64)
+            if action.shape != low.shape:
+                raise ValueError(
+                    f"the policy gives {action.shape} actions; {robot} takes {low.shape}: "
+                    "it is not this robot's policy"
+                )
+            action = np.clip(action, low, high)
             obs, _, terminated, truncated, _ = env.step(action)
             if terminated or truncated:
                 episode += 1
@@ -85,6 +105,12 @@ def rollout_frames(
     finally:
         env.close()
     return frames, 1.0 / (every * float(base.dt))
+
+
+def _most_frames(width: int, height: int) -> int:
+    """Frames of that size that half this machine's memory holds."""
+    memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    return max(1, memory // 2 // (width * height * 3))
 
 
 def _render(env, shadows: bool) -> NDArray[np.uint8]:
@@ -134,17 +160,56 @@ def _write_gif(path: Path, frames: Sequence[NDArray[np.uint8]], fps: float) -> N
 
 def _atomic_media(path: Path, write: Callable[[Path], None]) -> None:
     """Write through ``write`` to a temp file beside ``path`` (same suffix, so the writer picks
-    the right format), then rename over ``path``: a reader never sees half a video."""
+    the right format), then rename over ``path``: a reader never sees half a video (an MP4
+    whose boxes do not add up, as ffmpeg leaves on a full disk, is a failed write)."""
     fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
     os.close(fd)
     tmp = Path(tmp_name)
     try:
         write(tmp)
+        if path.suffix.lower() == ".mp4" and not _complete_mp4(tmp):
+            raise RuntimeError(f"ffmpeg wrote an incomplete MP4 {path.name} (no index)")
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+
+
+def _complete_mp4(path: Path) -> bool:
+    """Whether the file is a whole MP4: its top-level boxes fill it exactly and include the
+    media (``mdat``) and the index (``moov``, written last: a cut-off file lacks it)."""
+    with open(path, "rb") as f:
+        size, pos, kinds = os.fstat(f.fileno()).st_size, 0, set()
+        while pos < size:
+            f.seek(pos)
+            head = f.read(16)
+            n = int.from_bytes(head[:4], "big") if len(head) >= 8 else 0
+            if n == 1 and len(head) == 16:
+                n = int.from_bytes(head[8:16], "big")
+            elif n == 0 and len(head) >= 8:
+                n = size - pos  # the last box runs to the end of the file
+            if n < 8:
+                return False
+            kinds.add(head[4:8])
+            pos += n
+    return pos == size and {b"moov", b"mdat"} <= kinds
+
+
+def _disk_failure(exc: BaseException, directory: Path) -> str | None:
+    """The plain cause if writing failed for want of space or rights (a GIF would fail too,
+    and installing imageio-ffmpeg would not help), else None."""
+    seen: BaseException | None = exc
+    while seen is not None:
+        if isinstance(seen, OSError) and seen.errno in _DISK_ERRORS:
+            return describe_os_error(seen)
+        if "No space left on device" in str(seen):
+            return describe_os_error(OSError(errno.ENOSPC, ""))
+        seen = seen.__cause__ or seen.__context__
+    with contextlib.suppress(OSError):
+        if shutil.disk_usage(directory).free < _MIN_FREE:
+            return describe_os_error(OSError(errno.ENOSPC, ""))
+    return None
 
 
 def write_video(
@@ -160,12 +225,14 @@ def write_video(
         raise ValueError("write_video needs at least one frame")
     out = Path(out_path)
     if out.suffix.lower() == ".gif":
-        _atomic_media(out, lambda p: _write_gif(p, frames, fps))
+        _write_gif_at(out, frames, fps)
         return out
     try:
         _atomic_media(out, lambda p: _write_mp4(p, frames, fps))
         return out
     except Exception as exc:  # noqa: BLE001 - any ffmpeg failure: fall back to GIF
+        if (cause := _disk_failure(exc, out.parent)) is not None:
+            raise RunDirError(f"cannot write {out}: {cause}", out) from None
         if not gif_fallback:
             raise
         gif = out.with_suffix(".gif")
@@ -175,8 +242,17 @@ def write_video(
             RuntimeWarning,
             stacklevel=2,
         )
-        _atomic_media(gif, lambda p: _write_gif(p, frames, fps))
+        _write_gif_at(gif, frames, fps)
         return gif
+
+
+def _write_gif_at(path: Path, frames: Sequence[NDArray[np.uint8]], fps: float) -> None:
+    try:
+        _atomic_media(path, lambda p: _write_gif(p, frames, fps))
+    except Exception as exc:  # noqa: BLE001 - a disk's failure is named; the rest propagate
+        if (cause := _disk_failure(exc, path.parent)) is not None:
+            raise RunDirError(f"cannot write {path}: {cause}", path) from None
+        raise
 
 
 def record_video(

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import json
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -16,7 +18,7 @@ def run(args: argparse.Namespace) -> int:
     import cosil
     from cosil.cli.sizes import check_out_dir
     from cosil.envs.render import common_camera_scale, design_strip, png_bytes, render_design
-    from cosil.runs.atomic import atomic_write_bytes, atomic_write_json, ensure_dir
+    from cosil.runs.files import write_in_dir
 
     check_out_dir(args.out, "--out")
 
@@ -40,9 +42,10 @@ def run(args: argparse.Namespace) -> int:
     scale = common_camera_scale(args.robot, designs)
     for design in designs:
         frames.append(render_design(args.robot, design, width=320, height=320, camera_scale=scale))
-    out = ensure_dir(args.out)
-    atomic_write_bytes(out / "designs.png", png_bytes(design_strip(frames)))
-    atomic_write_json(out / "demo.json", {"robot": args.robot, "designs": summary})
+    out = Path(args.out)  # written through a descriptor of the folder: never through a link
+    write_in_dir(out / "designs.png", png_bytes(design_strip(frames)))
+    text = json.dumps({"robot": args.robot, "designs": summary}, indent=2, allow_nan=False)
+    write_in_dir(out / "demo.json", (text + "\n").encode())
     n, took = len(designs), time.perf_counter() - start
     print(f"{n} design{'s' * (n != 1)} in {took:.1f} s; results in {args.out}/")
     return 0

@@ -55,6 +55,11 @@ def check_out_dir(out: str | os.PathLike[str], flag: str) -> None:
         raise ValueError(f"{flag} {str(out)!r} is empty; name a directory")
     path = Path(out)
     check_names(path, flag)
+    if path.is_symlink():
+        raise ValueError(
+            f"{flag} {path} is a symbolic link; cosil never writes through links: name the "
+            "directory itself, or a new one"
+        )
     if path.exists() and not path.is_dir():
         raise ValueError(f"{flag} {path} exists and is not a directory; choose a directory")
     parent = next((p for p in (path, *path.parents) if p.exists()), Path("."))

@@ -10,7 +10,7 @@ from cosil.analysis import results
 from cosil.analysis.discovery import discover_runs
 from cosil.analysis.results import load_run, resolve_design
 from cosil.analysis.video import VIDEO_SIZE
-from cosil.cli.sizes import check_out_file, frame_size
+from cosil.cli.sizes import at_least, check_out_file, frame_size
 
 
 def run(args: argparse.Namespace) -> int:
@@ -67,13 +67,15 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--steps",
-        type=int,
+        type=at_least(1),
         default=None,
         help="env steps (default: 10 s of simulated time); ~30 of them a second are filmed",
     )
     p.add_argument(
         "--size", type=frame_size, default=VIDEO_SIZE, help="frame size WxH (default 640x360)"
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the env reset")
+    p.add_argument(
+        "--seed", type=at_least(0), default=0, help="seed of the env reset (an integer >= 0)"
+    )
     p.set_defaults(run=run)
     return p

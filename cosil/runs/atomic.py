@@ -96,6 +96,12 @@ def open_nofollow(path: str | os.PathLike[str], flags: int, mode: int = 0o644) -
                 path,
                 exc.errno,
             ) from exc
+        if exc.errno == errno.ENXIO:  # a FIFO no process reads, opened to write
+            raise RunDirError(
+                f"{path} is not a regular file (a FIFO); cosil writes only files of its own",
+                path,
+                exc.errno,
+            ) from exc
         raise _error("open", path, exc) from exc
     info = os.fstat(fd)
     if not stat.S_ISREG(info.st_mode) or info.st_nlink > 1:

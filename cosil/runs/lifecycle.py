@@ -194,7 +194,8 @@ def _choose_checkpoint(
                 run_dir.path, config.schedule.buffer_capacity, template
             )
         del template
-    if checkpoint is None and (rejected or (lost := _checkpoint_written(run_dir))):
+    lost = None if checkpoint is not None or rejected else _checkpoint_written(run_dir)
+    if checkpoint is None and (rejected or lost):
         raise NoUsableCheckpoint(_refusal(run_dir, rejected, lost), run_dir.path)
     return checkpoint, rejected
 

@@ -54,12 +54,17 @@ def load_policy(run_dir: str | Path, design_id: int) -> Callable[[np.ndarray], n
     if not isinstance(tree, dict) or not {"policy", "hidden", "act_dim"} <= set(tree):
         raise ValueError(f"{path} is not a cosil policy file (needs policy, hidden, act_dim)")
     hidden, act_dim = _sizes(tree, path)
-    _check_params(tree["policy"], hidden, act_dim, path)
+    obs_dim = _check_params(tree["policy"], hidden, act_dim, path)
     params = jax.tree_util.tree_map(jnp.asarray, tree["policy"])
     config = SACConfig(hidden_sizes=hidden)
     key = jnp.zeros(2, jnp.uint32)
 
     def policy(obs: np.ndarray) -> np.ndarray:
+        if np.shape(obs)[-1:] != (obs_dim,):
+            raise ValueError(
+                f"{path}: the policy takes observations of {obs_dim} numbers, the robot gives "
+                f"{np.shape(obs)[-1:] or 'a scalar'}: the file is not this robot's policy"
+            )
         obs = jnp.asarray(obs, jnp.float32)
         action = act(params, obs, key, config, deterministic=True, act_dim=act_dim)
         return np.asarray(action, np.float64)
@@ -95,9 +100,9 @@ def _leaves(params: object) -> list[tuple[str, tuple, str]]:
     ]
 
 
-def _check_params(params: object, hidden: tuple[int, ...], act_dim: int, path: Path) -> None:
+def _check_params(params: object, hidden: tuple[int, ...], act_dim: int, path: Path) -> int:
     """``params`` must be the policy network's: the same layers, shapes and dtypes as a
-    freshly built one (the observation width read from the first layer)."""
+    freshly built one (the observation width read from the first layer, and returned)."""
     have = _leaves(params)
     first = [shape for _, shape, _ in have if len(shape) == 2]
     obs_dim = first[0][0] if first else 1
@@ -111,6 +116,7 @@ def _check_params(params: object, hidden: tuple[int, ...], act_dim: int, path: P
             f"{len(want)}; first difference: "
             f"{next((h for h, w in zip(have, want, strict=False) if h != w), '(count)')})"
         )
+    return int(obs_dim)
 
 
 def policy_design(run_dir: str | Path, design_id: int) -> np.ndarray:

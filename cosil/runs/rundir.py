@@ -201,7 +201,14 @@ def _check_is_run(path: Path) -> None:
         raise RunDirError(f"run directory {path} does not exist; {there}", path, errno.ENOENT)
     if not path.is_dir():
         raise RunDirError(f"{path} is not a directory, so it holds no cosil run", path)
-    if not (path / "config.json").is_file():
+    config = path / "config.json"
+    if os.path.lexists(config) and (config.is_symlink() or not config.is_file()):
+        raise RunDirError(
+            f"{config} is not a regular file (a link, a FIFO or a device); cosil reads only "
+            "files of its own: restore the run's config.json",
+            config,
+        )
+    if not config.is_file():
         if _has_files(path):  # train refuses it too: send the user elsewhere
             there = "start a new run in an empty or new directory (`cosil train ROBOT --out DIR`)"
         raise RunDirError(
@@ -250,7 +257,13 @@ class RunDir:
         files, a name too long, a place that cannot be written) before anything is created."""
         path = Path(path)
         check_names(path, "--out")
-        if path.is_symlink() or (path.exists() and not path.is_dir()):
+        if path.is_symlink():
+            raise RunDirError(
+                f"--out {path} is a symbolic link; cosil never writes through links: name the "
+                "directory itself, or a new one",
+                path,
+            )
+        if path.exists() and not path.is_dir():
             raise RunDirError(
                 f"--out {path} exists and is not a directory; choose a new output directory",
                 path,
@@ -341,12 +354,11 @@ class RunDir:
         return run
 
     def start_writing(self) -> None:
-        """Claim the run for this writer (its PID in ``.lock``) and make its folders."""
+        """Make the run's folders (its PID goes into ``.lock`` once it runs: see
+        :meth:`record_resume`; a refusal before that leaves the last writer's there)."""
         if self.lock is None:
             raise RunDirError(f"{self.path} was opened to read; open it with writer=True")
         self.check()
-        if not self.lock.announced:
-            self.lock.announce()
         for d in (self.tb_dir, self.checkpoints_dir, self.buffers_dir):
             check_dir(d, create=True)  # a file or link under a folder's name is refused
 
@@ -374,6 +386,8 @@ class RunDir:
     ) -> None:
         """Append this process's provenance (and ``extra``, e.g. a ``cache_dir`` used instead
         of the config's) to meta.json's ``resumes`` list; mark the run running."""
+        if self.lock is not None and not self.lock.announced:
+            self.lock.announce()
         meta = self.meta
         info = collect_meta()
         meta.setdefault("resumes", []).append(

@@ -74,6 +74,12 @@ def usable_checkpoint(
             store = ChunkedArrayStore(run_path / "buffers" / "P", meta["p_manifest"])
         except (KeyError, TypeError, ValueError) as exc:
             raise CheckpointError(f"its buffer manifest is damaged ({exc!r})") from None
+        counted = (tree["p_rows"], tree["progress"]["episode"])
+        if counted != (store.n_rows, meta.get("episode", counted[1])):
+            raise CheckpointError(
+                f"{manager.path_for(step)}: its state counts {counted[0]} rows of P and "
+                f"{counted[1]} episodes; its record {store.n_rows} and {meta.get('episode')}"
+            )
         store.verify(start=max(0, store.n_rows - p_capacity))
         accepted["meta"] = meta
 

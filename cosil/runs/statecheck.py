@@ -25,6 +25,7 @@ _KEYS = (
     "designs",
 )  # fmt: skip
 _BIG = 1 << 62  # counters beyond this are no run's
+_HUGE = 1e300  # a number beyond this is no return, score or time a run wrote
 
 
 def _fail(what: str, value: Any, allowed: str) -> ValueError:
@@ -53,6 +54,37 @@ def _leaves_like(saved: Any, template: Any, what: str) -> None:
             raise _fail(f"{what}[{i}]", shown, f"shape {b.shape} of {b.dtype}")
 
 
+def _finite(value: Any) -> bool:
+    number = isinstance(value, int | float | np.integer | np.floating)
+    return number and not isinstance(value, bool) and abs(float(value)) < _HUGE
+
+
+def _numbers(value: Any, what: str) -> None:
+    if not isinstance(value, list) or not all(map(_finite, value)):
+        raise _fail(what, value, "a list of finite numbers")
+
+
+def _optional_dict(value: Any, what: str) -> None:
+    if value is not None and not isinstance(value, dict):
+        raise _fail(what, value, "an object or null")
+
+
+def _record(r: DesignRecord, i: int) -> None:
+    """One finished design's record, every field of the type the loop writes."""
+    what = f"design record {i}"
+    _count(r.design_id, f"{what} id")
+    _count(r.episodes, f"{what} episodes")
+    _numbers(r.design, f"{what} design")
+    _numbers(r.env_returns, f"{what} env_returns")
+    for name in ("score", "wall_time"):
+        if not _finite(getattr(r, name)):
+            raise _fail(f"{what} {name}", getattr(r, name), "a finite number")
+    if not isinstance(r.phase, str):
+        raise _fail(f"{what} phase", r.phase, "a string")
+    _optional_dict(r.optimiser, f"{what} optimiser")
+    _optional_dict(r.surrogate, f"{what} surrogate")
+
+
 def _records(state: dict[str, Any]) -> None:
     progress = state["progress"]
     try:
@@ -66,13 +98,69 @@ def _records(state: dict[str, Any]) -> None:
         _count(getattr(p, name), f"progress.{name}")
     if not isinstance(p.phase, str) or not isinstance(p.design_returns, list):
         raise _fail("progress", progress, "phase a string and design_returns a list")
-    for r in records:
-        _count(r.design_id, "design record id")
+    _numbers(p.design_returns, "progress.design_returns")
+    _optional_dict(p.optimiser, "progress.optimiser")
+    _optional_dict(p.surrogate, "progress.surrogate")
+    if not isinstance(p.opened, bool) or not isinstance(p.done, bool):
+        raise _fail("progress", progress, "opened and done true or false")
+    for i, r in enumerate(records):
+        _record(r, i)
+    diagnostics = state.get("design_diagnostics", {})
+    if not isinstance(diagnostics, dict) or not all(
+        isinstance(k, str) and (v is None or _finite(v)) for k, v in diagnostics.items()
+    ):
+        raise _fail("design_diagnostics", diagnostics, "an object of numbers or nulls")
+    for i, pair in enumerate(state["recent"]):
+        if not _finite(pair[1]) or np.ndim(_array(pair[0], f"recent[{i}] features")) != 2:
+            raise _fail(f"recent[{i}]", pair, "a pair of (steps, features) numbers and a return")
+    _demos(state["demos"])
     for name in ("rng", "env_rng"):
         try:
             generator_from_state(state[name])
         except (TypeError, ValueError, KeyError) as exc:
             raise _fail(name, state[name], f"a numpy generator state ({exc})") from None
+
+
+def _demos(demos: Any) -> None:
+    if demos is None:
+        return
+    if not isinstance(demos, dict) or not isinstance(demos.get("episodes"), list):
+        raise _fail("demos", demos, "null or an object of episodes and returns")
+    returns = demos.get("returns")
+    returns = returns.tolist() if isinstance(returns, np.ndarray) else returns
+    _numbers(returns, "demos returns")
+    if len(returns) != len(demos["episodes"]) or not demos["episodes"]:
+        raise _fail("demos", f"{len(demos['episodes'])} episodes", "one return per episode")
+    for i, e in enumerate(demos["episodes"]):
+        if _array(e, f"demos episode {i}").ndim != 2 or len(e) < 2 or not np.isfinite(e).all():
+            raise _fail(f"demos episode {i}", e.shape, "(steps >= 2, features) finite numbers")
+
+
+def _against_run_counts(state: dict[str, Any], run: CoDesignRun) -> None:
+    """Counts and widths that must agree with the run (its design width, features, D's size,
+    how many episodes and designs it can have)."""
+    p, width = state["progress"], run.design_dim
+    schedule = run.config.schedule
+    if p["design_id"] > run.total_designs or p["episode"] > run.total_designs * max(
+        schedule.episodes_per_design, 1
+    ):
+        raise _fail("progress", p, f"at most {run.total_designs} designs of this run")
+    if len(state["start_obs"]) != p["episode"]:
+        raise _fail("start_obs", np.shape(state["start_obs"]), f"{p['episode']} rows")
+    for i, d in enumerate(state["designs"]):
+        if len(d["design"]) != width:
+            raise _fail(f"design record {i} design", d["design"], f"{width} numbers")
+    for i, (features, _) in enumerate(state["recent"]):
+        if np.shape(features)[1] != run.feat_dim:
+            raise _fail(f"recent[{i}] features", np.shape(features), f"{run.feat_dim} columns")
+    demos = state["demos"]
+    if demos is not None:
+        want = run.config.imitation.demos
+        if len(demos["episodes"]) != want:
+            raise _fail("demos", f"{len(demos['episodes'])} episodes", f"{want} (demos)")
+        for i, e in enumerate(demos["episodes"]):
+            if e.shape[1] != run.feat_dim:
+                raise _fail(f"demos episode {i}", e.shape, f"{run.feat_dim} features a step")
 
 
 def _against_run(state: dict[str, Any], run: CoDesignRun) -> None:
@@ -84,8 +172,10 @@ def _against_run(state: dict[str, Any], run: CoDesignRun) -> None:
     if design.shape != np.shape(run.design) or not np.isfinite(design).all():
         raise _fail("design", design, f"{np.shape(run.design)} finite numbers")
     key = np.asarray(run.key)
-    if _array(state["key"], "key").shape != key.shape:
-        raise _fail("key", state["key"].shape, f"shape {key.shape}")
+    if _array(state["key"], "key").shape != key.shape or state["key"].dtype != key.dtype:
+        shown = (state["key"].shape, str(state["key"].dtype))
+        raise _fail("key", shown, f"shape {key.shape} of {key.dtype}")
+    _against_run_counts(state, run)
     want = run.C.rows(0, 0)
     current = state["current"]
     if not isinstance(current, dict) or set(current) != set(want):

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from cosil.coadapt.config import CoDesignConfig
-from cosil.runs.files import read_json
+from cosil.runs.files import check_dir, read_json
 from cosil.runs.rundir import writer_pid
 from cosil.sweep.engines import make_engine
 from cosil.sweep.jobs import REFUSED, STOP_GRACE_S, Job, Outcome, refusal
@@ -327,6 +327,8 @@ def run_sweep(
         if not console.is_terminal:  # a log file: do not fold the table into 80 columns
             console = Console(width=160)
     runs = plan_runs(spec)  # validates everything before any work
+    if "cache_dir" not in spec.overrides and os.path.lexists(spec.out / ".cache"):
+        check_dir(spec.out / ".cache")  # the sweep's own cache: a planted link is refused
     if dry_run:
         return _dry_run(spec, runs, console)
     spec.out.mkdir(parents=True, exist_ok=True)
