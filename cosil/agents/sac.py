@@ -206,6 +206,21 @@ def _normalised_rewards(
 
 
 def sac_step(state: SACState, batch: Batch, config: SACConfig) -> tuple[SACState, dict]:
+    """One SAC update of every active stream, unjitted (``sac_update`` and the fused CoSIL
+    update call it inside their compiled functions). In order:
+
+    1. each stream's raw rewards normalised by its normaliser (Sec. 3.4: z-scores; running
+       statistics, the batch's own, or none, as ``rl_norm``/``il_norm`` say);
+    2. the Eq. (12) soft TD targets of all streams, from the target critics at a' ~ pi(s');
+    3. one optimiser step of all twin critics on those targets (one stacked ensemble call);
+    4. one policy step on Eq. (13), (1 - omega) min Q_RL + omega min Q_IL - alpha log pi,
+       with the freshly updated critics (plus the SAIL prior term when the batch has one);
+    5. the temperature step (``auto_entropy``) and Polyak averaging of the target critics.
+
+    ``batch`` holds obs (design appended), action, reward, next_obs, done and, for the ``il``
+    stream, il_reward. Returns the new state and the metrics (losses, mean Q, entropy, alpha,
+    the normalised and raw rewards' means and spreads).
+    """
     streams = active_streams(state, config)
     n_s = len(streams)
     act_dim = state.act_dim
