@@ -22,7 +22,7 @@ if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
 
 from cosil import envs as envs  # noqa: E402  (registers the cosil/* Gymnasium environments)
 
-__version__ = "0.5.0"
+__version__ = "0.6.0"
 
 
 def load_policy(run: str | os.PathLike[str], design: str | int = "best") -> "NumpyPolicy":

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from cosil.envs import CoDesignEnv, Marker, register_robot
 from cosil.envs.assets import stock_spec
 from cosil.envs.base import SpecKey
+from cosil.envs.start_states import RootHeightShift, root_height_rule
 
 
 class HopperEnv(CoDesignEnv):
@@ -66,6 +67,11 @@ class HopperEnv(CoDesignEnv):
         qpos = self.init_qpos + self.np_random.uniform(-n, n, size=self.model.nq)
         qvel = self.init_qvel + self.np_random.uniform(-n, n, size=self.model.nv)
         return qpos, qvel
+
+    def start_obs_rule(self) -> RootHeightShift:
+        """Eq. 14's start states of a candidate design: only the start height (observation 0)
+        depends on the design, and the geometry is affine in it."""
+        return root_height_rule(self, height_index=0)
 
     def _reward(
         self, action: NDArray[np.float64], x_before: float

@@ -197,6 +197,17 @@ class DesignConfig:
         bootstrap=False,
         range=AT_LEAST_1,
     )
+    surrogate_states: str = _f(
+        "candidate",
+        "the start states Eq. 14 averages over: 'candidate' (each candidate's own start "
+        "states, s0 ~ p(s0 | xi): R0's recorded reset noise at that design's start), "
+        "'swapped' (R0 as recorded under other designs, only the design entries replaced: "
+        "cosil 0.5) or 'replay' (random states from P with the design replaced, as many as "
+        "start_states: the authors' CoSIL code)",
+        expert=False,
+        bootstrap=False,
+        choices=("candidate", "swapped", "replay"),
+    )
     alternate_random: bool = _f(
         False, "every other design uniformly random (the Co-Adaptation code's exploration)",
         expert=False, bootstrap=False,

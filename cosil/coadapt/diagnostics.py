@@ -63,6 +63,7 @@ DIAGNOSTIC_FIELDS: tuple[str, ...] = (
     *(f"pop_{k}" for k in UPDATE_KEYS),
     *(f"pretrain_{k}" for k in PRETRAIN_KEYS),
     *DEMO_KEYS,
+    "surrogate_rank_corr",
 )
 
 

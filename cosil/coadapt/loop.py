@@ -37,7 +37,7 @@ from cosil.coadapt.online import OnlineAgent, train_episode, transition_buffer
 from cosil.coadapt.score import design_score
 from cosil.design import uses_random_design
 from cosil.design.registry import optimiser_from_config
-from cosil.design.surrogate import design_objective, surrogate_split
+from cosil.design.surrogate import design_objective, surrogate_rank_corr, surrogate_split
 from cosil.imitation import Demonstrations
 
 
@@ -157,6 +157,7 @@ class CoDesignRun:
         # the last population updates' and SAIL pre-training's metrics (diagnostics)
         self.design_diagnostics: dict[str, float | None] = {}
         self.expert: dict | None = None
+        self._start_rule: Any = None  # the robot's start-state rule (Eq. 14), once needed
         self.recent: deque = deque(maxlen=config.imitation.demo_candidates)
         self.progress = Progress(phase="bootstrap" if schedule.bootstrap_designs else "random")
         self.designs: list[DesignRecord] = []
@@ -316,6 +317,8 @@ class CoDesignRun:
         self.individual.since_update = 0
         self.recent.clear()
         self.design, p.phase, p.optimiser, p.surrogate = self._next_design()
+        rank = (p.surrogate or {}).get("surrogate_rank_corr")
+        self.design_diagnostics["surrogate_rank_corr"] = rank
         if p.optimiser and "evaluations" in p.optimiser:
             phases.done(
                 f"{p.optimiser['name']} chose it ({p.optimiser['evaluations']} evaluations)"
@@ -367,19 +370,28 @@ class CoDesignRun:
         return self.optimise_design()
 
     def surrogate(self) -> Any:
-        """Eq. (14) over start states s0 ~ R0 for the population agent: f(designs) -> [n]."""
+        """Eq. (14) for the population agent, f(designs) -> [n], over ``start_states`` start
+        states chosen by ``surrogate_states`` (see :class:`~cosil.coadapt.config.DesignConfig`)."""
         settings = self.config.design
-        seen = self.progress.episode
-        # Always start_states rows (with replacement while R0 is smaller): one compiled shape.
-        idx = self.rng.choice(
-            seen, size=settings.start_states, replace=seen < settings.start_states
-        )
-        start_obs = self.start_obs[np.sort(idx)]
         q_fn = Partial(PopulationQ(self.learner.sac), self.population)
-        obs_dim = start_obs.shape[1]
-        return design_objective(
-            q_fn, start_obs, (obs_dim - self.design_dim, obs_dim), settings.omega_opt
-        )
+        obs_dim = self.env.observation_space.shape[0]
+        rule = None
+        if settings.surrogate_states == "candidate":
+            if self._start_rule is None:  # built once, on a spare env (it recompiles models)
+                self._start_rule = self.make_env().start_obs_rule()
+            rule = self._start_rule
+        if settings.surrogate_states == "replay":  # the authors': random states of P
+            n = len(self.P)
+            idx = self.rng.choice(n, size=settings.start_states, replace=n < settings.start_states)
+            start_obs = self.P.arrays["obs"][np.sort(idx)]
+        else:  # R0; always start_states rows (with replacement while R0 is smaller)
+            seen = self.progress.episode
+            idx = self.rng.choice(
+                seen, size=settings.start_states, replace=seen < settings.start_states
+            )
+            start_obs = self.start_obs[np.sort(idx)]
+        design_slice = (obs_dim - self.design_dim, obs_dim)
+        return design_objective(q_fn, start_obs, design_slice, settings.omega_opt, rule=rule)
 
     def optimise_design(self, objective: Any = None) -> tuple[np.ndarray, str, dict, dict | None]:
         """Line 21: the design maximising ``objective`` (default: a fresh Eq. 14 surrogate);
@@ -398,5 +410,10 @@ class CoDesignRun:
         }
         # The optimisers work in float32: clip so a design on a bound stays inside it.
         design = np.clip(np.asarray(result.best_design, np.float64), low, high)
-        split = None if eq14 is None else surrogate_split(eq14, design, result.final_positions)
+        split = None
+        if eq14 is not None:  # the surrogate's terms, and its ranking of the designs so far
+            split = surrogate_split(eq14, design, result.final_positions)
+            trained = np.asarray([r.design for r in self.designs], np.float64)
+            scores = np.asarray([r.score for r in self.designs], np.float64)
+            split |= surrogate_rank_corr(eq14, trained.reshape(-1, self.design_dim), scores)
         return design, "optimised", summary, split

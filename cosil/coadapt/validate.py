@@ -102,7 +102,18 @@ def _method(v: dict[str, Any], need: Any) -> None:
         need(False, "omega", f"method {method} needs omega > 0 (omega = 0 is coadapt)")
     if method in ("cosil-no-update", "coil"):
         need(not v["update_demos"], "update_demos", f"method {method} keeps the initial demos")
-    kinds = _robot_class(v["robot"]).marker_kinds
+    robot_class = _robot_class(v["robot"])
+    if v["surrogate_states"] == "candidate":
+        from cosil.envs.base import CoDesignEnv
+
+        need(
+            robot_class.start_obs_rule is not CoDesignEnv.start_obs_rule,
+            "surrogate_states",
+            f"{robot_class.__name__} does not say how its start observation depends on its "
+            "design: define its start_obs_rule() (cosil.envs.start_states; see "
+            "examples/hopper_robot.py), or choose 'swapped' or 'replay'",
+        )
+    kinds = robot_class.marker_kinds
     need(
         len(v["markers"]) > 0 and set(v["markers"]) <= set(kinds),
         "markers",

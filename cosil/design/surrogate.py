@@ -1,19 +1,25 @@
 """The design-optimisation objective of Eq. (14): the population agent's critics as a surrogate.
 
-For a candidate design xi the value is the mean over start states s0 ~ R0 (a buffer of start
-observations) of ``(1 - omega_opt) min_j Q_j^RL + omega_opt min_j Q_j^IL`` at the policy's
-deterministic action, with the design part of each observation replaced by xi. The critic/policy
+For a candidate design xi the value is the mean over start states s0 ~ p(s0 | xi) of
+``(1 - omega_opt) min_j Q_j^RL + omega_opt min_j Q_j^IL`` at the policy's deterministic action.
+The start states are observations recorded under earlier designs (R0), each moved to xi: its
+design entries replaced by xi and, with the robot's start-state rule, every other
+design-dependent entry (the start height) set to xi's own start state. The critic/policy
 evaluation is supplied by the agent as ``q_fn(obs[k, obs_dim]) -> (min_q_rl[k], min_q_il[k])``.
+:func:`surrogate_rank_corr` checks the surrogate against the scores the designs trained so far
+realised.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import scipy.stats
 from jax.tree_util import Partial
 
 from cosil.design.base import check_float, check_int
@@ -33,36 +39,45 @@ def replace_design(start_obs: jax.Array, designs: jax.Array, start: int, stop: i
 
 @dataclass(frozen=True)
 class _Eq14:
-    """Hashable objective body, so equal settings share one compiled optimiser across steps."""
+    """Hashable objective body, so equal settings share one compiled optimiser across steps.
+    ``rule`` (a :mod:`cosil.envs.start_states` rule, or None) moves each start observation to
+    the candidate design's own start state before the critics see it."""
 
     start: int
     stop: int
     omega_opt: float
     chunk: int | None
+    rule: Any = None
+
+    def states(self, start_obs: jax.Array, designs: jax.Array) -> jax.Array:
+        """Every design paired with every start state: ``[n * m, obs_dim]``."""
+        obs = replace_design(start_obs, designs, self.start, self.stop)
+        if self.rule is not None:
+            old = start_obs[None, :, self.start : self.stop]
+            obs = self.rule(jnp, obs, old, designs[:, None, :].astype(obs.dtype))
+        return obs.reshape(designs.shape[0] * start_obs.shape[0], -1)
+
+    def terms(
+        self, q_fn: QFn, start_obs: jax.Array, designs: jax.Array
+    ) -> tuple[jax.Array, jax.Array | None]:
+        """Q_RL and Q_IL of each design, averaged over the start states (one q_fn call)."""
+        n, m = designs.shape[0], start_obs.shape[0]
+        q_rl, q_il = q_fn(self.states(start_obs, designs))
+        il = None if q_il is None else jnp.reshape(q_il, (n, m)).mean(axis=1)
+        return jnp.reshape(q_rl, (n, m)).mean(axis=1), il
 
     def block(self, q_fn: QFn, start_obs: jax.Array, designs: jax.Array) -> jax.Array:
-        """Eq. (14) for a block of designs: one q_fn call on all designs x start states."""
-        n, m = designs.shape[0], start_obs.shape[0]
-        obs = replace_design(start_obs, designs, self.start, self.stop).reshape(n * m, -1)
-        q_rl, q_il = q_fn(obs)
+        """Eq. (14) for a block of designs."""
+        q_rl, q_il = self.terms(q_fn, start_obs, designs)
         # Branch on the Python weight so a zero-weighted stream is never used (no 0 * inf NaN,
         # and q_fn may return None for IL when omega_opt == 0).
         if self.omega_opt == 0.0:
-            value = jnp.reshape(q_rl, (n, m))
-        elif self.omega_opt == 1.0:
-            value = self._il(q_il, n, m)
-        else:
-            # Eq. (14)
-            value = (1.0 - self.omega_opt) * jnp.reshape(q_rl, (n, m)) + self.omega_opt * self._il(
-                q_il, n, m
-            )
-        return value.mean(axis=1)
-
-    @staticmethod
-    def _il(q_il: jax.Array | None, n: int, m: int) -> jax.Array:
+            return q_rl
         if q_il is None:
             raise ValueError("q_fn returned None for min_q_il but omega_opt > 0 needs it")
-        return jnp.reshape(q_il, (n, m))
+        if self.omega_opt == 1.0:
+            return q_il
+        return (1.0 - self.omega_opt) * q_rl + self.omega_opt * q_il  # Eq. (14)
 
     def __call__(self, q_fn: QFn, start_obs: jax.Array, designs: jax.Array) -> jax.Array:
         if designs.ndim != 2 or designs.shape[1] != self.stop - self.start:
@@ -89,6 +104,7 @@ def design_objective(
     design_slice: slice | tuple[int, int],
     omega_opt: float,
     chunk: int | None = None,
+    rule: Any = None,
 ) -> Partial:
     """Build the batched Eq. (14) objective ``f(designs[n, d]) -> [n]`` (higher is better).
 
@@ -102,6 +118,9 @@ def design_objective(
         omega_opt: weight of the self-imitation critic in [0, 1]; 0 is Co-Adaptation's objective.
         chunk: if set, evaluate particles ``chunk`` at a time (``lax.map``) to bound memory when
             there are many start states (the authors' CoSIL code used 256).
+        rule: how a start observation moves to a candidate design's own start state (the
+            robot's ``start_obs_rule()``, Eq. 14's s0 ~ p(s0 | xi)); None: only the design
+            entries are replaced.
     """
     if not callable(q_fn):
         raise ValueError(f"q_fn must be callable, got {type(q_fn).__name__}")
@@ -129,17 +148,13 @@ def design_objective(
     if chunk is not None:
         check_int("chunk", chunk, 1)
     q = q_fn if isinstance(q_fn, Partial) else Partial(q_fn)
-    return Partial(_Eq14(start, stop, float(omega_opt), chunk), q, obs)
+    return Partial(_Eq14(start, stop, float(omega_opt), chunk, rule), q, obs)
 
 
 @jax.jit
 def _term_means(objective: Partial, designs: jax.Array) -> tuple[jax.Array, jax.Array | None]:
     eq14, (q_fn, start_obs) = objective.func, objective.args
-    n, m = designs.shape[0], start_obs.shape[0]
-    obs = replace_design(start_obs, designs, eq14.start, eq14.stop).reshape(n * m, -1)
-    q_rl, q_il = q_fn(obs)
-    rl = jnp.reshape(q_rl, (n, m)).mean(axis=1)
-    return rl, (None if q_il is None else jnp.reshape(q_il, (n, m)).mean(axis=1))
+    return eq14.terms(q_fn, start_obs, designs)
 
 
 def surrogate_terms(objective: Partial, designs: np.ndarray) -> dict[str, np.ndarray]:
@@ -171,3 +186,22 @@ def surrogate_split(objective: Partial, design: np.ndarray, swarm: np.ndarray | 
         split["rl_term_swarm_std"] = float(np.std(terms["rl_term"][1:]))
         split["il_term_swarm_std"] = float(np.std(terms["il_term"][1:]))
     return split
+
+
+def surrogate_rank_corr(objective: Partial, designs: np.ndarray, scores: np.ndarray) -> dict:
+    """Spearman's correlation between Eq. (14) at ``designs [n, d]`` (the designs trained so
+    far) and their realised ``scores [n]``: does the surrogate rank designs as training did?
+    ``surrogate_rank_corr`` is None below 3 designs or where either side is constant."""
+    n = len(designs)
+    corr = None
+    if n >= 3:
+        values = np.asarray(jax.device_get(_values(objective, jnp.asarray(designs, jnp.float32))))
+        scores = np.asarray(scores, np.float64)
+        if np.ptp(values) > 0 and np.ptp(scores) > 0 and np.all(np.isfinite(values)):
+            corr = float(scipy.stats.spearmanr(values, scores).statistic)
+    return {"surrogate_rank_corr": corr, "surrogate_rank_n": n}
+
+
+@jax.jit
+def _values(objective: Partial, designs: jax.Array) -> jax.Array:
+    return objective(designs)

@@ -30,7 +30,13 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from cosil.envs.camera import Framing, View, reference
-from cosil.envs.simulation import MujocoSimEnv, RenderingUnavailable, lowest_point
+from cosil.envs.simulation import (
+    MujocoSimEnv,
+    RenderingUnavailable,
+    geom_lowest_points,
+    lowest_point,
+)
+from cosil.envs.start_states import StartObsRule
 
 __all__ = ["PAPER_DESIGN_BOUNDS", "CoDesignEnv", "Marker", "RenderingUnavailable", "SpecKey"]
 
@@ -228,6 +234,19 @@ class CoDesignEnv(MujocoSimEnv):
         """The reward, its terms and whether the robot is unhealthy (terminates)."""
         raise NotImplementedError
 
+    def start_obs_rule(self) -> StartObsRule:
+        """How the start observation depends on the design (:mod:`cosil.envs.start_states`),
+        for Eq. (14) at each candidate's own start states. A robot of your own says so here;
+        when its root height is the only design-dependent entry and its geometry is affine in
+        the design, ``return root_height_rule(self, height_index=I)`` (I: the height's index in
+        the observation). May recompile the model: call ``reset()`` before stepping."""
+        raise ValueError(
+            f"{self.robot}: {type(self).__name__} does not say how its start observation depends "
+            "on its design, which surrogate_states 'candidate' needs: define start_obs_rule() "
+            "(see cosil.envs.start_states.root_height_rule and examples/hopper_robot.py), or "
+            "choose surrogate_states 'swapped' or 'replay'"
+        )
+
     # ----------------------------------------------------------------------- design handling
     #: Relative tolerance at the design bounds: a bound such as 0.2 x 0.2 = 0.04000000000000001
     #: must accept the 0.04 a user reads off a report, and is then clipped onto the bound.
@@ -313,6 +332,10 @@ class CoDesignEnv(MujocoSimEnv):
     def _lowest_point(self) -> float:
         """Height of the lowest point of the robot's geoms in the start pose."""
         return lowest_point(self.model, self._posed(self.init_qpos))
+
+    def _geom_lowest_points(self, qpos: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Each robot geom's lowest point at ``qpos`` (the current model)."""
+        return geom_lowest_points(self.model, self._posed(qpos))
 
     def _standing_height(self) -> float:
         return float(self._posed(self.init_qpos).xpos[1, 2])

@@ -47,6 +47,7 @@ the authors' control period).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import mujoco
@@ -57,6 +58,7 @@ from numpy.typing import NDArray
 from cosil.envs import go1_model as g1
 from cosil.envs.base import PAPER_DESIGN_BOUNDS, CoDesignEnv, Marker, SpecKey
 from cosil.envs.camera import View
+from cosil.envs.start_states import set_entries
 
 #: The paper's design box (Appendix F): four calf lengths (m), then the abduction range (rad).
 DESIGN_LOW = (0.04, 0.04, 0.04, 0.04, 0.01)
@@ -72,6 +74,36 @@ def roll_pitch(quat: NDArray[np.float64]) -> tuple[float, float]:
     roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
     return float(roll), float(pitch)
+
+
+@dataclass(frozen=True)
+class Go1StartObs:
+    """Go1's start observation moved to a design, exactly: the trunk stays level (no noise on
+    its orientation), the joints keep their noise (each abduction clipped to the new range
+    [-r, r]: noise below r never clips), and the trunk height puts the lowest foot sphere
+    ``clearance`` above the floor, by the legs' forward kinematics (see ``_reset_state``)."""
+
+    clearance: float
+
+    def __call__(self, xp: Any, obs: Any, old: Any, new: Any) -> Any:
+        shape = np.broadcast_shapes(obs.shape[:-1], old.shape[:-1], new.shape[:-1])
+        obs = xp.broadcast_to(obs, shape + obs.shape[-1:])
+        new = xp.broadcast_to(new, shape + new.shape[-1:])
+        joints = obs[..., 5:17].reshape(shape + (4, 3))  # per leg: abduction, hip, knee
+        r = new[..., 4:5]
+        abduction = xp.clip(joints[..., 0], -r, r)
+        feet = self.foot_heights(xp, abduction, joints[..., 1], joints[..., 2], new[..., :4])
+        obs = set_entries(xp, obs, 0, self.clearance - xp.min(feet, axis=-1))
+        return set_entries(xp, obs, np.arange(5, 17, 3), abduction)
+
+    @staticmethod
+    def foot_heights(xp: Any, abduction: Any, hip: Any, knee: Any, calf: Any) -> Any:
+        """Each foot centre's height below the trunk origin (level trunk), per leg."""
+        side = np.asarray([g1.LEG_SIGNS[leg][1] for leg in g1.LEGS], np.float32)
+        ux = -calf * xp.sin(knee)  # the foot in the thigh frame: x, then z
+        uz = -g1.THIGH_LENGTH - calf * xp.cos(knee)
+        wz = -ux * xp.sin(hip) + uz * xp.cos(hip)  # in the hip frame (y is the thigh offset)
+        return xp.sin(abduction) * side * g1.THIGH_Y + xp.cos(abduction) * wz
 
 
 class Go1Env(CoDesignEnv):
@@ -250,6 +282,10 @@ class Go1Env(CoDesignEnv):
         feet = self._posed(qpos).site_xpos[self._foot_sites, 2]
         qpos[2] += self._start_clearance - (float(np.min(feet)) - g1.FOOT_RADIUS)
         return qpos, qvel
+
+    def start_obs_rule(self) -> Go1StartObs:
+        """Exact: the start height is the legs' forward kinematics (:class:`Go1StartObs`)."""
+        return Go1StartObs(self._start_clearance + g1.FOOT_RADIUS)
 
     def _reward(
         self, action: NDArray[np.float64], x_before: float

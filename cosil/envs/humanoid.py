@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from cosil.envs.assets import stock_spec
 from cosil.envs.base import CoDesignEnv, Marker, SpecKey
 from cosil.envs.camera import View
+from cosil.envs.start_states import RootHeightShift, fitted_entries, root_height_rule
 
 # Per design parameter and side: (capsule geom, [(element kind, name) moved with its end]).
 _SEGMENTS = {
@@ -202,6 +203,20 @@ class HumanoidEnv(CoDesignEnv):
         qpos = self.init_qpos + self.np_random.uniform(-noise, noise, size=self.model.nq)
         qvel = self.init_qvel + self.np_random.uniform(-noise, noise, size=self.model.nv)
         return qpos, qvel
+
+    def start_obs_rule(self) -> RootHeightShift:
+        """Exact but for two parts. The start height (observation 0), ``qpos``, ``qvel``,
+        ``qfrc_actuator`` and ``cfrc_ext`` (0 at every start) are exact. ``cinert`` has no
+        closed form the optimiser compiles: the recorded entries are moved by a cubic in the
+        design fitted over 128 noise-free starts (error on 64 others about 4e-3); with the
+        reset noise, whose effect on them depends on the design, the moved entries are off by
+        0.03 on average and up to 0.1 against real resets (values up to 9; the recorded ones,
+        unmoved, by 2.7 and 5.5). ``cvel`` is taken as recorded: at a start it is the reset
+        noise's velocity (up to 0.015), which the design changes by up to 6e-3."""
+        parts = np.cumsum([0, *self.observation_structure.values()])
+        start = list(self.observation_structure).index("cinert")
+        cinert = np.arange(parts[start], parts[start + 1])
+        return root_height_rule(self, height_index=0, fitted=fitted_entries(self, cinert))
 
     def _reward(
         self, action: NDArray[np.float64], x_before: float

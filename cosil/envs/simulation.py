@@ -147,9 +147,9 @@ class MujocoSimEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         self._close_renderer()
 
 
-def lowest_point(model: mujoco.MjModel, data: mujoco.MjData) -> float:
-    """Height of the lowest point of the robot's geoms (those not on the world body), read off
-    ``data``'s geom poses, which ``mj_kinematics`` must have computed."""
+def geom_lowest_points(model: mujoco.MjModel, data: mujoco.MjData) -> NDArray[np.float64]:
+    """Height of each robot geom's lowest point (geoms not on the world body, in order), read
+    off ``data``'s geom poses, which ``mj_kinematics`` must have computed."""
     geoms = np.flatnonzero(model.geom_bodyid > 0)
     z_axis = data.geom_xmat[geoms].reshape(-1, 3, 3)[:, 2]  # z-components of the local axes
     size = model.geom_size[geoms]
@@ -171,4 +171,9 @@ def lowest_point(model: mujoco.MjModel, data: mujoco.MjData) -> float:
         ],
         default=np.sqrt(np.sum((z_axis * size) ** 2, axis=1)),  # ellipsoid-like bound
     )
-    return float(np.min(data.geom_xpos[geoms, 2] - reach))
+    return data.geom_xpos[geoms, 2] - reach
+
+
+def lowest_point(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    """Height of the lowest point of the robot's geoms (:func:`geom_lowest_points`)."""
+    return float(np.min(geom_lowest_points(model, data)))

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from cosil.envs.assets import stock_spec
 from cosil.envs.base import CoDesignEnv, Marker, SpecKey
 from cosil.envs.camera import View
+from cosil.envs.start_states import RootHeightShift, root_height_rule
 
 # (thigh body, leg body, foot body) per side; geoms are named "<body>_geom".
 _SIDES = {"right": ("thigh", "leg", "foot"), "left": ("thigh_left", "leg_left", "foot_left")}
@@ -149,6 +150,10 @@ class WalkerEnv(CoDesignEnv):
         qpos = self.init_qpos + self.np_random.uniform(-noise, noise, size=self.model.nq)
         qvel = self.init_qvel + self.np_random.uniform(-noise, noise, size=self.model.nv)
         return qpos, qvel
+
+    def start_obs_rule(self) -> RootHeightShift:
+        """Only the start height (observation 0) depends on the design: exact."""
+        return root_height_rule(self, height_index=0)
 
     def _reward(
         self, action: NDArray[np.float64], x_before: float
