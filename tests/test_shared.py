@@ -87,8 +87,14 @@ def changed(leaf, value):
 
 
 def test_cache_keys_hold_exactly_the_fields_that_declare_a_dependence():
-    assert set(key_fields("expert")) == EXPERT
-    assert set(key_fields("bootstrap")) == BOOTSTRAP
+    for kind, listed in (("expert", EXPERT), ("bootstrap", BOOTSTRAP)):
+        keyed = set(key_fields(kind))
+        assert keyed == listed, (
+            f"the {kind} cache key holds {sorted(keyed - listed)} that {kind.upper()} in "
+            f"tests/test_shared.py does not list, and lacks {sorted(listed - keyed)} that it "
+            "lists: a new field that the cache depends on goes into that set (and changes "
+            "every key of that kind, deliberately)"
+        )
     base = make_config("walker", "cosil", "smoke")
     flat = base.to_dict()
     for leaf in leaves(CoDesignConfig):
@@ -97,8 +103,15 @@ def test_cache_keys_hold_exactly_the_fields_that_declare_a_dependence():
         assert other.to_dict()[leaf.name] != flat[leaf.name], leaf.name
         expert_changed = expert_cache_path(other).name != expert_cache_path(base).name
         bootstrap_changed = bootstrap_dir(other).name != bootstrap_dir(base).name
-        assert expert_changed == (leaf.name in EXPERT), leaf.name
-        assert bootstrap_changed == (leaf.name in BOOTSTRAP), leaf.name
+        for kind, moved, listed in (
+            ("expert", expert_changed, EXPERT),
+            ("bootstrap", bootstrap_changed, BOOTSTRAP),
+        ):
+            assert moved == (leaf.name in listed), (
+                f"field {leaf.name!r}: changing it {'changes' if moved else 'leaves'} the "
+                f"{kind} cache key, but {kind.upper()} in tests/test_shared.py "
+                f"{'does not list' if moved else 'lists'} it"
+            )
 
 
 def test_cache_keys_change_with_the_code_version(monkeypatch):
