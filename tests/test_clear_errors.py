@@ -225,3 +225,60 @@ def test_resume_takes_cache_dir_and_says_it_changes_no_result(monkeypatch, capsy
     text = " ".join(capsys.readouterr().out.split())
     assert "only holds the shared expert demonstrations and bootstrap runs" in text
     assert "no result changes" in text
+
+
+def test_a_run_of_more_episodes_than_memory_and_tables_hold_is_refused_before_its_folder(
+    tmp_path, capsys
+) -> None:
+    out = tmp_path / "run"
+    argv = [*TRAIN, "--designs", "99999999999999", "--out", str(out)]
+    err = error_of(capsys, [*argv, "--cache-dir", str(tmp_path / "c")])
+    assert "designs = 99999999999999 is not allowed here" in err
+    assert not out.exists() and not (tmp_path / "c").exists()
+
+
+def test_resume_refuses_extending_a_run_beyond_memory_changing_nothing(run, capsys) -> None:
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    err = error_of(capsys, ["resume", str(run), "--designs", "99999999999999"])
+    assert "designs = 99999999999999 is not allowed here" in err
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
+
+
+def test_networks_larger_than_memory_are_refused_before_any_folder(tmp_path, capsys) -> None:
+    config = tmp_path / "big.json"
+    config.write_text(json.dumps({"preset": "smoke", "hidden_sizes": [100000000, 100000000]}))
+    out, cache = tmp_path / "run", tmp_path / "c"
+    argv = [*TRAIN, "--config", str(config), "--out", str(out), "--cache-dir", str(cache)]
+    err = error_of(capsys, argv)
+    assert "hidden_sizes = [100000000, 100000000] is not allowed here" in err
+    assert not out.exists() and not cache.exists()
+
+
+def test_a_design_sequence_whose_config_the_run_could_not_read_back_is_refused(
+    tmp_path, capsys
+) -> None:
+    line = json.dumps({"design_id": 1, "design": [0.123456789012345] * 6, "phase": "x"})
+    (tmp_path / "designs.jsonl").write_text((line + "\n") * 130_000)
+    out = tmp_path / "run"
+    argv = [*TRAIN, "--design-sequence", str(tmp_path / "designs.jsonl"), "--out", str(out)]
+    err = error_of(capsys, [*argv, "--cache-dir", str(tmp_path / "c")])
+    assert "config.json of" in err and "MiB" in err
+    assert not out.exists()
+
+
+def test_the_closing_hint_of_a_run_of_ones_own_robot_names_its_module(monkeypatch) -> None:
+    import types
+
+    from cosil.cli.sizes import report_hint
+    from cosil.envs import ROBOT_MODULES_ENV, ROBOTS, RobotEntry
+
+    monkeypatch.setitem(ROBOTS, "hopper", RobotEntry("hopper", "h-v0", "cosil_robot_h:H", 10))
+    monkeypatch.setenv(ROBOT_MODULES_ENV, "/somewhere/hopper robot.py")
+    session = types.SimpleNamespace(
+        run_dir=types.SimpleNamespace(path=Path("runs/h")),
+        config=types.SimpleNamespace(robot="hopper"),
+    )
+    hint = report_hint(session)
+    assert "cosil --robot-module '/somewhere/hopper robot.py' report runs/h" in hint
+    session.config.robot = "halfcheetah"
+    assert "cosil report runs/h" in report_hint(session)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from cosil.cli.sizes import at_least, stopped_exit_code, stopped_while_preparing
+from cosil.cli.sizes import at_least, report_hint, stopped_exit_code, stopped_while_preparing
 
 
 def run_resume(args: argparse.Namespace) -> int:
@@ -20,7 +20,10 @@ def run_resume(args: argparse.Namespace) -> int:
     if session is None:
         again = " (--restart does not redo a completed run: train it into a new --out)"
         print(f"{args.dir}: the run is already complete{again if args.restart else ''}")
-    return stopped_exit_code(session)
+    code = stopped_exit_code(session)
+    if code == 0 and session is not None:
+        print(report_hint(session))
+    return code
 
 
 def add_parser(subparsers: Any) -> None:

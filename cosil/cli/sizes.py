@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import shlex
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -83,6 +84,25 @@ def check_out_file(out: str | os.PathLike[str], flag: str, suffixes: Sequence[st
         raise ValueError(f"{flag} {path}: the directory {path.parent} is not writable")
 
 
+def cosil_command(robot: str | None) -> str:
+    """``cosil`` as a closing hint should spell it: with the ``--robot-module`` flags a robot of
+    the user's own needs (``report``, ``video`` and ``resume`` must import it again)."""
+    import cosil.envs
+
+    entry = cosil.envs.ROBOTS.get(robot or "")
+    if entry is None or entry.entry_point.startswith("cosil."):
+        return "cosil"
+    modules = [m for m in os.environ.get(cosil.envs.ROBOT_MODULES_ENV, "").split(os.pathsep) if m]
+    return " ".join(["cosil", *(f"--robot-module {shlex.quote(m)}" for m in modules)])
+
+
+def report_hint(session: Any) -> str:
+    """Where a finished run's results are and the command that reports them."""
+    path = session.run_dir.path
+    cosil = cosil_command(session.config.robot)
+    return f"results in {path}/ ({cosil} report {shlex.quote(str(path))} --out {path}/report)"
+
+
 def stopped_exit_code(session: Any) -> int:
     """0 for a run that finished; for one stopped by a signal (checkpointed, to be resumed),
     128 + the signal's number, as a shell reports a process the signal ended: a job script or
@@ -90,7 +110,8 @@ def stopped_exit_code(session: Any) -> int:
     if session is None or session.run_dir.status == "completed" or session.stop is None:
         return 0
     name = session.stop.signal_name
-    print(f"stopped ({name}); continue with cosil resume {session.run_dir.path}", file=sys.stderr)
+    cosil = cosil_command(session.config.robot)
+    print(f"stopped ({name}); continue with {cosil} resume {session.run_dir.path}", file=sys.stderr)
     return signal_exit_code(name)
 
 

@@ -9,7 +9,7 @@ import sys
 from typing import Any
 
 from cosil.cli.flags import config_flags, config_overrides
-from cosil.cli.sizes import stopped_exit_code, stopped_while_preparing
+from cosil.cli.sizes import report_hint, stopped_exit_code, stopped_while_preparing
 from cosil.coadapt.config import METHODS
 from cosil.coadapt.presets import SIZE_PRESETS
 
@@ -39,10 +39,7 @@ def run_train(args: argparse.Namespace) -> int:
         return stopped_while_preparing(exc, out)
     code = stopped_exit_code(session)
     if code == 0:
-        print(
-            f"results in {session.run_dir.path}/ (cosil report {session.run_dir.path} --out "
-            f"{session.run_dir.path}/report)"
-        )
+        print(report_hint(session))
     return code
 
 

@@ -3,6 +3,7 @@ directory that is a writable directory, refused before any run directory or work
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -12,23 +13,67 @@ from cosil.coadapt.learner import make_env
 from cosil.coadapt.online import buffer_bytes
 from cosil.runs.atomic import describe_os_error
 from cosil.runs.cache import cache_dir
-from cosil.runs.files import check_names
+from cosil.runs.files import JSON_LIMIT, TABLE_LIMIT, check_names
 
 __all__ = ["check_cache_flag", "check_memory", "ensure_cache", "make_cache_flag", "preflight"]
 
+_ROW_BYTES = 128  # more than a metrics.csv row takes
+_NETWORK_COPIES = 16  # fewer than the run holds: two agents' policies, critics, targets, Adam
+
 
 def check_memory(config: CoDesignConfig) -> None:
-    """Refuse buffers larger than this machine's memory (before any directory or work)."""
+    """Refuse, before any directory or work, sizes this machine or the run's own files cannot
+    hold: transition buffers, per-episode arrays and networks beyond its memory, tables and a
+    config.json beyond what cosil reads back (the run's resume, report and video would refuse
+    them)."""
     env = make_env(config)
-    dims = env.observation_space.shape[0], env.action_space.shape[0], env.feature_dim
-    need = buffer_bytes(config, *dims)
+    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
     have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    need = buffer_bytes(config, obs_dim, act_dim, env.feature_dim)
     if need > have:
         raise ValueError(
             f"buffer_capacity = {config.schedule.buffer_capacity} is not allowed here: the "
             f"transition buffers would take {need / 2**30:.1f} GiB and this machine has "
             f"{have / 2**30:.1f} GiB; choose at most about "
             f"{int(config.schedule.buffer_capacity * have / need * 0.8)}"
+        )
+    _check_episodes(config, obs_dim, have)
+    _check_networks(config, obs_dim, act_dim, have)
+    size = len(json.dumps(config.to_dict(), indent=2, ensure_ascii=False).encode())
+    if size > JSON_LIMIT:
+        raise ValueError(
+            f"the config would make a config.json of {size / 2**20:.1f} MiB, more than the "
+            f"{JSON_LIMIT >> 20} MiB cosil reads back (its resume, report and video would refuse "
+            "it); a design_sequence of that size is no run's: give fewer designs"
+        )
+
+
+def _check_episodes(config: CoDesignConfig, obs_dim: int, have: int) -> None:
+    """Every episode keeps its start state in memory (R0) and a row in metrics.csv."""
+    s = config.schedule
+    episodes = (s.bootstrap_designs + s.designs) * s.episodes_per_design
+    most = min(have // (8 * obs_dim), TABLE_LIMIT // _ROW_BYTES)
+    if episodes > most:
+        raise ValueError(
+            f"designs = {s.designs} is not allowed here: {s.bootstrap_designs} + {s.designs} "
+            f"designs of {s.episodes_per_design} episodes are {episodes} episodes, and this "
+            f"machine's memory and cosil's tables hold at most {most}; choose at most "
+            f"{max(0, most // max(s.episodes_per_design, 1) - s.bootstrap_designs)} designs"
+        )
+
+
+def _check_networks(config: CoDesignConfig, obs_dim: int, act_dim: int, have: int) -> None:
+    """The networks' parameters, each held many times over (agents, targets, optimiser
+    moments): a lower bound of what they take."""
+    widths = list(config.sac.hidden_sizes)
+    params = sum(
+        (a + 1) * b for a, b in zip([obs_dim + act_dim, *widths], [*widths, 1], strict=True)
+    )
+    need = 4 * params * _NETWORK_COPIES
+    if need > have:
+        raise ValueError(
+            f"hidden_sizes = {widths} is not allowed here: the networks would take at least "
+            f"{need / 2**30:.1f} GiB and this machine has {have / 2**30:.1f} GiB"
         )
 
 

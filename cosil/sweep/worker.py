@@ -36,7 +36,8 @@ def _run(payload: dict[str, Any]) -> str:
         return "trained"
     # As plain `cosil resume`: killed before its first checkpoint, the run starts over (resume
     # logs the rows it drops); rows no checkpoint covers, or none usable, are a refusal.
-    resume(path, interactive=False)
+    # The sweep's own cache, not the one config.json names: a copied sweep uses its copy's.
+    resume(path, interactive=False, cache_dir=payload["config"].get("cache_dir"))
     return "resumed"
 
 
