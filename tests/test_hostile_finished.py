@@ -153,3 +153,27 @@ def test_a_non_utf8_metrics_table_is_refused_naming_it(run, capsys) -> None:
         f.write(b"\xff\xfe,1\n")
     err = error_of(capsys, ["resume", str(run)])
     assert "metrics.csv is not UTF-8 text" in err
+
+
+def test_a_sweep_never_writes_through_a_planted_cache_link(tmp_path, capsys) -> None:
+    sweep, victim = tmp_path / "S", tmp_path / "T"
+    sweep.mkdir()
+    victim.mkdir()
+    (sweep / ".cache").symlink_to(victim)
+    argv = ["sweep", "--robots", "halfcheetah", "--methods", "coadapt", "--seeds", "1"]
+    err = error_of(capsys, [*argv, "--preset", "smoke", "--out", str(sweep)])
+    assert ".cache" in err and "symbolic link" in err
+    assert list(victim.iterdir()) == []
+
+
+def test_a_copied_sweep_resumes_its_runs_with_its_own_cache(run, tmp_path, capsys) -> None:
+    config = json.loads((run / "config.json").read_text())
+    original = tmp_path / "original" / ".cache"
+    (run / "config.json").write_text(json.dumps({**config, "cache_dir": str(original)}))
+    job = job_of(run, tmp_path)
+    own = tmp_path / "copy" / ".cache"
+    job.payload["config"]["cache_dir"] = str(own)
+    assert worker_main([json.dumps(job.to_dict())]) == 0, capsys.readouterr()
+    resumed = json.loads((run / "meta.json").read_text())["resumes"][-1]
+    assert resumed["cache_dir"] == str(own)
+    assert not original.exists()

@@ -93,3 +93,23 @@ def test_a_file_in_place_of_a_run_folder_is_refused_naming_it(run, capsys, name)
     err = error_of(capsys, ["resume", str(run)])
     assert f"{run / name} is not a directory" in err
     assert (run / name).read_text() == "not a folder\n"
+
+
+def test_a_full_disk_before_the_first_checkpoint_says_what_continues_the_run(
+    tmp_path, monkeypatch
+) -> None:
+    import errno
+
+    from cosil.runs.metrics import EpisodeLog
+
+    def disk_full(self, *_a, **_k) -> None:
+        raise RunDirError(f"cannot append to {self.path}: disk full", self.path, errno.ENOSPC)
+
+    monkeypatch.setattr(EpisodeLog, "append", disk_full)
+    config = make_config("halfcheetah", "coadapt", "smoke", cache_dir=str(tmp_path / "cache"))
+    run = tmp_path / "R"
+    with pytest.raises(RunDirError, match="disk full; free some space") as caught:
+        train(config.replace(share_bootstrap=False), run, interactive=False)
+    assert f"cosil resume {run} --restart" in str(caught.value)
+    assert "before its first checkpoint" in str(caught.value)
+    assert RunDir(run).status == "failed"

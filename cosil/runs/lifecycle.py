@@ -14,6 +14,7 @@ A run directory is evidence; nothing in it is rewritten behind the user's back:
 
 from __future__ import annotations
 
+import errno
 import json
 import logging
 import os
@@ -80,6 +81,8 @@ def train(
             raise
         session.execute()
         return session
+    except RunDirError as exc:
+        raise _disk_full_hint(run_dir, exc) from None
     finally:
         close_run_logger()  # also when it failed before execute() closed it
         run_dir.release()
@@ -143,9 +146,26 @@ def resume(
         run_dir.record_resume(from_step=session.run.progress.episode, extra=extra)
         session.execute()
         return session
+    except RunDirError as exc:
+        raise _disk_full_hint(run_dir, exc) from None
     finally:
         close_run_logger()  # also when it refused or failed before execute() closed it
         run_dir.release()
+
+
+def _disk_full_hint(run_dir: RunDir, exc: RunDirError) -> RunDirError:
+    """``exc``, and for a full disk what continues the run once there is room: a run that
+    failed before its first checkpoint can only start over."""
+    if exc.errno not in (errno.ENOSPC, errno.EDQUOT):
+        return exc
+    if any(run_dir.checkpoints_dir.glob("ckpt-*.cosil")):
+        how = f"`cosil resume {run_dir.path}`"
+    else:
+        how = (
+            f"`cosil resume {run_dir.path} --restart` (it failed before its first checkpoint, "
+            "so it starts over)"
+        )
+    return RunDirError(f"{exc}; free some space, then continue with {how}", exc.path, exc.errno)
 
 
 def _mark_stopped(run_dir: RunDir, exc: BaseException) -> None:
