@@ -266,3 +266,24 @@ def test_reset_il_norm_restarts_the_imitation_statistics_at_each_design_change(c
     batch, pop = run.config.sac.batch_size, run.config.schedule.pop_updates
     assert counts[True] == pop * batch  # the last design's population updates only
     assert counts[False] > counts[True]
+
+
+@pytest.mark.parametrize("surrogate_states", ["candidate", "replay"])
+def test_every_design_choice_checks_the_surrogate_against_the_designs_so_far(
+    surrogate_states, cache
+):
+    run = smoke("walker", "coadapt", cache, designs=3, surrogate_states=surrogate_states)
+    rows = []
+    run.hooks.episode = rows.append
+    designs = run.run()
+    boot = run.config.schedule.bootstrap_designs
+    for d in designs[boot:]:
+        record = d.surrogate
+        assert record["surrogate_rank_n"] == d.design_id  # every design trained before it
+        corr = record["surrogate_rank_corr"]
+        if d.design_id < 3:
+            assert corr is None  # undefined below 3 designs
+        assert corr is None or -1.0 <= corr <= 1.0
+        own = [r.diagnostics["surrogate_rank_corr"] for r in rows if r.design_id == d.design_id]
+        assert own and all(v == corr for v in own)  # diagnostics.csv carries it per episode
+    assert any(d.surrogate["surrogate_rank_corr"] is not None for d in designs[boot:])
