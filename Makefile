@@ -1,10 +1,10 @@
-# Two commands from a fresh clone: `make demo` and `make test` (see README "Quick start").
+# From a fresh clone: `make install` (set up only), `make demo` and `make test` (README "Quick start").
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint format bench clean
+.PHONY: install demo test lint format bench clean
 
 # The install's ~15,000 modules are not byte-compiled up front (pip would take about a minute
 # on one core): the ~2,400 that cosil, its tests and reports import are compiled once, when
@@ -17,6 +17,10 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet --no-compile -e ".[dev]"
 	touch $(STAMP)
+
+# Set up only: the venv with cosil (editable) and its development tools; nothing runs.
+install: $(STAMP)
+	@echo "installed: $(BIN)/cosil (source $(BIN)/activate to type cosil)"
 
 DEMO_RUN := runs/quick-halfcheetah
 

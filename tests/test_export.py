@@ -68,10 +68,18 @@ def fabricate(path: Path, robot: str) -> Path:
     return path
 
 
+@pytest.fixture(autouse=True)
+def own_env(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Importing the hopper's module records it in $COSIL_ROBOT_MODULES: undone after."""
+    monkeypatch.delenv("COSIL_ROBOT_MODULES", raising=False)
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("runs")
-    return {robot: fabricate(root / robot, robot) for robot in ("halfcheetah", "hopper")}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.delenv("COSIL_ROBOT_MODULES", raising=False)
+        return {robot: fabricate(root / robot, robot) for robot in ("halfcheetah", "hopper")}
 
 
 def model_differences(env_model: mujoco.MjModel, xml_model: mujoco.MjModel) -> list[str]:

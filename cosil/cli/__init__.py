@@ -69,10 +69,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as err:
         print(f"cosil: error: {err}", file=sys.stderr)
         return 2
-    if "train" in argv and {"-h", "--help"} & set(argv):  # each field's default, resolved
-        from cosil.cli.flags import show_defaults
+    from cosil.cli.flags import show_defaults
 
-        show_defaults(argv[argv.index("train") + 1 :])
+    helped = "train" in argv and {"-h", "--help"} & set(argv)  # each field's default, resolved
+    show_defaults(argv[argv.index("train") + 1 :] if helped else None)
     args = build_parser().parse_args(argv)  # the robots' names are choices: registered first
     try:
         return args.run(args)

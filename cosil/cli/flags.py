@@ -43,11 +43,16 @@ def config_flags(parser: argparse.ArgumentParser) -> None:
             group.add_argument(flag, dest=leaf.name, default=argparse.SUPPRESS, **kind)
 
 
-def show_defaults(argv: list[str]) -> None:
+def show_defaults(argv: list[str] | None) -> None:
     """Before ``cosil train ... --help`` builds its parser: resolve the config of the robot,
-    method, preset and ``--config`` file on the command line, so that each field's help shows
-    its default for that choice. Nothing is shown where they do not resolve (no robot yet)."""
+    method, preset and ``--config`` file on the command line ``argv`` (the words after
+    ``train``), so that each field's help shows its default for that choice. Nothing is shown
+    where they do not resolve (no robot yet), or for ``argv=None`` (any other command)."""
     from cosil.cli.config_file import resolve_config
+
+    _SHOWN.clear()
+    if argv is None:
+        return
 
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("robot", nargs="?")
