@@ -1,0 +1,40 @@
+#!/bin/bash
+# The Walker design-search study: run (or continue) with
+#   bash ~/studies/walker-design-search/run.sh
+# (this file, copied there). Every sweep resumes, skipping finished runs. Frozen code:
+# ~/studies/walker-design-search/code (git archive of the commit in code/COMMIT), installed
+# (not editable) in ~/studies/walker-design-search/venv.
+#
+# Two lanes, one core each: lane A takes seeds 0, 2, 4 and lane B seeds 1, 3, 5. Per seed a
+# lane runs the four variants one after the other, cheapest first, so that paired results
+# accumulate: Co-Adaptation (its sweep also makes the seed's shared expert and bootstrap),
+# random designs, CoSIL, then CoSIL choosing by Q_RL alone. Each variant and seed is a sweep
+# folder of its own (VARIANT/seedS: one writer per sweep, and the lanes run side by side); all
+# share one cache, so per seed the four start from the same expert and the same five bootstrap
+# designs (bit-identical).
+set -u
+# Started with setsid, the study is a scheduling group of its own, where nice alone does not
+# yield to other work; lower the group's weight too (Linux autogroups).
+echo 19 > /proc/self/autogroup 2>/dev/null || true
+cd ~/studies/walker-design-search
+COSIL=~/studies/walker-design-search/venv/bin/cosil
+COMMON=(--robots walker --preset paper --parallel 1 --cpus-per-run 1 --cache-dir cache
+  --bootstrap-designs 5 --designs 5 --episodes-per-design 30
+  --expert-episodes 100 --buffer-capacity 400000)
+seed() {
+  local s=$1
+  # Co-Adaptation: PSO over Eq. 14 with omega_opt = 0, the candidate's own start states.
+  nice -n 19 $COSIL sweep --methods coadapt --seeds $s --out coadapt/seed$s "${COMMON[@]}"
+  # Random designs: Co-Adaptation's learner, each next design uniform in the box (one sample,
+  # no surrogate choice): does the design search beat chance?
+  nice -n 19 $COSIL sweep --methods coadapt --seeds $s --out random/seed$s \
+    --optimiser random --random-samples 1 "${COMMON[@]}"
+  # CoSIL: PSO over Eq. 14 with omega_opt = 0.2 (the paper's Walker setting).
+  nice -n 19 $COSIL sweep --methods cosil --seeds $s --out cosil/seed$s "${COMMON[@]}"
+  # CoSIL's learner choosing designs by Q_RL alone: what does Eq. 14's Q_IL term do?
+  nice -n 19 $COSIL sweep --methods cosil --seeds $s --out cosil-qrl/seed$s --omega-opt 0 "${COMMON[@]}"
+}
+lane() { for s in "$@"; do seed "$s"; done; }
+lane 0 2 4 > lane-a.log 2>&1 &
+lane 1 3 5 > lane-b.log 2>&1 &
+wait

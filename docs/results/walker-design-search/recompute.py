@@ -1,0 +1,161 @@
+"""Recompute every number the study's README quotes from the run files committed beside it
+(``runs/VARIANT/walker-METHOD-seedS``: each run's config, designs and metrics).
+
+    python docs/results/walker-design-search/recompute.py
+
+Per run, over its optimised designs (those after the five shared bootstrap designs): the best,
+the mean and the final design's score (``designs.jsonl``'s ``score``: the mean return of the
+design's best 20% of episodes, the paper's score); the surrogate's rank correlation with the
+realised scores at each design choice (``surrogate_rank_corr``); the designs' diversity (mean
+pairwise distance, each parameter as a fraction of its box) and the share of their parameters
+within 2% of a bound. Paired differences are within a seed (the variants of a seed share the
+expert and the bootstrap designs), with a 95% percentile-bootstrap interval over seeds
+(``scipy.stats.bootstrap``, 2000 resamples, seed 0). Only seeds every compared variant has
+finished are paired; a variant not committed yet is said to be missing, not guessed.
+"""
+
+from __future__ import annotations
+
+import json
+from itertools import combinations
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+HERE = Path(__file__).resolve().parent
+VARIANTS = {
+    "coadapt": "Co-Adaptation",
+    "random": "random designs",
+    "cosil": "CoSIL",
+    "cosil-qrl": "CoSIL, designs by Q_RL alone",
+}
+PAIRS = (
+    ("coadapt", "random"),
+    ("cosil", "random"),
+    ("cosil", "coadapt"),
+    ("cosil", "cosil-qrl"),
+)
+SCORES = ("best", "mean", "final")
+NEAR_BOUND = 0.02  # of the parameter's range
+
+
+def read_run(folder: Path) -> dict:
+    config = json.loads((folder / "config.json").read_text())
+    flat = config.get("flat", config)
+    records = [json.loads(line) for line in (folder / "designs.jsonl").read_text().splitlines()]
+    opt = [r for r in records if r["phase"] != "bootstrap"]
+    return {"config": flat, "seed": int(flat["seed"]), "optimised": opt}
+
+
+def runs(where: dict[str, tuple[Path, str]]) -> dict[str, dict[int, dict]]:
+    """Per variant, its finished runs by seed: ``where`` gives each its folder and pattern."""
+    out: dict[str, dict[int, dict]] = {}
+    for variant, (folder, pattern) in where.items():
+        for path in sorted(folder.glob(pattern)):
+            run = read_run(path)
+            out.setdefault(variant, {})[run["seed"]] = run
+    return out
+
+
+#: This study's runs, and the committed Walker study's (cosil 0.5, the ``swapped`` rule).
+THIS_STUDY = {v: (HERE / "runs" / v, "walker-*") for v in VARIANTS}
+SWAPPED_STUDY = {
+    m: (HERE.parent / "walker-cosil-coadapt" / "runs" / "main", f"walker-{m}-seed*")
+    for m in ("coadapt", "cosil")
+}
+
+
+def scores(run: dict) -> dict[str, float]:
+    s = [r["score"] for r in run["optimised"]]
+    return {"best": max(s), "mean": float(np.mean(s)), "final": s[-1]}
+
+
+def box(run: dict) -> tuple[np.ndarray, np.ndarray]:
+    stock = np.array([0.4, 0.45, 0.5, 0.2])  # Walker's stock design (cosil.envs.walker)
+    low, high = run["config"].get("design_bounds", (0.2, 2.0))  # the paper's box
+    return low * stock, high * stock
+
+
+def diversity(run: dict) -> tuple[float, float]:
+    """Mean pairwise distance of the optimised designs (box fractions), share near a bound."""
+    low, high = box(run)
+    x = (np.array([r["design"] for r in run["optimised"]]) - low) / (high - low)
+    dist = [np.linalg.norm(a - b) for a, b in combinations(x, 2)]
+    near = np.minimum(x, 1 - x) <= NEAR_BOUND
+    return float(np.mean(dist)), float(near.mean())
+
+
+def rank_corrs(run: dict) -> list[float]:
+    values = [(r.get("surrogate") or {}).get("surrogate_rank_corr") for r in run["optimised"]]
+    return [v for v in values if v is not None]
+
+
+def interval(diffs: list[float]) -> str:
+    mean = float(np.mean(diffs))
+    if len(diffs) < 2 or np.ptp(diffs) == 0:
+        return f"{mean:+.0f} [no interval] (n={len(diffs)})"
+    ci = stats.bootstrap(
+        (np.asarray(diffs),), np.mean, n_resamples=2000, method="percentile",
+        rng=np.random.default_rng(0),
+    ).confidence_interval  # fmt: skip
+    return f"{mean:+.0f} [{ci.low:+.0f}, {ci.high:+.0f}] (n={len(diffs)})"
+
+
+def per_variant(all_runs: dict[str, dict[int, dict]], variants=tuple(VARIANTS)) -> None:
+    print("## per variant (optimised designs; per seed)")
+    for variant in variants:
+        label, seeds = VARIANTS[variant], all_runs.get(variant, {})
+        if not seeds:
+            print(f"{label}: missing (no finished run committed)")
+            continue
+        print(f"### {label} ({variant}), seeds {sorted(seeds)}")
+        for key in SCORES:
+            values = [scores(seeds[s])[key] for s in sorted(seeds)]
+            print(f"{key}: {', '.join(f'{v:.0f}' for v in values)}; mean {np.mean(values):.0f}")
+        div = [diversity(seeds[s]) for s in sorted(seeds)]
+        print(
+            f"diversity (mean pairwise distance, box fractions): "
+            f"{', '.join(f'{d:.2f}' for d, _ in div)}; mean {np.mean([d for d, _ in div]):.2f}"
+        )
+        print(
+            f"share of parameters within {NEAR_BOUND:.0%} of a bound: "
+            f"{', '.join(f'{n:.2f}' for _, n in div)}; mean {np.mean([n for _, n in div]):.2f}"
+        )
+        corrs = [rank_corrs(seeds[s]) for s in sorted(seeds)]
+        means = [f"{np.mean(c):+.2f}" if c else "n/a" for c in corrs]
+        pooled = [v for c in corrs for v in c]
+        print(
+            f"surrogate_rank_corr, mean per seed: {', '.join(means)}; "
+            f"over all design choices {np.mean(pooled):+.2f} (n={len(pooled)})"
+            if pooled
+            else "surrogate_rank_corr: none recorded"
+        )
+
+
+def paired(all_runs: dict[str, dict[int, dict]], pairs=PAIRS) -> None:
+    print("## paired differences (first minus second, within a seed)")
+    for a, b in pairs:
+        seeds = sorted(set(all_runs.get(a, {})) & set(all_runs.get(b, {})))
+        if not seeds:
+            print(f"{VARIANTS[a]} - {VARIANTS[b]}: no seed has both yet")
+            continue
+        print(f"### {VARIANTS[a]} - {VARIANTS[b]}, seeds {seeds}")
+        for key in SCORES:
+            diffs = [scores(all_runs[a][s])[key] - scores(all_runs[b][s])[key] for s in seeds]
+            wins = sum(d > 0 for d in diffs)
+            print(
+                f"{key}: per seed {', '.join(f'{d:+.0f}' for d in diffs)}; "
+                f"mean {interval(diffs)}; first higher on {wins} of {len(diffs)}"
+            )
+
+
+if __name__ == "__main__":
+    print("# this study: surrogate_states = candidate")
+    found = runs(THIS_STUDY)
+    per_variant(found)
+    paired(found)
+    print("\n# the committed Walker study (walker-cosil-coadapt): surrogate_states = swapped")
+    before = runs(SWAPPED_STUDY)
+    per_variant(before, tuple(SWAPPED_STUDY))
+    paired(before, [("cosil", "coadapt")])
