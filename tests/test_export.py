@@ -18,6 +18,7 @@ import pytest
 import cosil
 from cosil.agents.networks import GaussianPolicy
 from cosil.cli import main as cli_main
+from cosil.runs.atomic import RunDirError
 from cosil.runs.export import EXPORT_FILES, read_policy
 from cosil.runs.metrics import DesignLog, EpisodeLog
 from cosil.runs.mjcf import START_KEY, exact_mjcf
@@ -284,3 +285,23 @@ def test_export_reads_a_run_as_data(runs: dict[str, Path], tmp_path: Path, capsy
     )
     assert cli_main(["export", str(run), "--out", str(tmp_path / "b")]) == 2
     assert f"{path}: not a cosil policy" in capsys.readouterr().err
+
+
+def test_an_export_cut_short_leaves_no_design_json(
+    runs: dict[str, Path], tmp_path, monkeypatch
+) -> None:
+    import cosil.runs.export as export
+
+    run, out = runs["halfcheetah"], tmp_path / "x"
+    assert cli_main(["export", str(run), "--out", str(out)]) == 0
+    (out / ".policy.json.1a2b.tmp").write_text("")  # left by a write cut short: not refused
+    real = export.atomic_write
+
+    def full_disk(path, writer, **kwargs):
+        if Path(path).name == "policy.json":
+            raise RunDirError(f"cannot write {path}: disk full", path)
+        return real(path, writer, **kwargs)
+
+    monkeypatch.setattr(export, "atomic_write", full_disk)
+    assert cli_main(["export", str(run), "--design", "0", "--out", str(out)]) == 2
+    assert not (out / "design.json").exists()  # the earlier export's index is gone, not mixed

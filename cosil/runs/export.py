@@ -17,6 +17,7 @@ folder is written through a descriptor of it, refusing a link in its place.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import math
@@ -31,7 +32,7 @@ from numpy.typing import NDArray
 
 import cosil.envs
 from cosil.envs.base import PAPER_DESIGN_BOUNDS
-from cosil.runs.atomic import atomic_write
+from cosil.runs.atomic import TMP_SUFFIX, atomic_write
 from cosil.runs.checkpoint import load_tree
 from cosil.runs.files import HeldDir, check_names, read_json
 from cosil.runs.mjcf import START_KEY, exact_mjcf
@@ -177,7 +178,9 @@ def check_out(out: str | os.PathLike[str]) -> Path:
         return out
     if not out.is_dir():
         raise ValueError(f"--out {out} is not a folder")
-    if other := sorted(set(os.listdir(out)) - set(EXPORT_FILES)):
+    ours = set(EXPORT_FILES)  # and the temporary files of a write cut short
+    names = {n for n in os.listdir(out) if not (n[:1] == "." and n.endswith(TMP_SUFFIX))}
+    if other := sorted(names - ours):
         raise ValueError(
             f"--out {out} holds files an export does not write ({', '.join(other[:5])}); "
             "allowed: a new or empty folder, or an earlier export"
@@ -209,14 +212,18 @@ def export_design(
             f"{policy.act_dim} actions; {env.robot} has {dims[0]} and {dims[1]}"
         )
     env.set_design(xi)
-    files = {
+    files = {  # all made before anything is written; design.json, the index, comes last
         "robot.xml": exact_mjcf(env).encode(),
-        "design.json": _json(_design_info(env, config, run_dir, design_id, score)),
         "policy.npz": _npz(policy),
         "policy.json": _json(_policy_info(env, policy)),
+        "design.json": _json(_design_info(env, config, run_dir, design_id, score)),
     }
     held = HeldDir(out, create=True)  # a link swapped in for ``out`` is refused
     try:
+        # An earlier export's design.json goes first: an export cut short has none, so it
+        # is never read as a whole one that mixes two designs' files.
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink("design.json", dir_fd=held.check())
         for name, data in files.items():
             atomic_write(out / name, lambda f, data=data: f.write(data), dir_fd=held.check())
     finally:
