@@ -305,3 +305,25 @@ def test_an_export_cut_short_leaves_no_design_json(
     monkeypatch.setattr(export, "atomic_write", full_disk)
     assert cli_main(["export", str(run), "--design", "0", "--out", str(out)]) == 2
     assert not (out / "design.json").exists()  # the earlier export's index is gone, not mixed
+
+
+@pytest.mark.slow
+def test_a_trained_runs_best_design_exports_and_runs(tmp_path: Path) -> None:
+    """End to end on what a real (smoke) run writes: its best design, exported, is the
+    environment's model, and its numpy policy is the one cosil trained."""
+    run, out = tmp_path / "run", tmp_path / "best"
+    train = ["train", "halfcheetah", "--method", "cosil", "--preset", "smoke"]
+    assert cli_main([*train, "--out", str(run), "--cache-dir", str(tmp_path / "cache")]) == 0
+    assert cli_main(["export", str(run), "--out", str(out)]) == 0
+    info = json.loads((out / "design.json").read_text())
+    records = [json.loads(line) for line in (run / "designs.jsonl").read_text().splitlines()]
+    best = max(records, key=lambda r: r["score"])
+    assert (info["design_id"], info["design"]) == (best["design_id"], best["design"])
+    env = _env("halfcheetah")
+    env.set_design(info["design"])
+    model = mujoco.MjModel.from_xml_path(str(out / "robot.xml"))
+    assert model_differences(env.model, model) == [] and trajectory_gap(env, model) <= 1e-4
+    obs, _ = env.reset(seed=3)
+    np.testing.assert_allclose(
+        cosil.load_policy(run)(obs), cosil_policy(run, best["design_id"])(obs), atol=1e-6
+    )
