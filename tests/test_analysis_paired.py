@@ -61,6 +61,12 @@ def test_pairs_share_a_bootstrap_and_give_differences_by_hand() -> None:
     poi = final["probability_of_improvement"]
     assert 0.0 <= poi["low"] <= poi["value"] <= poi["high"] <= 1.0
     assert comp["per_design"]["n"] == 0  # the methods chose their own designs
+    # the typical design beside the luckiest: the mean over the optimised designs
+    assert [p["mean"] for p in comp["pairs"]] == [275.0, 240.0, 450.0]
+    assert [p["mean_reference"] for p in comp["pairs"]] == [260.0, 235.0, 350.0]
+    assert [p["mean_difference"] for p in comp["pairs"]] == [15.0, 5.0, 100.0]
+    assert comp["mean"]["mean_difference"]["value"] == pytest.approx(40.0)
+    assert comp["mean"]["probability_of_improvement"]["value"] == 1.0
 
 
 def test_other_bootstrap_pairs_on_seed_and_budget_with_a_note_or_not_at_all() -> None:
@@ -169,6 +175,11 @@ def test_report_shows_the_paired_table_figure_and_json(built: report.Report) -> 
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png in built.files
     page = built.index.read_text()
     assert "Paired by seed: difference to Co-Adaptation" in page
+    for kind in ("best", "mean", "final"):  # each pair's three scores, with the reference's
+        for p in comp["pairs"]:
+            cells = [f"{p[kind]:.1f}", f"{p[kind + '_reference']:.1f}"]
+            assert "</td><td>".join([*cells, f"{p[kind + '_difference']:.1f}"]) in page
+    assert "<th colspan='2'>mean (optimised)</th>" in page
     refs = set(re.findall(r"(?:src|href)='([^'#]+)'", page))
     assert {png.name, png.with_suffix(".svg").name} <= refs
     assert not built.notes, built.notes

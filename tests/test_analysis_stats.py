@@ -199,3 +199,40 @@ def test_exploration_counts_distinct_designs_spread_and_bound_hits() -> None:
     assert per_method["methods"]["cosil"]["on_bound"] == {"mean": 5.0, "std": 0.0}
     assert exploration.exploration({"cosil": [run]}, None)["note"].startswith("design box")
     assert exploration.count_distinct(np.array([[0.0], [1e-7], [2e-6]])) == 2
+
+
+def test_exploration_counts_parameters_within_two_percent_of_a_bound() -> None:
+    bounds = ([0.0, 10.0], [1.0, 20.0])
+    run = make_run(
+        [
+            ("bootstrap", (0.0, 10.0), [1]),  # bootstrap: not counted
+            ("optimised", (0.015, 19.9), [1]),  # both within 2% of the range, neither on it
+            ("optimised", (0.03, 15.0), [1]),  # 3% away: not near
+            ("optimised", (1.0, 10.1), [1]),  # on the upper bound, and 1% from the lower
+        ]
+    )
+    ex = exploration.run_exploration(run, bounds)
+    assert ex["on_bound"] == 1 and ex["on_bound_fraction"] == pytest.approx(1 / 6)
+    assert ex["near_bound"] == 4 and ex["near_bound_fraction"] == pytest.approx(4 / 6)
+    per_method = exploration.exploration({"cosil": [run]}, bounds)
+    assert per_method["near_bound"] == exploration.NEAR_BOUND == 0.02
+    assert per_method["methods"]["cosil"]["near_bound_fraction"]["mean"] == pytest.approx(4 / 6)
+
+
+def test_run_scores_give_the_mean_of_the_optimised_designs_and_the_final_one() -> None:
+    run = make_run(
+        [
+            ("bootstrap", (0.0,), [500.0]),  # the best, but no optimised design
+            ("optimised", (0.1,), [100.0]),
+            ("optimised", (0.2,), [300.0]),
+            ("optimised", (0.3,), [200.0]),
+        ]
+    )
+    assert summary.run_scores(run) == {"best": 500.0, "mean": 200.0, "final": 200.0}
+    assert summary.run_scores(run, include_bootstrap=False)["best"] == 300.0
+    only_bootstrap = make_run([("bootstrap", (0.0,), [5.0])])
+    assert summary.run_scores(only_bootstrap) == {"best": 5.0, "mean": None, "final": 5.0}
+    iv = summary.score_intervals({"cosil": [run, only_bootstrap]}, reps=REPS)
+    entry = iv["methods"]["cosil"]
+    assert entry["mean_per_run"] == [200.0, None]
+    assert entry["mean_iqm"]["value"] == 200.0 and entry["mean_iqm"]["n"] == 1

@@ -321,8 +321,9 @@ def test_html_escapes_hostile_run_names_and_config_values(tmp_path: Path) -> Non
     rep = report.build_report([run.parent], tmp_path / "out", strips=False, videos=False)
     page = rep.index.read_text()
     assert "<script" not in page
-    # run path, preset cell, the summary of the run's design table
-    assert page.count("&lt;script&gt;alert(1)&lt;/script&gt;") == 3
+    # the run's path (on hover, in its config.json link, in the export command), the preset
+    assert page.count("&lt;script&gt;alert(1)&lt;/script&gt;") == 4
+    assert f"cosil export &#39;{str(run).replace('<', '&lt;').replace('>', '&gt;')}&#39;" in page
     assert "&#39;&gt;&lt;script&gt;" in page  # the quote cannot end an attribute
     assert rep.data["runs"] == [str(run)]  # report.json keeps the raw value
 

@@ -10,7 +10,10 @@ Designs are normalised to the unit box, u = (xi - low) / (high - low), with the 
   (every pair, repeats included: it measures where training time went), and ``param_std``:
   each parameter's std in u (ddof 0);
 * ``on_bound`` / ``on_bound_fraction``: parameters of optimised designs within
-  :data:`TOLERANCE` of a bound, as a count and as a fraction of all (designs x parameters).
+  :data:`TOLERANCE` of a bound, as a count and as a fraction of all (designs x parameters);
+* ``near_bound`` / ``near_bound_fraction``: the same within :data:`NEAR_BOUND` (2% of the
+  parameter's range) of a bound: designs pressed against the box, where a surrogate that
+  sends them there is extrapolating.
 
 Per method, each number's mean and std (ddof 0) across runs.
 """
@@ -26,11 +29,15 @@ from numpy.typing import NDArray
 from cosil.analysis.results import RunData
 from cosil.analysis.style import method_color, ordered_methods
 
-__all__ = ["TOLERANCE", "count_distinct", "exploration", "run_exploration"]
+__all__ = ["NEAR_BOUND", "TOLERANCE", "count_distinct", "exploration", "run_exploration"]
 
 TOLERANCE = 1e-6  #: box units: closer than this is the same design / on the bound
+NEAR_BOUND = 0.02  #: box units: closer than this to a bound is "near a bound"
 
-_SUMMED = ("distinct", "distinct_all", "mean_pairwise_distance", "on_bound", "on_bound_fraction")
+_SUMMED = (
+    "distinct", "distinct_all", "mean_pairwise_distance", "on_bound", "on_bound_fraction",
+    "near_bound", "near_bound_fraction",
+)  # fmt: skip
 
 
 def count_distinct(u: NDArray[np.float64], tol: float = TOLERANCE) -> int:
@@ -59,8 +66,9 @@ def run_exploration(
     all_u = np.array([(np.asarray(d.design) - low) / span for d in run.designs], dtype=float)
     opt = [i for i, d in enumerate(run.designs) if d.phase != "bootstrap"]
     u = all_u[opt] if opt else np.zeros((0, low.size))
-    hits = (np.abs(u) <= TOLERANCE) | (np.abs(u - (high - low) / span) <= TOLERANCE)
-    hits &= high > low  # a fixed parameter is not "on a bound"
+    top = (high - low) / span
+    hits, near = ((np.abs(u) <= tol) | (np.abs(u - top) <= tol) for tol in (TOLERANCE, NEAR_BOUND))
+    hits, near = hits & (high > low), near & (high > low)  # a fixed parameter is at no bound
     return {
         "run": str(run.path),
         "seed": run.seed,
@@ -72,6 +80,8 @@ def run_exploration(
         "param_std": u.std(axis=0).tolist() if len(u) else None,
         "on_bound": int(hits.sum()),
         "on_bound_fraction": float(hits.mean()) if hits.size else None,
+        "near_bound": int(near.sum()),
+        "near_bound_fraction": float(near.mean()) if near.size else None,
     }
 
 
@@ -91,7 +101,8 @@ def exploration(
     when the box is unknown."""
     if bounds is None:
         return {"methods": {}, "note": "design box unknown: exploration not computed"}
-    out: dict[str, Any] = {"tolerance": TOLERANCE, "names": list(names or []), "methods": {}}
+    out: dict[str, Any] = {"tolerance": TOLERANCE, "near_bound": NEAR_BOUND, "methods": {}}
+    out["names"] = list(names or [])
     for method in ordered_methods(list(runs_by_method)):
         runs = [r for r in runs_by_method[method] if r.designs]
         if not runs:

@@ -15,13 +15,20 @@ from typing import Any
 import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from cosil.analysis import diagnostics
 from cosil.analysis.results import RunData
 from cosil.analysis.style import method_color, method_label
 from cosil.runs.atomic import atomic_write
 
-__all__ = ["plot_design_drop", "plot_diagnostics", "plot_paired", "plot_score_intervals"]
+__all__ = [
+    "plot_design_drop",
+    "plot_diagnostics",
+    "plot_paired",
+    "plot_score_intervals",
+    "plot_surrogate_rank",
+]
 
 _DPI = 110
 
@@ -69,28 +76,33 @@ def _interval_rows(
 
 
 def plot_score_intervals(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str, Any]:
-    """IQM of the best and the final design score per run, 95% CIs, and P(X > baseline)."""
+    """IQM of the best, the mean (over the optimised designs) and the final design score per
+    run, 95% CIs, and P(X > baseline) of the best."""
     methods = data["methods"]
     improvement = data["improvement"]
-    panels = 3 if improvement else 2
-    fig = Figure(figsize=(4.2 * panels, 0.6 * len(methods) + 1.8))
+    kinds = (("best", "best design"), ("mean", "mean over\noptimised designs"),
+             ("final", "final design"))  # fmt: skip
+    panels = len(kinds) + bool(improvement)
+    fig = Figure(figsize=(2.9 * panels + 1.8, 0.6 * len(methods) + 2.0), layout="constrained")
     axes = fig.subplots(1, panels, squeeze=False)[0]
-    for ax, kind in zip(axes, ("best", "final"), strict=False):
+    for i, (ax, (kind, title)) in enumerate(zip(axes, kinds, strict=False)):
         rows = [(m, e[f"{kind}_iqm"]) for m, e in methods.items()]
-        _interval_rows(ax, rows, f"IQM of the {kind} design score", f"{kind} design")
+        _interval_rows(ax, rows, f"IQM of the\n{kind} design score", title)
+        if i:  # the methods are named once, left of the first panel
+            ax.set_yticklabels([])
+            ax.tick_params(axis="y", length=0)
     if improvement:
         rows = [(m, e["best"]) for m, e in improvement.items()]
         base = method_label(data["baseline"])
-        _interval_rows(
-            axes[2], rows, "P(method > baseline), best score", f"improvement over {base}"
-        )
-        axes[2].axvline(0.5, color="grey", linestyle="--", linewidth=1)
-        axes[2].set_xlim(0, 1)
+        # two lines each: a long baseline name must not run past the figure's edge
+        title, xlabel = f"improvement over\n{base}", "P(method > baseline),\nbest design score"
+        _interval_rows(axes[-1], rows, xlabel, title)
+        axes[-1].axvline(0.5, color="grey", linestyle="--", linewidth=1)
+        axes[-1].set_xlim(0, 1)
     fig.suptitle(
         f"{task}: interquartile mean across seeds, {data['confidence']:.0%} "
         f"stratified-bootstrap CIs ({data['reps']} resamples)"
     )
-    fig.tight_layout()
     _save(fig, out_path)
     return dict(data)
 
@@ -119,14 +131,16 @@ def _paired_rows(
 
 
 def plot_paired(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str, Any]:
-    """Paired differences (method - reference) of the best and final design score per seed,
-    with the mean's 95% CI; a third panel per design where runs replayed the same designs."""
+    """Paired differences (method - reference) of the best, the mean (over the optimised
+    designs) and the final design score per seed, with the mean's 95% CI; a fourth panel per
+    design where runs replayed the same designs."""
     comps = {m: e for m, e in data["comparisons"].items() if e["n"]}
     if not comps:
         raise ValueError("no method has a run paired with the reference")
     replayed = {m: e["per_design"] for m, e in comps.items() if e["per_design"]["n"]}
-    panels = [("best", "best"), ("final", "final")] + ([("design", "per design")] * bool(replayed))
-    fig = Figure(figsize=(4.2 * len(panels), 0.7 * len(comps) + 1.8))
+    panels = [("best", "best"), ("mean", "mean over optimised designs"), ("final", "final")]
+    panels += [("design", "per design")] * bool(replayed)
+    fig = Figure(figsize=(3.6 * len(panels) + 1.2, 0.7 * len(comps) + 1.8), layout="constrained")
     axes = fig.subplots(1, len(panels), squeeze=False)[0]
     ref = method_label(data["reference"])
     for ax, (kind, title) in zip(axes, panels, strict=True):
@@ -139,18 +153,17 @@ def plot_paired(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str,
         else:
             rows = [
                 (f"{method_label(m)} (n={e['n']} pairs)", m,
-                 [p[f"{kind}_difference"] for p in e["pairs"]],
+                 [d for p in e["pairs"] if (d := p[f"{kind}_difference"]) is not None],
                  e[kind] and e[kind]["mean_difference"])
                 for m, e in comps.items()
             ]  # fmt: skip
-        _paired_rows(ax, rows, f"difference of the {title} score")
-        ax.set_title(title + (" (CI: seeds resampled)" if kind == "design" else ""))
+        _paired_rows(ax, rows, "score difference\n(method - reference)")
+        ax.set_title(title + ("\n(CI: seeds resampled)" if kind == "design" else ""))
     fig.suptitle(
         f"{task}: paired by seed, method - {ref}\n{data['confidence']:.0%} CIs of the mean, "
         f"{data['method']} ({data['reps']} resamples)",
         fontsize="medium",
     )
-    fig.tight_layout()
     _save(fig, out_path)
     return dict(data)
 
@@ -158,7 +171,7 @@ def plot_paired(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str,
 def plot_design_drop(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str, Any]:
     """Mean return change at a design change (first k on the new design vs last k on the old),
     as a difference and as a ratio, per method with 95% bootstrap CIs."""
-    fig = Figure(figsize=(9.0, 0.6 * len(data["methods"]) + 1.8))
+    fig = Figure(figsize=(9.0, 0.6 * len(data["methods"]) + 1.8), layout="constrained")
     axes = fig.subplots(1, 2)
     for ax, key, xlabel in (
         (axes[0], "difference", "return change (new - old)"),
@@ -172,7 +185,6 @@ def plot_design_drop(task: str, data: Mapping[str, Any], out_path: Path) -> dict
         f"{task}: return at a design change (k = {'/'.join(map(str, ks))} episodes each side), "
         f"mean over seeds, {data['confidence']:.0%} CIs"
     )
-    fig.tight_layout()
     _save(fig, out_path)
     return dict(data)
 
@@ -192,19 +204,19 @@ def plot_diagnostics(
     ]
     cols = min(3, len(shown))
     rows_n = -(-len(shown) // cols)
-    fig = Figure(figsize=(4.4 * cols, 3.0 * rows_n + 0.5))
+    fig = Figure(figsize=(4.4 * cols, 3.0 * rows_n + 0.5), layout="constrained")
     axes = fig.subplots(rows_n, cols, squeeze=False).ravel()
     for ax, panel in zip(axes, shown, strict=False):
         _diagnostic_panel(ax, panel, data["methods"])
     for ax in axes[len(shown) :]:
         ax.set_visible(False)
     fig.suptitle(f"{task}: learner diagnostics, mean (band: +- std) across seeds")
-    fig.tight_layout()
     _save(fig, out_path)
     return data
 
 
 def _diagnostic_panel(ax: Any, panel: diagnostics.Panel, methods: Mapping[str, Any]) -> None:
+    drawn: list[np.ndarray] = []
     for method, entry in methods.items():
         colour = method_color(method)
         for i, (column, style) in enumerate(panel.columns):
@@ -212,14 +224,76 @@ def _diagnostic_panel(ax: Any, panel: diagnostics.Panel, methods: Mapping[str, A
             if series is None:
                 continue
             x = np.array(series["episodes"])
-            mean = np.array([np.nan if v is None else v for v in series["mean"]], dtype=float)
+            mean = _floats(series["mean"])
+            # An episode without a value (no update ran in it) is skipped, not drawn as a gap.
+            ok = np.isfinite(mean)
             label = f"{method_label(method)} {column} (n={len(series['seeds'])})"
-            ax.plot(x, mean, color=colour, linestyle=style, linewidth=1, label=label)
+            ax.plot(x[ok], mean[ok], color=colour, linestyle=style, linewidth=1, label=label)
+            drawn.append(mean[ok])
             if i == 0 and len(series["seeds"]) > 1:
-                std = np.array([np.nan if v is None else v for v in series["std"]], dtype=float)
-                ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.2, linewidth=0)
-    ax.set_title(panel.title)
+                std = _floats(series["std"])
+                ok &= np.isfinite(std)
+                low, high = mean[ok] - std[ok], mean[ok] + std[ok]
+                ax.fill_between(x[ok], low, high, color=colour, alpha=0.2, linewidth=0)
+    title = panel.title
+    constant = _constant(np.concatenate(drawn) if drawn else np.zeros(0))
+    if constant is not None:  # float noise around a fixed value must not read as a zig-zag
+        pad = max(0.1 * abs(constant), 1e-3)
+        ax.set_ylim(constant - pad, constant + pad)
+        ax.ticklabel_format(axis="y", useOffset=False)
+        title += f" (constant {constant:g})"
+    ax.set_title(title)
     ax.set_xlabel("episode")
     ax.set_ylabel(panel.ylabel)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize="x-small")
+
+
+def _floats(values: Sequence[float | None]) -> np.ndarray:
+    return np.array([np.nan if v is None else v for v in values], dtype=float)
+
+
+#: values that differ by less than this, relative to their size, are one constant: episode
+#: means are float32 sums of thousands of updates, so a fixed alpha comes back with noise ~1e-6
+CONSTANT_RTOL = 1e-4
+
+
+def _constant(values: np.ndarray) -> float | None:
+    """The value all ``values`` equal up to float noise (rounded to 4 digits), or ``None``."""
+    if values.size == 0:
+        return None
+    low, high = float(values.min()), float(values.max())
+    if high - low > CONSTANT_RTOL * max(abs(low), abs(high), 1e-12):
+        return None
+    return float(f"{(low + high) / 2:.4g}")
+
+
+def plot_surrogate_rank(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str, Any]:
+    """``surrogate_rank_corr`` by optimised design: each seed thin, the mean over seeds bold
+    (:func:`cosil.analysis.surrogate_rank.rank_correlation`)."""
+    if not data["methods"]:
+        raise ValueError("no run logged surrogate_rank_corr")
+    fig = Figure(figsize=(7.5, 4.4), layout="constrained")
+    ax = fig.subplots()
+    for method, e in data["methods"].items():
+        colour = method_color(method)
+        for values in e["per_seed"]:
+            y = _floats(values)
+            x = np.arange(1, len(y) + 1)
+            ok = np.isfinite(y)
+            ax.plot(x[ok], y[ok], color=colour, alpha=0.35, linewidth=0.8, marker=".")
+        y = _floats(e["mean"])
+        ok = np.isfinite(y)
+        label = f"{method_label(method)}, mean over {len(e['seeds'])} seeds"
+        ax.plot(np.array(e["design"])[ok], y[ok], color=colour, linewidth=2.2, marker="o",
+                label=label)  # fmt: skip
+    ax.axhline(0.0, color="grey", linestyle="--", linewidth=1, label="0: no better than chance")
+    ax.set_ylim(-1.05, 1.05)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("optimised design (the choice that picked it), in order")
+    ax.set_ylabel("Spearman correlation,\nsurrogate value vs realised score")
+    ax.set_title(f"{task}: does the surrogate rank the designs trained so far?")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    _save(fig, out_path)
+    return dict(data)

@@ -7,6 +7,7 @@ template holds all markup.
 from __future__ import annotations
 
 import functools
+import shlex
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -55,7 +56,11 @@ def _environment() -> jinja2.Environment:
         keep_trailing_newline=True,
     )
     env.filters.update(
-        seconds=fmt_seconds, number=fmt_number, interval=fmt_interval, method_label=method_label
+        seconds=fmt_seconds,
+        number=fmt_number,
+        interval=fmt_interval,
+        method_label=method_label,
+        shell=lambda v: shlex.quote(str(v)),  # a command a reader pastes: quoted as the shell needs
     )
     return env
 
@@ -66,6 +71,7 @@ def render_page(data: Mapping[str, Any], tasks: Sequence[Task]) -> str:
     template = _environment().get_template("report.html")
     return template.render(
         generated=data["generated"],
+        cosil=data["cosil"],
         n_runs=len(data["runs"]),
         tasks=sections,
         include_bootstrap=data["include_bootstrap"],

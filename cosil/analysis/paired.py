@@ -9,8 +9,9 @@ same seed, difference by difference, beside the unpaired IQM of :mod:`~cosil.ana
   none) are paired on seed, robot and budget (``bootstrap_designs``, ``designs``) only, and
   a note says so; with another budget they are not paired. A seed with several runs of one
   method is left out, with a note.
-* **Per seed:** the difference (method - reference) of the best and of the final design
-  score (the best counts bootstrap designs unless ``include_bootstrap`` is off). Their mean
+* **Per seed:** the difference (method - reference) of the best, the mean over the optimised
+  designs and the final design score (:func:`~cosil.analysis.summary.run_scores`; the best
+  counts bootstrap designs unless ``include_bootstrap`` is off). Their mean
   has a 95% percentile-bootstrap CI over seeds (rliable, :func:`intervals.mean_interval`).
   The **paired probability of improvement** is the fraction of pairs where the method
   scores higher (ties count half), with its CI from the same bootstrap over seeds.
@@ -35,7 +36,7 @@ import numpy as np
 from cosil.analysis import intervals
 from cosil.analysis.results import DesignRecord, RunData
 from cosil.analysis.style import method_color, method_label, ordered_methods
-from cosil.analysis.summary import BASELINE
+from cosil.analysis.summary import BASELINE, KINDS, run_scores
 
 __all__ = ["DESIGN_TOL", "Pair", "pair_runs", "paired_differences", "per_design", "same_designs"]
 
@@ -122,18 +123,17 @@ def pair_runs(
 
 
 def _pair_row(p: Pair, include_bootstrap: bool) -> dict[str, Any]:
-    def best(r: RunData) -> float:
-        return max(d.score for d in r.designs if include_bootstrap or d.phase != "bootstrap")
-
     row: dict[str, Any] = {
         "seed": p.seed,
         "run": str(p.run.path),
         "reference_run": str(p.reference.path),
         "shared_bootstrap": p.shared_bootstrap,
     }
-    for kind, score in (("best", best), ("final", lambda r: r.designs[-1].score)):
-        mine, theirs = score(p.run), score(p.reference)
-        row |= {kind: mine, f"{kind}_reference": theirs, f"{kind}_difference": mine - theirs}
+    mine, theirs = run_scores(p.run, include_bootstrap), run_scores(p.reference, include_bootstrap)
+    for kind in KINDS:
+        a, b = mine[kind], theirs[kind]
+        diff = None if a is None or b is None else a - b
+        row |= {kind: a, f"{kind}_reference": b, f"{kind}_difference": diff}
     return row
 
 
@@ -143,7 +143,7 @@ def _wins(diffs: Sequence[float]) -> list[float]:
 
 
 def _estimates(rows: Sequence[Mapping[str, Any]], kind: str, reps: int, seed: int) -> dict:
-    diffs = [r[f"{kind}_difference"] for r in rows]
+    diffs = [d for r in rows if (d := r[f"{kind}_difference"]) is not None]
     return {
         "mean_difference": intervals.mean_interval(diffs, reps=reps, seed=seed),
         "probability_of_improvement": intervals.mean_interval(_wins(diffs), reps=reps, seed=seed),
@@ -191,13 +191,12 @@ def _comparison(
         "n": len(rows),
         "n_shared_bootstrap": sum(p.shared_bootstrap for p in pairs),
         "pairs": rows,
-        "best": None,
-        "final": None,
+        **dict.fromkeys(KINDS),
     }
     if len(rows) < 2:
         notes.append(f"{len(rows)} pair(s): fewer than 2, so no mean, interval or probability")
     else:
-        entry |= {k: _estimates(rows, k, reps, seed) for k in ("best", "final")}
+        entry |= {k: _estimates(rows, k, reps, seed) for k in KINDS}
     entry["per_design"] = per_design(pairs, reps, seed)
     entry["notes"] = notes
     return entry

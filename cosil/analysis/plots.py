@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 from numpy.typing import NDArray
 
 from cosil.analysis import stats
@@ -54,7 +55,28 @@ def _finish(fig: Figure, ax: Any, title: str, xlabel: str, ylabel: str) -> None:
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize="small")
-    fig.tight_layout()
+
+
+def steps_axis(ax: Any, steps: Sequence[float]) -> None:
+    """Env steps on a top axis, for an x axis of episodes: ``steps[k - 1]`` is the mean
+    cumulative env steps after episode k (:func:`cosil.analysis.stats.env_steps`)."""
+    if len(steps) < 2:
+        return
+    episodes = np.arange(len(steps) + 1, dtype=float)
+    cum = np.concatenate([[0.0], np.asarray(steps, dtype=float)])
+    slope = cum[-1] / episodes[-1]  # beyond the last episode: its mean steps per episode
+
+    def forward(x: NDArray) -> NDArray:
+        x = np.asarray(x, dtype=float)
+        return np.where(x <= episodes[-1], np.interp(x, episodes, cum), x * slope)
+
+    def inverse(y: NDArray) -> NDArray:
+        y = np.asarray(y, dtype=float)
+        return np.where(y <= cum[-1], np.interp(y, cum, episodes), y / slope)
+
+    top = ax.secondary_xaxis("top", functions=(forward, inverse))
+    top.set_xlabel("env steps (mean over the runs shown)", fontsize="small")
+    top.tick_params(labelsize="small")
 
 
 def _score_label(runs_by_method: RunsByMethod) -> str:
@@ -87,11 +109,12 @@ def plot_sorted_scores(
     Returns :func:`cosil.analysis.stats.sorted_scores`.
     """
     data = stats.sorted_scores(task, runs_by_method, include_bootstrap=include_bootstrap)
-    fig = Figure(figsize=(7.0, 4.2))
+    fig = Figure(figsize=(7.0, 4.2), layout="constrained")
     ax = fig.subplots()
     for method, entry in data["methods"].items():
         x = np.array(entry["rank"])
         _band(ax, x, stats.seed_stack(entry), method, marker="o", markersize=3)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # a rank is a whole number
     _finish(
         fig,
         ax,
@@ -113,13 +136,15 @@ def plot_order_scores(
     Returns :func:`cosil.analysis.stats.order_scores`.
     """
     data = stats.order_scores(task, runs_by_method, include_bootstrap=include_bootstrap)
-    fig = Figure(figsize=(7.0, 4.2))
+    fig = Figure(figsize=(7.0, 4.2), layout="constrained")
     ax = fig.subplots()
     for method, entry in data["methods"].items():
         x = np.array(entry["episodes"])
         _band(ax, x, stats.seed_stack(entry), method, marker="o", markersize=3)
     if include_bootstrap:
         _shade_bootstrap(ax, runs_by_method)
+    data["env_steps"] = stats.env_steps(runs_by_method)
+    steps_axis(ax, data["env_steps"])
     _finish(
         fig,
         ax,
@@ -150,7 +175,7 @@ def plot_design_parameters(
     dim = stats.design_dim(runs_by_method)
     cols = min(3, dim)
     rows_n = -(-dim // cols)
-    fig = Figure(figsize=(4.0 * cols, 2.9 * rows_n + 0.6))
+    fig = Figure(figsize=(4.0 * cols, 2.9 * rows_n + 0.6), layout="constrained")
     axes = np.atleast_1d(fig.subplots(rows_n, cols, squeeze=False)).ravel()
     for method, entry in data["methods"].items():
         x, per_seed = np.array(entry["episodes"]), np.array(entry["per_seed"])
@@ -162,9 +187,10 @@ def plot_design_parameters(
         else:
             ax.set_visible(False)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(6, len(labels)), fontsize="small")
+    fig.legend(
+        handles, labels, loc="outside lower center", ncol=min(6, len(labels)), fontsize="small"
+    )
     fig.suptitle(f"{task}: design parameters over the run")
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
     _save(fig, out_path)
     return data
 
@@ -198,7 +224,7 @@ def plot_episode_returns(task: str, runs_by_method: RunsByMethod, out_path: Path
     Returns :func:`cosil.analysis.stats.episode_returns`.
     """
     data = stats.episode_returns(task, runs_by_method)
-    fig = Figure(figsize=(8.0, 4.2))
+    fig = Figure(figsize=(8.0, 4.2), layout="constrained")
     ax = fig.subplots()
     for method, entry in data["methods"].items():
         x = np.array(entry["episodes"])
@@ -213,6 +239,8 @@ def plot_episode_returns(task: str, runs_by_method: RunsByMethod, out_path: Path
             label="design change" if i == 0 else None,
         )
     _shade_bootstrap(ax, runs_by_method)
+    data["env_steps"] = stats.env_steps(runs_by_method)
+    steps_axis(ax, data["env_steps"])
     _finish(fig, ax, f"{task}: episode return", "episode", "environment return")
     _save(fig, out_path)
     return data

@@ -8,8 +8,9 @@ them by robot and method and writes into ``out``:
 ``<task>-order.png``            Fig. 4: design scores in the order met, against episodes
 ``<task>-design-params.png``    Fig. 5: each design parameter over the run, bounds dashed
 ``<task>-returns.png``          episode return against episodes, design changes marked
-``<task>-intervals.png``        IQM of best / final design scores with 95% CIs, P(X > Co-Adaptation)
+``<task>-intervals.png``        IQM of best / mean / final design scores, 95% CIs, P(X > baseline)
 ``<task>-paired.png``           per-seed paired differences to Co-Adaptation (shared bootstrap), CIs
+``<task>-surrogate-rank.png``   Spearman correlation of Eq. 14's value and the realised scores
 ``<task>-design-drop.png``      return change at a design change (paper Fig. 7b), 95% CIs
 ``<task>-diagnostics.png``      Q_RL / Q_IL, imitation return, demo set D (``diagnostics.csv``)
 ``<task>-<method>-strip.png``   Figs. 8-10: the designs one run evolved, rendered at one scale
@@ -21,7 +22,12 @@ them by robot and method and writes into ``out``:
 ``<task>`` is the robot, or ``robot-E<episodes_per_design>-T<max_episode_steps>`` when runs of
 one robot differ in those (the paper's Humanoid-300 and Humanoid-1000 are separate tasks).
 
-The four statistics figures are also written as ``.svg`` beside the PNG. Their numbers, and
+Beside them the page gives each method's settings (and what differs between methods), the cosil
+version and commit that made the runs and the report, links to each run's ``config.json`` and
+``log.txt``, and the ``cosil export`` command of each best design. An across-seed section with
+nothing to show (one seed, nothing to pair with) is left out with a one-line reason.
+
+The five statistics figures are also written as ``.svg`` beside the PNG. Their numbers, and
 the design-exploration table, come from :mod:`~cosil.analysis.summary`,
 :mod:`~cosil.analysis.paired` and :mod:`~cosil.analysis.exploration` (``bootstrap_reps``
 resamples per 95% interval, seeded by ``stats_seed``; ``drop_episodes`` episodes each side of
@@ -35,7 +41,8 @@ rest of the report is still written. Only the files named above are (over)writte
 
 This module only orchestrates: :mod:`~cosil.analysis.results` reads the runs,
 :mod:`~cosil.analysis.stats` computes the numbers, :mod:`~cosil.analysis.plots` draws them and
-:mod:`~cosil.analysis.page` renders ``templates/report.html``.
+:mod:`~cosil.analysis.page` renders ``templates/report.html``; :mod:`~cosil.analysis.section`
+collects a task's part and renders its strips and videos.
 """
 
 from __future__ import annotations
@@ -43,8 +50,7 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import json
-import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -57,16 +63,23 @@ from cosil.analysis.exploration import exploration
 from cosil.analysis.intervals import DEFAULT_REPS
 from cosil.analysis.page import render_page
 from cosil.analysis.paired import paired_differences
+from cosil.analysis.provenance import (
+    group_settings,
+    report_version,
+    run_links,
+    run_versions,
+    short_names,
+    version_summary,
+)
 from cosil.analysis.results import (
-    DesignRecord,
     PolicyLoader,
     RunData,
     Task,
-    default_policy_loader,
     design_bounds,
     group_runs,
     robot_space,
 )
+from cosil.analysis.section import Media, Options, Section, add_strip, add_video
 from cosil.analysis.stats import (
     best_design,
     best_table,
@@ -75,10 +88,8 @@ from cosil.analysis.stats import (
     runs_with_episodes,
     unfinished_note,
 )
-from cosil.analysis.strip import plot_design_strip
 from cosil.analysis.style import method_label, ordered_methods
-from cosil.analysis.video import record_video
-from cosil.envs.base import RenderingUnavailable
+from cosil.analysis.surrogate_rank import rank_correlation
 from cosil.runs.atomic import atomic_write_text
 from cosil.runs.files import check_dir
 
@@ -94,68 +105,6 @@ class Report:
     files: list[Path]
     data: dict[str, Any]
     notes: list[str]
-
-
-@dataclasses.dataclass(frozen=True)
-class _Options:
-    include_bootstrap: bool
-    strips: bool
-    videos: bool
-    max_strip_designs: int
-    tile: tuple[int, int]
-    video_steps: int | None
-    video_size: tuple[int, int]
-    bootstrap_reps: int = DEFAULT_REPS
-    drop_episodes: int = summary.DROP_EPISODES
-    stats_seed: int = 0
-    paired_reference: str = summary.BASELINE
-
-
-@dataclasses.dataclass
-class _Media:
-    """Rendering state shared by the tasks: after one GL (or loader) failure the other renders
-    are skipped with the same note, since they would fail for the same cause."""
-
-    loader: PolicyLoader | None
-    gl_error: str | None = None
-    loader_error: str | None = None
-
-
-@dataclasses.dataclass
-class _Section:
-    """One task's part of report.json while it is built, and the files written for it."""
-
-    out: Path
-    slug: str
-    data: dict[str, Any]
-    files: list[Path] = dataclasses.field(default_factory=list)
-
-    def note(self, title: str, text: str) -> None:
-        self.data["items"].append({"kind": "note", "title": title, "text": text})
-
-    def figure(
-        self, kind: str, title: str, make: Callable[..., dict[str, Any]], *args: Any, **kwargs: Any
-    ) -> None:
-        """``make(*args, path, **kwargs)`` into ``<slug>-<kind>.png``, or a note why not.
-        ``RenderingUnavailable`` propagates: the caller notes it once for all renders."""
-        path = self.out / f"{self.slug}-{kind}.png"
-        try:
-            self.data["figures"][kind] = make(*args, path, **kwargs)
-        except RenderingUnavailable:
-            raise
-        except Exception as exc:  # noqa: BLE001 - one figure's failure must not stop the rest
-            msg = f"{title}: not made ({type(exc).__name__}: {exc})"
-            warnings.warn(msg, RuntimeWarning, stacklevel=3)
-            self.note(title, msg)
-            self.data["notes"].append(msg)
-            return
-        self.files.append(path)
-        item = {"kind": "image", "file": path.name, "title": title}
-        svg = path.with_suffix(".svg")
-        if svg.is_file():  # the statistics figures are written as SVG too
-            self.files.append(svg)
-            item["svg"] = svg.name
-        self.data["items"].append(item)
 
 
 def build_report(
@@ -197,13 +146,14 @@ def build_report(
     runs, skipped = load_runs(dirs)
     out.parent.mkdir(parents=True, exist_ok=True)
     check_dir(out, create=True)  # refuses a link planted meanwhile
-    opts = _Options(
+    opts = Options(
         include_bootstrap, strips, videos, max_strip_designs, tile, video_steps, video_size,
         bootstrap_reps, drop_episodes, stats_seed, paired_reference,
     )  # fmt: skip
-    media = _Media(policy_loader)
+    media = Media(policy_loader)
     stamp = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     data: dict[str, Any] = {"generated": stamp, "runs": [str(r.path) for r in runs], "tasks": {}}
+    data["cosil"] = report_version()
     data["include_bootstrap"] = include_bootstrap
     data["score_top_fractions"] = sorted({r.top_fraction for r in runs})
     notes = skipped + [f"{r.path}: {n}" for r in runs for n in r.notes]
@@ -227,11 +177,11 @@ def _check_counts(**counts: int) -> None:
             raise ValueError(f"{name} = {value!r}; allowed: an integer >= 1")
 
 
-def _task_section(task: Task, out: Path, opts: _Options, media: _Media) -> _Section:
+def _task_section(task: Task, out: Path, opts: Options, media: Media) -> Section:
     """One task's figures, strips, videos and tables (``report.json``'s ``tasks[label]``)."""
     names, bounds, default, space_note = robot_space(task.robot, design_bounds(task))
     tdata: dict[str, Any] = {"robot": task.robot, "figures": {}, "notes": [], "items": []}
-    section = _Section(out, task.slug, tdata)
+    section = Section(out, task.slug, tdata)
     notes = [space_note, unfinished_note(task)]
     section.data["notes"] += [n for n in notes if n]
     scored = runs_with_designs(task.runs_by_method)
@@ -254,16 +204,30 @@ def _task_section(task: Task, out: Path, opts: _Options, media: _Media) -> _Sect
         run, best = found
         # Figs. 8-10: the run holding the method's best design (the paper: a random seed).
         if opts.strips:
-            _strip(section, task, method, run, opts, media)
+            add_strip(section, task, method, run, opts, media)
         if opts.videos:
-            _video(section, task, method, run, best, opts, media)
+            add_video(section, task, method, run, best, opts, media)
     section.data["table"] = best_table(task, names, opts.include_bootstrap)
-    section.data["runs"] = [run_row(r) for rs in task.runs_by_method.values() for r in rs]
+    _runs_and_settings(section, task)
     return section
 
 
+def _runs_and_settings(section: Section, task: Task) -> None:
+    """The runs table (short names, links to their files, the cosil that made them) and the
+    settings of each method."""
+    runs = [r for rs in task.runs_by_method.values() for r in rs]
+    short = short_names([r.path for r in runs])
+    section.data["runs"] = [
+        run_row(r) | {"name": short[str(r.path)], "links": run_links(r, section.out),
+                      "versions": run_versions(r)}
+        for r in runs
+    ]  # fmt: skip
+    section.data["versions"] = version_summary(section.data["runs"])
+    section.data["settings"] = group_settings(task)
+
+
 def _score_figures(
-    section: _Section,
+    section: Section,
     label: str,
     scored: Mapping[str, Sequence[RunData]],
     include_bootstrap: bool,
@@ -285,10 +249,10 @@ def _score_figures(
 
 
 def _statistics(
-    section: _Section,
+    section: Section,
     label: str,
     scored: Mapping[str, Sequence[RunData]],
-    opts: _Options,
+    opts: Options,
     names: list[str] | None,
     bounds: tuple | None,
 ) -> None:
@@ -305,85 +269,43 @@ def _statistics(
         reps=reps, seed=seed,
     )  # fmt: skip
     section.data["score_intervals"] = intervals
+    section.data["per_seed"] = summary.per_seed_scores(intervals)
     section.data["paired"] = paired
     section.data["design_drop"] = drop
     section.data["exploration"] = exploration(scored, bounds, names)
-    if intervals["methods"]:
+    left_out = section.data["left_out"] = _left_out(intervals, paired)
+    if intervals["methods"] and "intervals" not in left_out:
         title = "IQM of design scores across seeds, 95% CIs, probability of improvement"
         section.figure("intervals", title, interval_plots.plot_score_intervals, label, intervals)
-    if any(e["n"] for e in paired["comparisons"].values()):
+    if "paired" not in left_out:
         title = f"Paired by seed: differences to {method_label(paired['reference'])}, 95% CIs"
         section.figure("paired", title, interval_plots.plot_paired, label, paired)
+    rank = section.data["surrogate_rank"] = rank_correlation(scored)
+    if rank["methods"]:
+        title = "Does the surrogate rank designs as training did? (surrogate_rank_corr)"
+        section.figure("surrogate-rank", title, interval_plots.plot_surrogate_rank, label, rank)
     if drop["methods"]:
         title = "Return at a design change (paper Fig. 7b), 95% CIs"
         section.figure("design-drop", title, interval_plots.plot_design_drop, label, drop)
 
 
-def _strip(
-    section: _Section, task: Task, method: str, run: RunData, opts: _Options, media: _Media
-) -> None:
-    title = f"Designs evolved by {method_label(method)} (seed {run.seed})"
-    if media.gl_error:
-        section.note(title, media.gl_error)
-        return
-    try:
-        section.figure(
-            f"{method}-strip", title, plot_design_strip, task.robot, run,
-            max_designs=opts.max_strip_designs, tile=opts.tile,
-        )  # fmt: skip
-    except RenderingUnavailable as exc:
-        media.gl_error = f"rendering unavailable: {exc}"
-        section.note(title, media.gl_error)
-
-
-def _video(
-    section: _Section,
-    task: Task,
-    method: str,
-    run: RunData,
-    best: DesignRecord,
-    opts: _Options,
-    media: _Media,
-) -> None:
-    """The best design's policy walking into ``<slug>-<method>-best.mp4``, or a note why not."""
-    title = f"Best {method_label(method)} design ({best.design_id}, seed {run.seed}, score "
-    title += f"{best.score:.1f}) walking"
-    note = media.gl_error or media.loader_error
-    if note is None:
-        try:
-            loader = media.loader or default_policy_loader()
-        except ImportError as exc:
-            media.loader_error = note = (
-                f"video skipped: the policy loader cosil.runs.policy_io is not available ({exc})"
-            )
-    if note is None:
-        try:
-            policy = loader(run.path, best.design_id)
-            path = _record_best(task, method, best, policy, opts, section.out)
-        except RenderingUnavailable as exc:
-            media.gl_error = note = f"rendering unavailable: {exc}"
-        except Exception as exc:  # noqa: BLE001 - e.g. a missing checkpoint
-            note = f"video not made ({type(exc).__name__}: {exc})"
-        else:
-            section.files.append(path)
-            section.data["items"].append({"kind": "video", "file": path.name, "title": title})
-            return
-    section.note(title, note)
-
-
-def _record_best(
-    task: Task, method: str, best: DesignRecord, policy: Any, opts: _Options, out: Path
-) -> Path:
-    """Record ``policy`` on ``best``'s design into ``<task>-<method>-best.mp4`` (or .gif)."""
-    # Remove a stale clip of the other format so the page never shows an old video.
-    target = out / f"{task.slug}-{method}-best.mp4"
-    width, height = opts.video_size
-    written = record_video(
-        task.robot, best.design, policy, target, steps=opts.video_steps, width=width, height=height
-    )
-    other = target.with_suffix(".gif" if written.suffix == ".mp4" else ".mp4")
-    other.unlink(missing_ok=True)
-    return written
+def _left_out(intervals: Mapping[str, Any], paired: Mapping[str, Any]) -> dict[str, str]:
+    """The across-seed sections with nothing to show, each with the one-line reason."""
+    out = {}
+    if intervals["methods"] and max(len(e["seeds"]) for e in intervals["methods"].values()) < 2:
+        out["intervals"] = (
+            "Across seeds (IQM, probability of improvement): left out, every method has one "
+            "seed here and an interval needs two."
+        )
+    if not any(e["n"] for e in paired["comparisons"].values()):
+        ref = method_label(paired["reference"])
+        why = (
+            f"no {ref} run here to pair with"
+            if not paired["comparisons"]
+            else f"no run of another method has the seed of a {ref} run"
+        )
+        out["paired"] = f"Paired by seed: left out, {why}."
+    return out
 
 
 def _task_notes(label: str, tdata: Mapping[str, Any]) -> list[str]:

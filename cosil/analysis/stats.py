@@ -27,6 +27,7 @@ __all__ = [
     "design_dim",
     "design_parameters",
     "design_row",
+    "env_steps",
     "episode_returns",
     "order_scores",
     "run_row",
@@ -176,6 +177,23 @@ def episode_returns(task: str, runs_by_method: RunsByMethod) -> dict[str, Any]:
             changes.update(d.end_episode for d in r.designs[:-1])
     data["design_changes"] = sorted(changes)
     return data
+
+
+def env_steps(runs_by_method: RunsByMethod) -> list[float]:
+    """Mean cumulative env steps after each episode: ``[k - 1]`` sums, over episodes 1..k, the
+    mean length of episode j over the runs that have one (so it only grows)."""
+    lengths = [
+        r.episode_length[np.argsort(r.episode, kind="stable")].astype(np.float64)
+        for rs in runs_by_method.values()
+        for r in rs
+    ]
+    n = max((len(x) for x in lengths), default=0)
+    if n == 0:
+        return []
+    padded = np.full((len(lengths), n), np.nan)
+    for i, x in enumerate(lengths):
+        padded[i, : len(x)] = x
+    return np.cumsum(np.nanmean(padded, axis=0)).tolist()
 
 
 def strip_indices(n: int, k: int = 10) -> list[int]:

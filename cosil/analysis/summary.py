@@ -5,7 +5,9 @@ Pure functions of :class:`~cosil.analysis.results.RunData` returning JSON-able d
 into ``report.json`` as they are); each estimate is an :mod:`~cosil.analysis.intervals` dict.
 
 * A run's **best** score is its highest design score (bootstrap designs counted unless
-  ``include_bootstrap`` is off), its **final** score the score of its last finished design.
+  ``include_bootstrap`` is off), its **mean** score the mean over its optimised (non-bootstrap)
+  designs (``None`` without one), its **final** score the score of its last finished design:
+  the typical design beside the luckiest one.
 * The **design-change drop**: for each change from design d to d+1 where d+1 is not a
   bootstrap design, the mean env return of the first k episodes on d+1 against the mean of
   the last k on d, as ``difference`` (new - old) and ``ratio`` (new / old; ``None`` where the
@@ -26,16 +28,42 @@ from cosil.analysis import intervals
 from cosil.analysis.results import DesignRecord, RunData
 from cosil.analysis.style import method_color, ordered_methods
 
-__all__ = ["BASELINE", "DROP_EPISODES", "design_drop", "run_design_drop", "score_intervals"]
+__all__ = [
+    "BASELINE",
+    "DROP_EPISODES",
+    "KINDS",
+    "design_drop",
+    "run_design_drop",
+    "per_seed_scores",
+    "run_scores",
+    "score_intervals",
+]
 
 BASELINE = "coadapt"  #: the method every other is compared with (Co-Adaptation, r_RL only)
 DROP_EPISODES = 5  #: k, episodes each side of a design change
 
 RunsByMethod = Mapping[str, Sequence[RunData]]
+KINDS = ("best", "mean", "final")  #: the scores of a run every table gives
 
 
 def _designs(run: RunData, include_bootstrap: bool) -> list[DesignRecord]:
     return [d for d in run.designs if include_bootstrap or d.phase != "bootstrap"]
+
+
+def run_scores(run: RunData, include_bootstrap: bool = True) -> dict[str, float | None]:
+    """The run's ``best``, ``mean`` (over its optimised designs) and ``final`` design score;
+    ``None`` where it has no such design."""
+    counted = _designs(run, include_bootstrap)
+    optimised = [d.score for d in run.designs if d.phase != "bootstrap"]
+    return {
+        "best": max(d.score for d in counted) if counted else None,
+        "mean": float(np.mean(optimised)) if optimised else None,
+        "final": run.designs[-1].score if run.designs else None,
+    }
+
+
+def _known(values: Sequence[float | None]) -> list[float]:
+    return [v for v in values if v is not None]
 
 
 def score_intervals(
@@ -46,24 +74,25 @@ def score_intervals(
     seed: int = 0,
     baseline: str = BASELINE,
 ) -> dict[str, Any]:
-    """Per method: IQM of the best and of the final design score per run, each with its 95%
-    CI; per method but ``baseline``: P(method > baseline) for both, with its 95% CI."""
+    """Per method: IQM of the best, the mean and the final design score per run (see
+    :func:`run_scores`), each with its 95% CI; per method but ``baseline``: P(method >
+    baseline) for each, with its 95% CI."""
     per_method: dict[str, dict[str, Any]] = {}
     for method in ordered_methods(list(runs_by_method)):
         runs = [r for r in runs_by_method[method] if _designs(r, include_bootstrap)]
         if not runs:
             continue
-        best = [max(d.score for d in _designs(r, include_bootstrap)) for r in runs]
-        final = [r.designs[-1].score for r in runs]
-        per_method[method] = {
+        scores = [run_scores(r, include_bootstrap) for r in runs]
+        entry = {
             "color": method_color(method),
             "seeds": [r.seed for r in runs],
             "runs": [str(r.path) for r in runs],
-            "best_per_run": best,
-            "final_per_run": final,
-            "best_iqm": intervals.iqm(best, reps=reps, seed=seed),
-            "final_iqm": intervals.iqm(final, reps=reps, seed=seed),
         }
+        for kind in KINDS:
+            values = [s[kind] for s in scores]
+            entry[f"{kind}_per_run"] = values
+            entry[f"{kind}_iqm"] = intervals.iqm(_known(values), reps=reps, seed=seed)
+        per_method[method] = entry
     improvement: dict[str, dict[str, Any]] = {}
     base = per_method.get(baseline)
     for method, entry in per_method.items():
@@ -71,9 +100,12 @@ def score_intervals(
             continue
         improvement[method] = {
             kind: intervals.probability_of_improvement(
-                entry[f"{kind}_per_run"], base[f"{kind}_per_run"], reps=reps, seed=seed
-            )
-            for kind in ("best", "final")
+                _known(entry[f"{kind}_per_run"]),
+                _known(base[f"{kind}_per_run"]),
+                reps=reps,
+                seed=seed,
+            )  # fmt: skip
+            for kind in KINDS
         }
     return {
         "reps": reps,
@@ -84,6 +116,22 @@ def score_intervals(
         "methods": per_method,
         "improvement": improvement,
     }
+
+
+def per_seed_scores(intervals: Mapping[str, Any]) -> dict[str, Any]:
+    """:func:`score_intervals`' scores as a table: one row per method and kind (best, mean,
+    final), one column per seed (the seeds of every method, ``None`` where a method lacks one;
+    of two runs of one method and seed, the later one's)."""
+    seeds = sorted({s for e in intervals["methods"].values() for s in e["seeds"]}, key=str)
+    rows = []
+    for method, e in intervals["methods"].items():
+        by_seed = {kind: dict(zip(e["seeds"], e[f"{kind}_per_run"], strict=True)) for kind in KINDS}
+        for kind in KINDS:
+            values = [by_seed[kind].get(s) for s in seeds]
+            known = _known(values)
+            rows.append({"method": method, "color": e["color"], "kind": kind, "values": values,
+                         "mean": float(np.mean(known)) if known else None})  # fmt: skip
+    return {"seeds": seeds, "rows": rows}
 
 
 def _returns_by_design(run: RunData) -> dict[int, np.ndarray]:
