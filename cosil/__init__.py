@@ -1,12 +1,10 @@
 """cosil: co-design of robot bodies and behaviour with self-imitation learning (CoSIL)."""
 
+import importlib
 import os
 import sys
 import warnings
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from cosil.runs.export import NumpyPolicy
+from typing import Any
 
 # Headless machines (no DISPLAY) render offscreen through EGL unless the user chose otherwise;
 # MuJoCo reads this when it is first imported.
@@ -25,13 +23,9 @@ from cosil import envs as envs  # noqa: E402  (registers the cosil/* Gymnasium e
 __version__ = "0.6.0"
 
 
-def load_policy(run: str | os.PathLike[str], design: str | int = "best") -> "NumpyPolicy":
-    """The policy a run trained on one of its designs (``best``: highest score, ``last``, or
-    a design id), as numpy: ``predict(obs, deterministic=True) -> (action, None)`` as in
-    Stable-Baselines3, or call it, ``policy(obs) -> action``; its ``design`` is the design.
-    Reads the run's files only (nothing in them is imported or executed)."""
-    from cosil.analysis.results import load_run, resolve_design
-    from cosil.runs.export import read_policy
-
-    data = load_run(run)
-    return read_policy(run, resolve_design(data, design).design_id, data.config)
+def __getattr__(name: str) -> Any:
+    # cosil.load_policy, imported on first use: by name, so that the layers below, which
+    # import cosil for its environments, never depend on the layers above (lint-imports).
+    if name == "load_policy":
+        return importlib.import_module("cosil.api").load_policy
+    raise AttributeError(f"module 'cosil' has no attribute {name!r}")
