@@ -177,3 +177,20 @@ def test_a_copied_sweep_resumes_its_runs_with_its_own_cache(run, tmp_path, capsy
     resumed = json.loads((run / "meta.json").read_text())["resumes"][-1]
     assert resumed["cache_dir"] == str(own)
     assert not original.exists()
+
+
+def test_a_fifo_log_is_named_not_a_regular_file_and_the_lock_keeps_its_writer(run, capsys) -> None:
+    (run / "log.txt").unlink()
+    os.mkfifo(run / "log.txt")
+    (run / ".lock").write_text("4242\n")  # the last writer's PID
+    err = error_of(capsys, ["resume", str(run)])
+    assert "log.txt is not a regular file (a FIFO)" in err
+    assert "No such device" not in err
+    assert (run / ".lock").read_text() == "4242\n"
+
+
+def test_a_fifo_config_is_named_not_a_regular_file(run, capsys) -> None:
+    (run / "config.json").unlink()
+    os.mkfifo(run / "config.json")
+    err = error_of(capsys, ["resume", str(run)])
+    assert "config.json is not a regular file" in err and "holds no config.json" not in err

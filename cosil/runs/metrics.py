@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from cosil.runs.atomic import RunDirError, describe_os_error, open_nofollow
+from cosil.runs.files import TABLE_LIMIT
 
 __all__ = ["EPISODE_FIELDS", "DesignLog", "EpisodeLog", "TBWriter"]
 
@@ -48,6 +49,13 @@ class _LineLog:
         self.durable = durable
         self._header = [h.rstrip("\n") + "\n" for h in header]
         fd = open_nofollow(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT)
+        if (size := os.fstat(fd).st_size) > TABLE_LIMIT:  # read whole below: bound it first
+            os.close(fd)
+            raise RunDirError(
+                f"{self.path} holds {size} bytes, more than the {TABLE_LIMIT} a run's table "
+                "may; it is not the file the run wrote: restore it from a copy of the run",
+                self.path,
+            )
         self._f = os.fdopen(fd, "ab+")  # kept open for the run; see close()
         data = self._read_all()
         if data and not data.endswith(b"\n"):

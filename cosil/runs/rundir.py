@@ -411,7 +411,14 @@ class RunDir:
 
     @property
     def meta(self) -> dict[str, Any]:
-        meta = read_json(self.meta_path)
+        try:
+            meta = read_json(self.meta_path)
+        except FileNotFoundError:
+            raise UnreadableFile(
+                f"{self.meta_path} is missing (the run's provenance: where, when and how it "
+                "ran); restore it from a copy of the run",
+                self.meta_path,
+            ) from None
         if not isinstance(meta, dict):
             raise UnreadableFile(
                 f"{self.meta_path} holds a {type(meta).__name__}; expected an object",
