@@ -1,4 +1,4 @@
-"""A robot of the user's own, as the README's "Adding a robot" describes: registered in a
+"""A robot of the user's own, as docs/robots.md ("Adding a robot") describes: registered in a
 module, it trains, resumes, sweeps and reports like the paper's four; the command line imports
 its module only when the user names it (``--robot-module``), never from a run directory."""
 

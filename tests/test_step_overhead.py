@@ -1,4 +1,4 @@
-"""benchmarks/step_overhead.py runs and reports what the README's table quotes (no timing is
+"""benchmarks/step_overhead.py runs and reports what docs/benchmarks.md's table quotes (no timing is
 asserted: speed is only read from benchmark output, never judged by a test)."""
 
 from __future__ import annotations

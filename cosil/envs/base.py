@@ -22,7 +22,7 @@ default design every number is the stock number bit for bit and trajectories equ
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Protocol
 
 import mujoco
 import numpy as np
@@ -36,7 +36,6 @@ from cosil.envs.simulation import (
     geom_lowest_points,
     lowest_point,
 )
-from cosil.envs.start_states import StartObsRule
 
 __all__ = ["PAPER_DESIGN_BOUNDS", "CoDesignEnv", "Marker", "RenderingUnavailable", "SpecKey"]
 
@@ -52,6 +51,13 @@ _UNSTABLE_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
 )
+
+
+class StartObsRule(Protocol):
+    """How a start observation depends on the design (:mod:`cosil.envs.start_states`):
+    ``rule(xp, obs, old, new)`` is ``obs``, recorded under design ``old``, moved to ``new``."""
+
+    def __call__(self, xp: Any, obs: Any, old: Any, new: Any) -> Any: ...
 
 
 @dataclass(frozen=True)

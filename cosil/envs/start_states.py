@@ -26,13 +26,12 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:
-    from cosil.envs.base import CoDesignEnv
+from cosil.envs.base import CoDesignEnv, StartObsRule
 
 __all__ = [
     "FittedEntries",
@@ -46,12 +45,6 @@ __all__ = [
 
 #: Largest deviation from affinity (m) accepted when identifying a robot's lowest points.
 AFFINE_TOL = 1e-9
-
-
-class StartObsRule(Protocol):
-    """``rule(xp, obs, old, new)``: ``obs`` recorded under design ``old`` moved to ``new``."""
-
-    def __call__(self, xp: Any, obs: Any, old: Any, new: Any) -> Any: ...
 
 
 def set_entries(xp: Any, obs: Any, index: Any, value: Any) -> Any:
