@@ -10,12 +10,9 @@ record yet) is left out, and so is a torn last line of a live run's files.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import datetime as _dt
-import functools
 import math
-import os
 import re
 import socket
 from collections.abc import Callable, Mapping, Sequence
@@ -26,17 +23,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cosil.analysis.runfiles import (
-    check_design_record,
+    read_design_lines,
     read_diagnostics,
     read_expert,
+    read_metrics,
     top_fraction,
-    whole_lines,
 )
 from cosil.coadapt.score import design_score
 from cosil.envs.base import PAPER_DESIGN_BOUNDS
 from cosil.runs.atomic import describe_os_error
-from cosil.runs.files import loads_json, read_json, read_text
-from cosil.runs.metrics import EPISODE_FIELDS
+from cosil.runs.files import read_json, read_text
 from cosil.runs.writerlock import is_written
 
 __all__ = [
@@ -169,55 +165,6 @@ def _start_time(meta: dict[str, Any]) -> float | None:
         return None
 
 
-_NEEDED = EPISODE_FIELDS
-
-
-def _read_metrics(path: Path) -> dict[str, NDArray]:
-    columns: dict[str, list[float]] = {k: [] for k in _NEEDED}
-    if os.path.lexists(path):
-        reader = csv.reader(whole_lines(path))
-        header = next(reader, [])
-        missing = [k for k in _NEEDED if k not in header]
-        if missing:
-            raise ValueError(f"{path}: header lacks {missing}; expected {list(_NEEDED)}")
-        where = [header.index(k) for k in _NEEDED]
-        for cells in reader:
-            row = _metrics_row(cells, len(header), where, f"{path} line {reader.line_num}")
-            for k, v in zip(_NEEDED, row, strict=True):
-                columns[k].append(v)
-
-    def num(k: str, dtype: Any) -> NDArray:
-        return np.array(columns[k], dtype=float).astype(dtype)
-
-    return {
-        "design_id": num("design_id", np.int64),
-        "episode": num("episode", np.int64),
-        "env_return": num("env_return", np.float64),
-        "il_return": num("il_return", np.float64),
-        "episode_length": num("episode_length", np.int64),
-        "unstable": num("unstable", np.float64) > 0,
-        "wall_time": num("wall_time", np.float64),
-    }
-
-
-def _metrics_row(cells: list[str], width: int, where: list[int], line: str) -> list[float]:
-    """One episode row's values (``il_return`` may be empty: NaN), or a ``ValueError`` naming
-    the line: a short row, a non-number, a NaN or infinite value (no run writes one)."""
-    if len(cells) != width:
-        raise ValueError(f"{line} has {len(cells)} cells; expected {width} (the header's)")
-    values = []
-    for k, i in zip(_NEEDED, where, strict=True):
-        cell = cells[i].strip()
-        try:
-            value = math.nan if cell == "" and k == "il_return" else float(cell)
-        except ValueError:
-            value = None
-        if value is None or (k != "il_return" and not math.isfinite(value)):
-            raise ValueError(f"{line}: {k} = {cell[:40]!r}; allowed: a finite number")
-        values.append(value)
-    return values
-
-
 def _read_status(path: Path, meta: dict[str, Any]) -> str | None:
     """The status word; ``running`` with no process of this machine writing a run this machine
     wrote last (it was killed) reads ``interrupted``."""
@@ -234,43 +181,6 @@ def _last_writer_host(meta: dict[str, Any]) -> str | None:
     resumes = meta.get("resumes")
     last = resumes[-1] if isinstance(resumes, list) and resumes else meta
     return last.get("hostname") if isinstance(last, dict) else None
-
-
-def _read_design_lines(path: Path, robot: str) -> list[dict[str, Any]]:
-    """The records of ``designs.jsonl`` (none if it is missing), in file order, each design of
-    ``robot``'s width (one of another width would break every plot of its task)."""
-    if not os.path.lexists(path):
-        return []
-    width = _design_width(robot)
-    records = []
-    for n, line in enumerate(whole_lines(path), 1):
-        if line.strip():
-            record = loads_json(line, f"{path} line {n}")
-            check_design_record(record, path, n)
-            if width is not None and len(record["design"]) != width:
-                raise ValueError(
-                    f"{path} line {n}: design has {len(record['design'])} values; allowed: "
-                    f"{width} ({robot}'s design parameters)"
-                )
-            width = len(record["design"]) if width is None else width
-            records.append(record)
-    return records
-
-
-@functools.lru_cache(maxsize=32)
-def _design_width(robot: str) -> int | None:
-    """How many design parameters ``robot`` has; None if it cannot be made here (a robot of a
-    module not imported: then the run's first record sets the width)."""
-    try:
-        import cosil.envs
-
-        env = cosil.envs.make(robot).unwrapped
-        try:
-            return int(env.design_space.shape[0])
-        finally:
-            env.close()
-    except Exception:  # noqa: BLE001 - an unknown robot is reported elsewhere, by name
-        return None
 
 
 def _join_design(
@@ -330,12 +240,12 @@ def load_run(path: str | Path) -> RunData:
             raise ValueError(
                 f"{path / 'config.json'}: field {key!r} = {config.get(key)!r}; expected a string"
             )
-    cols = _read_metrics(path / "metrics.csv")
+    cols = read_metrics(path / "metrics.csv")
     meta = _read_meta(path)
     top = top_fraction(config, path / "config.json")
     notes: list[str] = []
     designs: list[DesignRecord] = []
-    records = _read_design_lines(path / "designs.jsonl", config["robot"])
+    records = read_design_lines(path / "designs.jsonl", config["robot"])
     for rec in sorted(records, key=lambda r: int(r["design_id"])):
         cum = designs[-1].end_episode if designs else 0
         design = _join_design(rec, cols, top, cum, notes)

@@ -1,4 +1,4 @@
-"""Reading a run directory's optional files: ``diagnostics.csv`` and ``expert.json``.
+"""Reading a run directory's tables and optional files (diagnostics.csv, expert.json).
 
 Both are newer than the report: an absent file means the run has none (``None``), and any
 column or key the report does not know is kept as it is. ``diagnostics.csv`` holds one row per
@@ -7,13 +7,15 @@ episode (``design_id``, ``episode``, then the learner's diagnostics, see
 cell that is not a number (diagnostics must never stop a report; such cells are counted in a
 note). A torn last line of a live run is left out, as for ``metrics.csv``.
 
-Also the checks of what the report must be able to compute with: a ``designs.jsonl`` record
-(:func:`check_design_record`) and the config's ``score_top_fraction`` (:func:`top_fraction`).
+Also the run's tables, each row checked for what the report must be able to compute with:
+``metrics.csv`` (:func:`read_metrics`), ``designs.jsonl`` (:func:`read_design_lines`,
+:func:`check_design_record`), and the config's ``score_top_fraction`` (:func:`top_fraction`).
 """
 
 from __future__ import annotations
 
 import csv
+import functools
 import math
 import os
 from pathlib import Path
@@ -23,14 +25,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cosil.coadapt.diagnostics import DIAGNOSTIC_FIELDS
-from cosil.runs.files import TABLE_LIMIT, UnreadableFile, read_json, read_text
+from cosil.runs.files import TABLE_LIMIT, UnreadableFile, loads_json, read_json, read_text
+from cosil.runs.metrics import EPISODE_FIELDS
 
 __all__ = [
     "DIAGNOSTIC_COLUMNS",
     "check_design_record",
     "expert_summary",
     "read_diagnostics",
+    "read_design_lines",
     "read_expert",
+    "read_metrics",
     "top_fraction",
     "whole_lines",
 ]
@@ -154,3 +159,91 @@ def top_fraction(config: dict[str, Any], path: Path) -> float:
             f"{path}: score_top_fraction = {str(top)[:80]}; allowed: a number in (0, 1]"
         )
     return float(top)
+
+
+_NEEDED = EPISODE_FIELDS  #: the columns metrics.csv must have
+
+
+def read_metrics(path: Path) -> dict[str, NDArray]:
+    """``metrics.csv``'s columns as arrays (none if it is missing); a row that is not an
+    episode row is a ``ValueError`` naming its line."""
+    columns: dict[str, list[float]] = {k: [] for k in _NEEDED}
+    if os.path.lexists(path):
+        reader = csv.reader(whole_lines(path))
+        header = next(reader, [])
+        missing = [k for k in _NEEDED if k not in header]
+        if missing:
+            raise ValueError(f"{path}: header lacks {missing}; expected {list(_NEEDED)}")
+        where = [header.index(k) for k in _NEEDED]
+        for cells in reader:
+            row = _metrics_row(cells, len(header), where, f"{path} line {reader.line_num}")
+            for k, v in zip(_NEEDED, row, strict=True):
+                columns[k].append(v)
+
+    def num(k: str, dtype: Any) -> NDArray:
+        return np.array(columns[k], dtype=float).astype(dtype)
+
+    return {
+        "design_id": num("design_id", np.int64),
+        "episode": num("episode", np.int64),
+        "env_return": num("env_return", np.float64),
+        "il_return": num("il_return", np.float64),
+        "episode_length": num("episode_length", np.int64),
+        "unstable": num("unstable", np.float64) > 0,
+        "wall_time": num("wall_time", np.float64),
+    }
+
+
+def _metrics_row(cells: list[str], width: int, where: list[int], line: str) -> list[float]:
+    """One episode row's values (``il_return`` may be empty: NaN), or a ``ValueError`` naming
+    the line: a short row, a non-number, a NaN or infinite value (no run writes one)."""
+    if len(cells) != width:
+        raise ValueError(f"{line} has {len(cells)} cells; expected {width} (the header's)")
+    values = []
+    for k, i in zip(_NEEDED, where, strict=True):
+        cell = cells[i].strip()
+        try:
+            value = math.nan if cell == "" and k == "il_return" else float(cell)
+        except ValueError:
+            value = None
+        if value is None or (k != "il_return" and not math.isfinite(value)):
+            raise ValueError(f"{line}: {k} = {cell[:40]!r}; allowed: a finite number")
+        values.append(value)
+    return values
+
+
+def read_design_lines(path: Path, robot: str) -> list[dict[str, Any]]:
+    """The records of ``designs.jsonl`` (none if it is missing), in file order, each design of
+    ``robot``'s width (one of another width would break every plot of its task)."""
+    if not os.path.lexists(path):
+        return []
+    width = _design_width(robot)
+    records = []
+    for n, line in enumerate(whole_lines(path), 1):
+        if line.strip():
+            record = loads_json(line, f"{path} line {n}")
+            check_design_record(record, path, n)
+            if width is not None and len(record["design"]) != width:
+                raise ValueError(
+                    f"{path} line {n}: design has {len(record['design'])} values; allowed: "
+                    f"{width} ({robot}'s design parameters)"
+                )
+            width = len(record["design"]) if width is None else width
+            records.append(record)
+    return records
+
+
+@functools.lru_cache(maxsize=32)
+def _design_width(robot: str) -> int | None:
+    """How many design parameters ``robot`` has; None if it cannot be made here (a robot of a
+    module not imported: then the run's first record sets the width)."""
+    try:
+        import cosil.envs
+
+        env = cosil.envs.make(robot).unwrapped
+        try:
+            return int(env.design_space.shape[0])
+        finally:
+            env.close()
+    except Exception:  # noqa: BLE001 - an unknown robot is reported elsewhere, by name
+        return None
