@@ -276,3 +276,11 @@ def test_a_one_run_report_leaves_out_the_paired_and_iqm_sections_saying_why(
     assert not (tmp_path / "out" / f"{ROBOT}-intervals.png").exists()
     assert not (tmp_path / "out" / f"{ROBOT}-paired.png").exists()
     assert "Scores per seed" in page  # the run's own best, mean and final stay
+    ref = fabricate_run(tmp_path / "ref", "coadapt", 0, 3)
+    rep = report.build_report([ref], tmp_path / "out2", strips=False, videos=False,
+                              bootstrap_reps=REPS)  # fmt: skip
+    assert "no method but Co-Adaptation (r_RL only) here" in rep.index.read_text()
+    other = fabricate_run(tmp_path / "other", "cosil", 1, 3)  # another seed: no pair
+    rep = report.build_report([ref, other], tmp_path / "out3", strips=False, videos=False,
+                              bootstrap_reps=REPS)  # fmt: skip
+    assert "no run of another method has the seed of a Co-Adaptation" in rep.index.read_text()

@@ -299,11 +299,12 @@ def _left_out(intervals: Mapping[str, Any], paired: Mapping[str, Any]) -> dict[s
         )
     if not any(e["n"] for e in paired["comparisons"].values()):
         ref = method_label(paired["reference"])
-        why = (
-            f"no {ref} run here to pair with"
-            if not paired["comparisons"]
-            else f"no run of another method has the seed of a {ref} run"
-        )
+        if paired["reference"] not in intervals["methods"]:
+            why = f"no {ref} run here to pair with"
+        elif not paired["comparisons"]:
+            why = f"no method but {ref} here"
+        else:
+            why = f"no run of another method has the seed of a {ref} run"
         out["paired"] = f"Paired by seed: left out, {why}."
     return out
 
