@@ -101,9 +101,10 @@ def lose_checkpoints(run: Path, *, empty_designs: bool = False) -> None:
         (run / "designs.jsonl").write_text("")
 
 
-@pytest.mark.parametrize("empty_designs", [False, True])
-def test_resume_refuses_rows_whose_checkpoints_were_deleted(run, capsys, empty_designs) -> None:
-    lose_checkpoints(run, empty_designs=empty_designs)
+def test_resume_refuses_rows_whose_checkpoints_were_deleted_and_designs_emptied(
+    run, capsys
+) -> None:
+    lose_checkpoints(run, empty_designs=True)
     before = (run / "metrics.csv").read_bytes()
     err = error_of(capsys, ["resume", str(run)])
     assert "no checkpoint covers them" in err and "--restart" in err

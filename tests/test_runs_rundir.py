@@ -378,7 +378,9 @@ def test_opening_to_decide_changes_nothing_until_start_writing(tmp_path) -> None
     held = RunDir.open(run.path, writer=True)
     with pytest.raises(RunDirError, match=f"PID {os.getpid()}"):  # the holder, not 4242
         RunDir.open(run.path, writer=True)
-    held.start_writing()
+    held.start_writing()  # folders made; a refusal now still leaves the last writer's PID
+    assert run.path.joinpath(".lock").read_text() == "4242\n"
+    held.record_resume(from_step=0)  # it runs: its PID is the one named
     held.release()
     assert run.path.joinpath(".lock").read_text() == f"{os.getpid()}\n"
     assert all((run.path / d).is_dir() for d in ("tb", "checkpoints", "buffers"))
