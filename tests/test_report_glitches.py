@@ -179,8 +179,12 @@ def test_returns_and_order_figures_have_an_env_steps_axis(
         fig = _titled(drawn[1], words)
         tops = [c for ax in fig.axes for c in ax.child_axes]
         assert [t.get_xlabel() for t in tops] == ["env steps (mean over the runs shown)"], kind
-        # the top axis maps episode k to the steps after it
-        assert tops[0]._functions[0](np.array([3.0]))[0] == pytest.approx(expected[2])
+        # the top axis maps episode k to the steps after it, one to one (margins included)
+        forward, inverse = tops[0]._functions
+        assert forward(np.array([3.0]))[0] == pytest.approx(expected[2])
+        episodes = np.array([-2.0, 0.5, 3.0, 7.5, 100.0])
+        np.testing.assert_allclose(inverse(forward(episodes)), episodes)
+        assert np.all(np.diff(forward(episodes)) > 0)
 
 
 # ----------------------------------------------------------------------------- the page

@@ -64,15 +64,17 @@ def steps_axis(ax: Any, steps: Sequence[float]) -> None:
         return
     episodes = np.arange(len(steps) + 1, dtype=float)
     cum = np.concatenate([[0.0], np.asarray(steps, dtype=float)])
-    slope = cum[-1] / episodes[-1]  # beyond the last episode: its mean steps per episode
+    slope = cum[-1] / episodes[-1]  # outside the episodes (the axes' margins): the mean rate
 
     def forward(x: NDArray) -> NDArray:
         x = np.asarray(x, dtype=float)
-        return np.where(x <= episodes[-1], np.interp(x, episodes, cum), x * slope)
+        inside = (x >= 0) & (x <= episodes[-1])
+        return np.where(inside, np.interp(x, episodes, cum), x * slope)
 
     def inverse(y: NDArray) -> NDArray:
         y = np.asarray(y, dtype=float)
-        return np.where(y <= cum[-1], np.interp(y, cum, episodes), y / slope)
+        inside = (y >= 0) & (y <= cum[-1])
+        return np.where(inside, np.interp(y, cum, episodes), y / slope)
 
     top = ax.secondary_xaxis("top", functions=(forward, inverse))
     top.set_xlabel("env steps (mean over the runs shown)", fontsize="small")
