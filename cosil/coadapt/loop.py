@@ -1,13 +1,22 @@
 """Algorithm 1: co-adaptation with self-imitation, one loop for every method.
 
-Per design xi (``episodes_per_design`` episodes E):
+Per design xi (``episodes_per_design`` episodes E), in the order the code runs:
 
-1. the individual agent, a copy of the population agent, trains online on the design's buffer C
-   (one update per step; the SAIL critic alongside) - lines 4-12;
-2. C joins the all-designs buffer P; the population agent makes U_pop updates on P - 13-18;
-3. the individual agent is overwritten by the population agent - line 19;
-4. the next design maximises Eq. (14) over start states from R0 (PSO by default) - line 21;
-5. the demonstrations are re-selected (Sec. 3.6) and the SAIL critic pre-trained - line 22.
+1. the individual agent trains online on the design's buffer C (one update per step; the SAIL
+   critic, r^IL, alongside) - lines 4-12; as in the authors' code, the demonstrations are also
+   re-selected every ``demo_update_every`` episodes;
+2. C joins the all-designs buffer P - line 13. Then, before the next design (``_open_design``):
+   a. the demonstrations D are re-selected (Sec. 3.6) - line 22;
+   b. the SAIL critic is pre-trained on P against D (Table 3; not in the listing);
+   c. the population agent makes U_pop updates on P given that r^IL - lines 14-18;
+   d. the individual agent is overwritten by the population agent - line 19;
+   e. the next design maximises Eq. (14) over its own start states (PSO by default) - line 21.
+
+Why a and b come first, where the listing re-selects D after the design choice: the
+population's Q_IL must learn the imitation reward the individual agent will go on using, so the
+critic that defines it is re-trained before the population updates. In the listing's order the
+first imitating design's population updates would use an untrained critic (the bootstrap
+designs never train it), and each later design's the critic of the design before.
 
 The run starts with ``bootstrap_designs`` uniformly random designs trained with plain SAC, and
 (for the imitation methods) demonstrations of an expert (Sec. 4.1). The methods differ only in
@@ -20,7 +29,7 @@ from __future__ import annotations
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import jax
@@ -34,42 +43,12 @@ from cosil.coadapt.diagnostics import PRETRAIN_KEYS, UPDATE_KEYS, demo_stats, la
 from cosil.coadapt.expert import train_expert
 from cosil.coadapt.learner import Learner, PopulationQ, make_env
 from cosil.coadapt.online import OnlineAgent, train_episode, transition_buffer
+from cosil.coadapt.records import DesignRecord, EpisodeRecord, PhaseTimes, Progress
 from cosil.coadapt.score import design_score
 from cosil.design import uses_random_design
 from cosil.design.registry import optimiser_from_config
 from cosil.design.surrogate import design_objective, surrogate_rank_corr, surrogate_split
 from cosil.imitation import Demonstrations
-
-
-@dataclass
-class EpisodeRecord:
-    """One row of the per-episode metrics."""
-
-    design_id: int
-    episode: int
-    env_return: float
-    il_return: float | None
-    episode_length: int
-    unstable: bool
-    wall_time: float
-    #: the episode's learning diagnostics (:data:`~cosil.coadapt.diagnostics.DIAGNOSTIC_FIELDS`)
-    diagnostics: dict[str, float | None] = field(default_factory=dict)
-
-
-@dataclass
-class DesignRecord:
-    """One finished design: its vector, how it was chosen and its score (Fig. 1)."""
-
-    design_id: int
-    design: list[float]
-    phase: str  # "bootstrap", "optimised", "random" or "replayed" (design_sequence)
-    score: float
-    episodes: int
-    env_returns: list[float]
-    optimiser: dict | None
-    wall_time: float
-    #: Eq. (14) at the design split into its two terms, over the final swarm too
-    surrogate: dict | None = None
 
 
 @dataclass
@@ -85,38 +64,6 @@ class Hooks:
     #: gives the expert demonstrations D^E and the expert's description (e.g. from a cache);
     #: default: train the expert in this process.
     expert: Callable[[], tuple[Demonstrations, dict]] | None = None
-
-
-@dataclass
-class Progress:
-    """Where the run is: enough, with the states, to continue it exactly."""
-
-    design_id: int = 0
-    design_episode: int = 0
-    episode: int = 0
-    phase: str = "bootstrap"
-    optimiser: dict | None = None
-    design_returns: list[float] = field(default_factory=list)
-    surrogate: dict | None = None
-    #: whether the current design was opened (population trained, design chosen)
-    opened: bool = True
-    done: bool = False
-
-
-class PhaseTimes:
-    """The steps between two designs with their wall-clock durations, for one log line."""
-
-    def __init__(self) -> None:
-        self.parts: list[str] = []
-        self._last = time.perf_counter()
-
-    def done(self, what: str) -> None:
-        now = time.perf_counter()
-        self.parts.append(f"{what} in {now - self._last:.0f} s")
-        self._last = now
-
-    def __str__(self) -> str:
-        return "; ".join(self.parts)
 
 
 class CoDesignRun:
