@@ -21,7 +21,6 @@ default design every number is the stock number bit for bit and trajectories equ
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, ClassVar, Protocol
 
 import mujoco
@@ -30,6 +29,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from cosil.envs.camera import Framing, View, reference
+from cosil.envs.features import Marker, marker_features
 from cosil.envs.simulation import (
     MujocoSimEnv,
     RenderingUnavailable,
@@ -58,23 +58,6 @@ class StartObsRule(Protocol):
     ``rule(xp, obs, old, new)`` is ``obs``, recorded under design ``old``, moved to ``new``."""
 
     def __call__(self, xp: Any, obs: Any, old: Any, new: Any) -> Any: ...
-
-
-@dataclass(frozen=True)
-class Marker:
-    """A motion-capture marker of phi(s): a site measured relative to a base site.
-
-    Attributes:
-        kind: the marker set it belongs to (``"foot"``, ``"knee"``, ``"hand"``).
-        site: the marker site's name.
-        base: the site of the limb base (hip or shoulder joint).
-        limb: key into ``_limb_lengths(design)``: the length that normalises this marker.
-    """
-
-    kind: str
-    site: str
-    base: str
-    limb: str
 
 
 class CoDesignEnv(MujocoSimEnv):
@@ -402,38 +385,11 @@ class CoDesignEnv(MujocoSimEnv):
         return len(self._markers_used) * (4 if self.planar else 6)
 
     def marker_features(self) -> NDArray[np.float64]:
-        """phi(s) of the current state (Sec. 3.2): per marker, the position and velocity
-        relative to its limb base, divided by the limb length; planar robots keep (x, z);
-        3-D robots are expressed in the torso's heading frame."""
-        d = self._scratch
-        d.qpos[:] = self.data.qpos
-        d.qvel[:] = self.data.qvel
-        mujoco.mj_kinematics(self.model, d)
-        mujoco.mj_comPos(self.model, d)
-        mujoco.mj_comVel(self.model, d)
-        vel = np.zeros(6)
-        out = []
-        rot = None if self.planar else self._heading_rotation(d)
-        for marker, (site, base) in zip(self._markers_used, self._site_ids, strict=True):
-            mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, site, vel, 0)
-            v_site = vel[3:].copy()
-            mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, base, vel, 0)
-            p = d.site_xpos[site] - d.site_xpos[base]
-            v = v_site - vel[3:]
-            if self.planar:
-                p, v = p[[0, 2]], v[[0, 2]]
-            else:
-                p, v = rot @ p, rot @ v
-            out.append(np.concatenate([p, v]) / self._limbs[marker.limb])
-        return np.concatenate(out)
-
-    @staticmethod
-    def _heading_rotation(d: mujoco.MjData) -> NDArray[np.float64]:
-        """World-to-heading rotation: undo the torso's yaw only."""
-        xmat = d.xmat[1].reshape(3, 3)
-        yaw = np.arctan2(xmat[1, 0], xmat[0, 0])
-        c, s = np.cos(yaw), np.sin(yaw)
-        return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        """phi(s) of the current state (Sec. 3.2; :func:`cosil.envs.features.marker_features`)."""
+        return marker_features(
+            self.model, self._scratch, self.data, self._markers_used, self._site_ids,
+            self._limbs, planar=self.planar,
+        )  # fmt: skip
 
     # ---------------------------------------------------------------------------- rendering
     #: Multiplier of the robot's fixed camera distance (None: 1). Set it to one value for
