@@ -267,18 +267,11 @@ def test_a_design_sequence_whose_config_the_run_could_not_read_back_is_refused(
 
 
 def test_the_closing_hint_of_a_run_of_ones_own_robot_names_its_module(monkeypatch) -> None:
-    import types
-
     from cosil.cli.sizes import report_hint
     from cosil.envs import ROBOT_MODULES_ENV, ROBOTS, RobotEntry
 
     monkeypatch.setitem(ROBOTS, "hopper", RobotEntry("hopper", "h-v0", "cosil_robot_h:H", 10))
     monkeypatch.setenv(ROBOT_MODULES_ENV, "/somewhere/hopper robot.py")
-    session = types.SimpleNamespace(
-        run_dir=types.SimpleNamespace(path=Path("runs/h")),
-        config=types.SimpleNamespace(robot="hopper"),
-    )
-    hint = report_hint(session)
+    hint = report_hint(Path("runs/h"), "hopper")
     assert "cosil --robot-module '/somewhere/hopper robot.py' report runs/h" in hint
-    session.config.robot = "halfcheetah"
-    assert "cosil report runs/h" in report_hint(session)
+    assert "cosil report runs/h" in report_hint(Path("runs/h"), "halfcheetah")

@@ -22,7 +22,7 @@ def run_resume(args: argparse.Namespace) -> int:
         print(f"{args.dir}: the run is already complete{again if args.restart else ''}")
     code = stopped_exit_code(session)
     if code == 0 and session is not None:
-        print(report_hint(session))
+        print(report_hint(session.run_dir.path, session.config.robot))
     return code
 
 

@@ -96,10 +96,9 @@ def cosil_command(robot: str | None) -> str:
     return " ".join(["cosil", *(f"--robot-module {shlex.quote(m)}" for m in modules)])
 
 
-def report_hint(session: Any) -> str:
+def report_hint(path: Path, robot: str) -> str:
     """Where a finished run's results are and the command that reports them."""
-    path = session.run_dir.path
-    cosil = cosil_command(session.config.robot)
+    cosil = cosil_command(robot)
     return f"results in {path}/ ({cosil} report {shlex.quote(str(path))} --out {path}/report)"
 
 

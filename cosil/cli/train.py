@@ -39,7 +39,7 @@ def run_train(args: argparse.Namespace) -> int:
         return stopped_while_preparing(exc, out)
     code = stopped_exit_code(session)
     if code == 0:
-        print(report_hint(session))
+        print(report_hint(session.run_dir.path, config.robot))
     return code
 
 

@@ -13,7 +13,7 @@ from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.loop import CoDesignRun, Hooks
 from cosil.runs.atomic import RunDirError
 from cosil.runs.files import TABLE_LIMIT, read_bytes
-from cosil.runs.rundir import RunDir
+from cosil.runs.rundir import CHECKPOINTED, RunDir
 from cosil.runs.session import Checkpoint, usable_checkpoint
 
 __all__ = ["NoUsableCheckpoint", "check_config", "choose_checkpoint", "config_diff"]
@@ -52,19 +52,15 @@ def choose_checkpoint(
 
 def _checkpoint_written(run_dir: RunDir) -> str | None:
     """Why the run must have written a checkpoint (then lost: deleted), or None for a run
-    killed before its first one. Every design's end writes one, and each writes P's chunks."""
+    killed before its first one (which starts over)."""
     designs = _lines(run_dir.designs_path)
     if designs:
         return f"although {designs} design{'s' * (designs != 1)} finished (each writes one)"
-    if any((run_dir.buffers_dir / "P").glob("chunk-*")):
-        return f"although {run_dir.buffers_dir / 'P'} holds the chunks a checkpoint wrote"
     try:
-        last = read_bytes(run_dir.metrics_path, TABLE_LIMIT).rstrip(b"\n").rsplit(b"\n", 1)[-1]
-    except FileNotFoundError:
-        return None
-    if last.split(b",", 1)[0] not in (b"0", b"design_id", b""):
-        return "although its episodes reach a later design (each design's end writes one)"
-    return None
+        written = run_dir.meta.get(CHECKPOINTED) is True
+    except (OSError, ValueError):
+        return None  # no provenance to tell by; resume refuses an unreadable meta.json later
+    return f"although {run_dir.meta_path} records one was written" if written else None
 
 
 def _refusal(run_dir: RunDir, rejected: list, lost: str | None) -> str:

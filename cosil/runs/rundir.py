@@ -61,9 +61,19 @@ from cosil.runs.files import (
 )
 from cosil.runs.writerlock import LOCK_NAME, WriterLock, writer_pid
 
-__all__ = ["LOCK_NAME", "RUN_STATUSES", "RunDir", "WriterLock", "collect_meta", "writer_pid"]
+__all__ = [
+    "CHECKPOINTED",
+    "LOCK_NAME",
+    "RUN_STATUSES",
+    "RunDir",
+    "WriterLock",
+    "collect_meta",
+    "writer_pid",
+]
 
 RUN_STATUSES = ("running", "stopped", "completed", "failed")
+#: meta.json's mark that the run wrote a checkpoint: rows without one were lost, not unsaved
+CHECKPOINTED = "checkpointed"
 #: Entries a run writes; each must be a plain file or directory, never a symbolic link.
 _ENTRIES = (
     "config.json", "meta.json", "status", "metrics.csv", "diagnostics.csv", "expert.json",
@@ -425,6 +435,12 @@ class RunDir:
                 self.meta_path,
             )
         return meta
+
+    def mark_checkpointed(self) -> None:
+        """Record in meta.json, once, that the run has written a checkpoint."""
+        meta = self.meta
+        if meta.get(CHECKPOINTED) is not True:
+            self.write_json(self.meta_path, {**meta, CHECKPOINTED: True})
 
     def set_status(self, status: str, detail: str = "") -> None:
         """Atomically write the status marker: ``running``, ``stopped`` (by a signal, with its

@@ -108,6 +108,7 @@ class Session:
         self.progress: RunProgress | None = None
         self.stop: GracefulStop | None = None
         self.last_checkpoint = time.monotonic()
+        self.checkpointed = False  # meta.json marked (see RunDir.mark_checkpointed) by this one
         self.run = CoDesignRun(
             config,
             Hooks(
@@ -203,6 +204,9 @@ class Session:
             "config": json.loads(json.dumps(self.config.to_dict())),
         }
         self.checkpoints.save(run.progress.episode, state, meta=meta)
+        if not self.checkpointed:
+            self.run_dir.mark_checkpointed()  # so lost checkpoints are never taken for none
+            self.checkpointed = True
         self.last_checkpoint = time.monotonic()
         self.logger.info(f"checkpoint at episode {run.progress.episode}", extra={FILE_ONLY: True})
 
