@@ -195,3 +195,27 @@ def test_a_fifo_config_is_named_not_a_regular_file(run, capsys) -> None:
     os.mkfifo(run / "config.json")
     err = error_of(capsys, ["resume", str(run)])
     assert "config.json is not a regular file" in err and "holds no config.json" not in err
+
+
+def test_a_report_of_a_run_with_an_empty_design_table_is_no_traceback(run, tmp_path, capsys):
+    (run / "designs.jsonl").write_text("")
+    RunDir(run).set_status("completed")
+    code = cli_main(["report", str(run), "--out", str(tmp_path / "report"), "--no-render"])
+    out = capsys.readouterr()
+    assert "Traceback" not in out.err + out.out
+    if code == 0:  # reported: the exploration section says why it is empty
+        page = (tmp_path / "report" / "index.html").read_text()
+        assert "no finished designs yet: exploration not computed" in page
+    else:
+        assert code == 2 and str(run) in out.err
+
+
+def test_a_run_from_before_the_start_state_rules_goes_on_with_the_rule_it_ran(run):
+    from cosil.runs.lifecycle import _config_of
+
+    assert _config_of(RunDir(run), None).design.surrogate_states == "candidate"
+    path = run / "config.json"
+    values = json.loads(path.read_text())
+    del values["surrogate_states"]  # as cosil 0.5 wrote it
+    path.write_text(json.dumps(values))
+    assert _config_of(RunDir(run), None).design.surrogate_states == "swapped"

@@ -98,7 +98,7 @@ def exploration(
     names: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """Per method, each run's :func:`run_exploration` and their means; ``note`` says why not
-    when the box is unknown."""
+    when the box is unknown or no run has a finished design."""
     if bounds is None:
         return {"methods": {}, "note": "design box unknown: exploration not computed"}
     out: dict[str, Any] = {"tolerance": TOLERANCE, "near_bound": NEAR_BOUND, "methods": {}}
@@ -115,4 +115,6 @@ def exploration(
             **{key: _mean_std([p[key] for p in per_run]) for key in _SUMMED},
             "param_std": np.mean(stds, axis=0).tolist() if stds else None,
         }
+    if not out["methods"]:
+        out["note"] = "no finished designs yet: exploration not computed"
     return out

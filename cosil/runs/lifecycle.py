@@ -179,6 +179,9 @@ def _config_of(run_dir: RunDir, designs: int | None) -> CoDesignConfig:
         raise ValueError(f"{run_dir.config_path} holds {type(values).__name__}; allowed: a dict")
     if designs is not None:
         values = {**values, "designs": designs}
+    # A run made before surrogate_states existed (cosil < 0.6) chose its designs over the
+    # swapped start states: it goes on as it began.
+    values = {"surrogate_states": "swapped", **values}
     try:
         return CoDesignConfig.from_dict(values)
     except ValueError as exc:
