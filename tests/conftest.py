@@ -21,9 +21,9 @@ os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
 # is most of the suite's CPU time. Without LLVM optimisation (O0) and with XLA's older loop
 # emitters instead of its fusion emitters, a smoke training's compilations take about a quarter
 # of their default time (the code made runs slower; the suite gains, see docs/benchmarks.md,
-# "The test suite's time"). The tests compare runs with each other (kill/resume, scan == loop, fused ==
-# separate), all compiled the same way, or with tolerances; nothing here measures speed. A flag
-# the user's own XLA_FLAGS names is left as the user set it.
+# "The test suite's time"). The tests compare runs with each other (kill/resume, scan == loop,
+# fused == separate), all compiled the same way, or with tolerances; nothing here measures speed.
+# A flag the user's own XLA_FLAGS names is left as the user set it.
 SUITE_XLA_FLAGS = {
     "--xla_backend_optimization_level": "0",
     "--xla_cpu_use_fusion_emitters": "false",

@@ -157,8 +157,8 @@ def test_designs_defaults_to_the_number_the_sequence_holds(tmp_path, capsys):
 
 
 def test_the_readme_replay_of_a_real_run_resolves(capsys):
-    """docs/using.md: cosil train walker --method cosil --design-sequence RUN/designs.jsonl, on a run
-    of the Walker study (5 optimised designs; the paper's designs is 50)."""
+    """docs/using.md: cosil train walker --method cosil --design-sequence RUN/designs.jsonl, on
+    a run of the Walker study (5 optimised designs; the paper's designs is 50)."""
     run = Path(__file__).parents[1] / "docs/results/walker-cosil-coadapt/runs/main"
     source = str(run / "walker-coadapt-seed0" / "designs.jsonl")
     argv = ["train", "walker", "--method", "cosil", "--design-sequence", source]
