@@ -120,8 +120,10 @@ def test_print_config_runs_and_creates_nothing(tmp_path, capsys, monkeypatch) ->
 
 
 def test_version_and_python_m_cosil(capsys) -> None:
-    with pytest.raises(SystemExit) as exit_:
-        main(["--version"])
+    assert main(["--version"]) == 0  # answered before the commands are imported
+    assert capsys.readouterr().out == f"cosil {cosil.__version__}\n"
+    with pytest.raises(SystemExit) as exit_:  # with another flag, argparse answers it
+        main(["--robot-module", "cosil", "--version"])
     assert exit_.value.code == 0 and capsys.readouterr().out == f"cosil {cosil.__version__}\n"
     done = subprocess.run(
         [sys.executable, "-m", "cosil", "--version"], capture_output=True, text=True, check=True
