@@ -23,7 +23,7 @@ from typing import Any
 from cosil.analysis.results import RunData, Task
 from cosil.analysis.style import ordered_methods
 from cosil.runs.files import UnreadableFile, read_json
-from cosil.runs.rundir import collect_meta
+from cosil.runs.meta import collect_meta
 
 __all__ = [
     "group_settings",

@@ -29,21 +29,14 @@ link: cosil never writes through one.
 from __future__ import annotations
 
 import dataclasses
-import datetime as _dt
 import errno
-import importlib.metadata
 import os
-import platform
 import shutil
-import socket
-import subprocess
-import sys
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import cosil
 from cosil.runs.atomic import (
     RunDirError,
     atomic_write_json,
@@ -59,6 +52,7 @@ from cosil.runs.files import (
     read_json,
     read_text,
 )
+from cosil.runs.meta import collect_meta, now
 from cosil.runs.writerlock import LOCK_NAME, WriterLock, writer_pid
 
 __all__ = [
@@ -81,56 +75,6 @@ _ENTRIES = (
 )  # fmt: skip
 _FOLDERS = ("tb", "checkpoints", "buffers", "policies")
 _MIN_FREE_BYTES = 1 << 30  # below this a multi-day run will likely fill the disk: warn
-
-
-def _now() -> str:
-    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-
-
-def _version(dist: str) -> str | None:
-    try:
-        return importlib.metadata.version(dist)
-    except importlib.metadata.PackageNotFoundError:
-        return None
-
-
-def _git_info() -> dict[str, Any]:
-    """Commit of the checkout the package was imported from, best effort (None if unknown)."""
-    src = Path(__file__).resolve().parent
-    try:
-
-        def git(*args: str) -> str:
-            return subprocess.run(
-                ["git", "-C", str(src), *args],
-                capture_output=True,
-                text=True,
-                timeout=5,
-                check=True,
-            ).stdout.strip()
-
-        commit = git("rev-parse", "HEAD")
-        dirty = bool(git("status", "--porcelain", "--untracked-files=no"))
-        return {"commit": commit, "dirty": dirty}
-    except (OSError, subprocess.SubprocessError):
-        return {"commit": None, "dirty": None}
-
-
-def collect_meta() -> dict[str, Any]:
-    """Provenance of this process: versions, commit, host, time."""
-    return {
-        "cosil_version": cosil.__version__,  # the code running (editable metadata can lag)
-        "git": _git_info(),
-        "python": platform.python_version(),
-        "platform": platform.platform(),
-        "versions": {
-            d: _version(d)
-            for d in ("numpy", "jax", "jaxlib", "flax", "optax", "mujoco", "gymnasium")
-        },
-        "hostname": socket.gethostname(),
-        "pid": os.getpid(),
-        "argv": list(sys.argv),
-        "start_time": _now(),
-    }
 
 
 def _check_writable(directory: Path) -> None:
@@ -448,7 +392,7 @@ class RunDir:
         if status not in RUN_STATUSES:
             raise ValueError(f"status = {status!r}; allowed: {RUN_STATUSES}")
         detail = " ".join(detail.split())  # one line, whatever the exception text looked like
-        text = f"{status}\n{_now()} {detail}".rstrip() + "\n"
+        text = f"{status}\n{now()} {detail}".rstrip() + "\n"
         atomic_write_text(
             self.status_path, text, dir_fd=None if self.held is None else self.held.fd
         )
