@@ -7,9 +7,9 @@ Per completed run (its ``status`` file says ``completed``) of the study's four v
 (``coadapt/``, ``random/``, ``cosil/``, ``cosil-qrl/``, one sweep folder ``seedS`` per seed):
 ``config.json``, ``meta.json``, ``metrics.csv``, ``designs.jsonl``, ``diagnostics.csv``,
 ``expert.json``, ``status`` and ``log.txt`` (no buffers, checkpoints or policies) into
-``runs/VARIANT/RUN``, and each sweep's ``sweep.json`` as ``runs/VARIANT/sweep-seedS.json``, as
-the runs wrote them (their paths are the study machine's). Links are skipped, never followed.
-Runs still going are listed, not copied.
+``runs/VARIANT/RUN``, and the ``sweep.json`` of each sweep with a completed run as
+``runs/VARIANT/sweep-seedS.json``, as the runs wrote them (their paths are the study machine's).
+Links are skipped, never followed. Runs still going are listed, not copied.
 """
 
 from __future__ import annotations
@@ -47,10 +47,7 @@ def collect(study: Path) -> None:
 
 
 def collect_sweep(folder: Path, variant: str) -> None:
-    sweep = folder / "sweep.json"  # the sweep's grid: the commands' settings
-    if sweep.is_file() and not sweep.is_symlink():
-        (HERE / "runs" / variant).mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(sweep, HERE / "runs" / variant / f"sweep-{folder.name}.json")
+    copied = 0
     for run in sorted(folder.glob("walker-*")):
         if run.is_symlink() or not run.is_dir():
             continue
@@ -64,7 +61,11 @@ def collect_sweep(folder: Path, variant: str) -> None:
             src = run / name
             if src.is_file() and not src.is_symlink():
                 shutil.copyfile(src, out / name)
+        copied += 1
         print(f"{variant}/{run.name}: copied")
+    sweep = folder / "sweep.json"  # the sweep's grid: the commands' settings
+    if copied and sweep.is_file() and not sweep.is_symlink():
+        shutil.copyfile(sweep, HERE / "runs" / variant / f"sweep-{folder.name}.json")
 
 
 if __name__ == "__main__":
