@@ -91,15 +91,15 @@ def rank_corrs(run: dict) -> list[float]:
     return [v for v in values if v is not None]
 
 
-def interval(diffs: list[float]) -> str:
-    mean = float(np.mean(diffs))
+def interval(diffs: list[float], digits: int = 0) -> str:
+    mean, f = float(np.mean(diffs)), f"+.{digits}f"
     if len(diffs) < 2 or np.ptp(diffs) == 0:
-        return f"{mean:+.0f} [no interval] (n={len(diffs)})"
+        return f"{mean:{f}} [no interval] (n={len(diffs)})"
     ci = stats.bootstrap(
         (np.asarray(diffs),), np.mean, n_resamples=2000, method="percentile",
         rng=np.random.default_rng(0),
     ).confidence_interval  # fmt: skip
-    return f"{mean:+.0f} [{ci.low:+.0f}, {ci.high:+.0f}] (n={len(diffs)})"
+    return f"{mean:{f}} [{ci.low:{f}}, {ci.high:{f}}] (n={len(diffs)})"
 
 
 def per_variant(all_runs: dict[str, dict[int, dict]], variants=tuple(VARIANTS)) -> None:
@@ -123,10 +123,11 @@ def per_variant(all_runs: dict[str, dict[int, dict]], variants=tuple(VARIANTS)) 
             f"{', '.join(f'{n:.2f}' for _, n in div)}; mean {np.mean([n for _, n in div]):.2f}"
         )
         corrs = [rank_corrs(seeds[s]) for s in sorted(seeds)]
-        means = [f"{np.mean(c):+.2f}" if c else "n/a" for c in corrs]
+        means = [float(np.mean(c)) for c in corrs if c]
         pooled = [v for c in corrs for v in c]
         print(
-            f"surrogate_rank_corr, mean per seed: {', '.join(means)}; "
+            f"surrogate_rank_corr, mean per seed: {', '.join(f'{m:+.2f}' for m in means)}; "
+            f"their mean {interval(means, 2)} over seeds; "
             f"over all design choices {np.mean(pooled):+.2f} (n={len(pooled)})"
             if pooled
             else "surrogate_rank_corr: none recorded"
