@@ -287,24 +287,27 @@ def test_export_reads_a_run_as_data(runs: dict[str, Path], tmp_path: Path, capsy
     assert f"{path}: not a cosil policy" in capsys.readouterr().err
 
 
-def test_an_export_cut_short_leaves_no_design_json(
+def test_an_export_cut_short_leaves_the_earlier_one_whole(
     runs: dict[str, Path], tmp_path, monkeypatch
 ) -> None:
-    import cosil.runs.export as export
+    import cosil.runs.outdir as outdir
 
     run, out = runs["halfcheetah"], tmp_path / "x"
     assert cli_main(["export", str(run), "--out", str(out)]) == 0
     (out / ".policy.json.1a2b.tmp").write_text("")  # left by a write cut short: not refused
-    real = export.atomic_write
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    real = outdir.atomic_write
 
     def full_disk(path, writer, **kwargs):
         if Path(path).name == "policy.json":
             raise RunDirError(f"cannot write {path}: disk full", path)
         return real(path, writer, **kwargs)
 
-    monkeypatch.setattr(export, "atomic_write", full_disk)
+    monkeypatch.setattr(outdir, "atomic_write", full_disk)
     assert cli_main(["export", str(run), "--design", "0", "--out", str(out)]) == 2
-    assert not (out / "design.json").exists()  # the earlier export's index is gone, not mixed
+    # the earlier export as it was (never a mix of two designs' files), nothing left beside it
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(os.listdir(tmp_path)) == ["x"]
 
 
 @pytest.mark.slow

@@ -10,10 +10,10 @@ from typing import Any
 def run(args: argparse.Namespace) -> int:
     from cosil.analysis.discovery import discover_runs
     from cosil.analysis.results import load_run, resolve_design
-    from cosil.runs.export import check_out, export_design
+    from cosil.runs.export import check_design, check_out, export_design
 
     check_out(args.out)  # before any work: a link, or a folder with other files, is refused
-    check_design(args.design)
+    check_design(args.design, "--design")
     dirs = discover_runs([args.run_dir])
     if len(dirs) != 1 or Path(dirs[0]).resolve() != Path(args.run_dir).resolve():
         raise ValueError(
@@ -28,13 +28,6 @@ def run(args: argparse.Namespace) -> int:
         f"python examples/run_exported.py {out}"
     )
     return 0
-
-
-def check_design(which: str) -> None:
-    """``--design`` is best, last or a design id (a whole number >= 0)."""
-    if which in ("best", "last") or (which.isdigit() and which.isascii()):
-        return
-    raise ValueError(f"--design {which!r}; allowed: best, last or a design id (0, 1, ...)")
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:

@@ -11,13 +11,15 @@
   split into mean and log-std, the squashing) and the observation's layout.
 
 :class:`NumpyPolicy` is the same policy in numpy alone, with the ``predict`` of
-Stable-Baselines3. Reading a run uses its readers (no pickle, no link followed); the export
-folder is written through a descriptor of it, refusing a link in its place.
+Stable-Baselines3. Reading a run uses its readers (no pickle, no link followed), and every
+value of the run that reaches the files is checked first (a design MuJoCo cannot build, weights
+that are not finite numbers, a ``config.json`` field of the wrong type are each one error naming
+the file); the folder is written whole (:mod:`cosil.runs.outdir`): an earlier export is
+replaced in one step, or left as it was when the export fails.
 """
 
 from __future__ import annotations
 
-import contextlib
 import io
 import json
 import math
@@ -31,10 +33,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 import cosil.envs
+from cosil.coadapt.validate import METHODS
 from cosil.envs.base import PAPER_DESIGN_BOUNDS
-from cosil.runs.atomic import TMP_SUFFIX, atomic_write
+from cosil.runs import outdir
 from cosil.runs.checkpoint import load_tree
-from cosil.runs.files import HeldDir, check_names, read_json
+from cosil.runs.files import read_json
 from cosil.runs.mjcf import START_KEY, exact_mjcf
 from cosil.runs.policy_io import policy_path
 
@@ -42,6 +45,7 @@ from cosil.runs.policy_io import policy_path
 EXPORT_FILES = ("robot.xml", "design.json", "policy.npz", "policy.json")
 FORMAT = "cosil-policy-1"
 _MAX_LAYERS, _MAX_WIDTH = 16, 1 << 16
+_MAX_STEPS = (1 << 31) - 1  # an episode's steps: a C int in MuJoCo
 
 
 @dataclass(frozen=True)
@@ -105,6 +109,8 @@ def read_policy(run_dir: str | Path, design_id: int, config: Mapping[str, Any]) 
     """The policy trained on design ``design_id`` of ``run_dir`` (its ``config.json`` is
     ``config``), checked layer by layer; a ``ValueError`` names the file and what is wrong."""
     path = policy_path(run_dir, design_id)
+    if path.parent.is_symlink():  # a run's policies are its own, not a folder elsewhere
+        raise ValueError(f"{path.parent} is a symbolic link; allowed: the run's own folder")
     try:
         tree = load_tree(path)
     except FileNotFoundError:
@@ -126,15 +132,21 @@ def read_policy(run_dir: str | Path, design_id: int, config: Mapping[str, Any]) 
         raise ValueError(
             f"{run_dir}/config.json: log_std_min, log_std_max = {std}; allowed: numbers, min <= max"
         )
-    design = np.asarray(tree.get("design", ()), np.float64).ravel()
-    return NumpyPolicy(kernels, biases, float(std[0]), float(std[1]), design)
+    design = tree.get("design")  # the design it was trained on, checked against designs.jsonl
+    ok = isinstance(design, np.ndarray) and design.ndim == 1 and design.dtype.kind == "f"
+    if not (ok and np.isfinite(design).all()):
+        raise ValueError(
+            f"{path}: design = {design!r:.80}; allowed: the design it was trained on, a vector "
+            "of finite floats"
+        )
+    return NumpyPolicy(kernels, biases, float(std[0]), float(std[1]), design.astype(np.float64))
 
 
 def _check_layers(
     kernels: tuple[np.ndarray, ...], biases: tuple[np.ndarray, ...], path: Path
 ) -> None:
     """Float32 layers that chain: each kernel ``(in, out)`` with a bias ``(out,)``, the next
-    kernel's ``in`` its ``out``, the last ``out`` even (mean and log-std)."""
+    kernel's ``in`` its ``out``, the last ``out`` even (mean and log-std); finite numbers."""
     width = kernels[0].shape[0] if kernels[0].ndim == 2 else 0
     for i, (k, b) in enumerate(zip(kernels, biases, strict=True)):
         ok = k.dtype == np.float32 == b.dtype and k.ndim == 2 and b.shape == k.shape[1:]
@@ -143,6 +155,8 @@ def _check_layers(
                 f"{path}: layer Dense_{i} has kernel {k.shape} {k.dtype} and bias {b.shape} "
                 f"{b.dtype}; allowed: float32 ({width}, n) and (n,), n in [1, {_MAX_WIDTH}]"
             )
+        if not (np.isfinite(k).all() and np.isfinite(b).all()):  # NaN actions, NaN physics
+            raise ValueError(f"{path}: layer Dense_{i} holds NaN or inf; allowed: finite numbers")
         width = k.shape[1]
     if width % 2:
         raise ValueError(f"{path}: the output has {width} numbers; allowed: 2 x the action size")
@@ -152,55 +166,69 @@ def _finite(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
+def _whole(v: Any, low: int, high: int) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and low <= v <= high
+
+
+def run_config(run_dir: str | Path, config: Any) -> dict[str, Any]:
+    """The fields of a run's ``config.json`` that an export copies, checked (``design.json``
+    holds them, ``examples/run_exported.py`` passes them to ``gym.make``)."""
+    where = f"{run_dir}/config.json"
+    if not isinstance(config, dict):
+        raise ValueError(f"{where}: not a JSON object")
+    checks = {  # field: (allowed, what is allowed)
+        "max_episode_steps": (lambda v: _whole(v, 1, _MAX_STEPS), f"1 to {_MAX_STEPS} steps"),
+        "method": (lambda v: v in METHODS, f"one of {list(METHODS)}"),
+        "seed": (lambda v: v is None or _whole(v, -(1 << 63), (1 << 63) - 1), "an integer"),
+    }
+    for name, (allowed, text) in checks.items():
+        if name in config and not allowed(config[name]):
+            raise ValueError(f"{where}: {name} = {config[name]!r:.80}; allowed: {text}")
+    return config
+
+
 def run_env(run_dir: str | Path, config: Mapping[str, Any]) -> cosil.envs.CoDesignEnv:
     """The (unwrapped) environment a run trained in: its robot and design box."""
     robot = config.get("robot")
     if not isinstance(robot, str):
-        raise ValueError(f"{run_dir}/config.json: robot = {robot!r}; allowed: a robot's name")
+        raise ValueError(f"{run_dir}/config.json: robot = {robot!r:.80}; allowed: a robot's name")
     box = config.get("design_bounds", list(PAPER_DESIGN_BOUNDS))
     if not (isinstance(box, list) and len(box) == 2 and all(_finite(v) for v in box)):
         raise ValueError(
             f"{run_dir}/config.json: design_bounds = {box!r:.80}; allowed: [LOW, HIGH]"
         )
-    return cosil.envs.make(robot, design_bounds=tuple(box)).unwrapped
+    try:
+        return cosil.envs.make(robot, design_bounds=tuple(box)).unwrapped
+    except ValueError as exc:
+        raise ValueError(f"{run_dir}/config.json: {exc}") from None
 
 
-def check_out(out: str | os.PathLike[str]) -> Path:
-    """``--out`` checked before any work: a new folder in an existing one, an empty folder or
-    an earlier export (only its four files), never a link."""
-    out = Path(out)
-    check_names(out, "--out")
-    if out.is_symlink():
-        raise ValueError(f"--out {out} is a symbolic link; cosil never writes through links")
-    if not out.exists():
-        if not out.parent.is_dir():
-            raise ValueError(f"--out {out}: its folder {out.parent} does not exist")
-        return out
-    if not out.is_dir():
-        raise ValueError(f"--out {out} is not a folder")
-    ours = set(EXPORT_FILES)  # and the temporary files of a write cut short
-    names = {n for n in os.listdir(out) if not (n[:1] == "." and n.endswith(TMP_SUFFIX))}
-    if other := sorted(names - ours):
-        raise ValueError(
-            f"--out {out} holds files an export does not write ({', '.join(other[:5])}); "
-            "allowed: a new or empty folder, or an earlier export"
-        )
-    return out
+def check_design(which: Any, name: str = "design") -> str | int:
+    """``which`` as a design choice: best, last or a design id (an integer >= 0, or its
+    digits); else a ``ValueError`` naming ``name``, the value and what is allowed."""
+    if isinstance(which, str) and which in ("best", "last"):
+        return which
+    if isinstance(which, str) and which.isascii() and which.isdigit():
+        return int(which)
+    if isinstance(which, int | np.integer) and not isinstance(which, bool) and which >= 0:
+        return int(which)
+    raise ValueError(f"{name} {which!r:.40}; allowed: best, last or a design id (0, 1, ...)")
 
 
-def export_design(
-    run_dir: str | Path, design_id: int, design: Any, score: float, out: str | Path
-) -> Path:
-    """Write design ``design_id`` of ``run_dir`` (vector ``design``, score ``score``) and its
-    policy to the folder ``out`` (see the module's docstring); returns ``out``."""
-    run_dir, out = Path(run_dir), check_out(out)
-    config = read_json(run_dir / "config.json")
-    if not isinstance(config, dict):
-        raise ValueError(f"{run_dir}/config.json: not a JSON object")
+def run_policy(
+    run_dir: str | Path, design_id: int, design: Any, config: Any
+) -> tuple[cosil.envs.CoDesignEnv, NumpyPolicy]:
+    """The run's environment set to design ``design_id`` (vector ``design``, as designs.jsonl
+    records it) and the policy trained on it, each checked against the other."""
+    config = run_config(run_dir, config)
     env = run_env(run_dir, config)
     policy = read_policy(run_dir, design_id, config)
-    xi = env.validate_design(design)
-    if policy.design is not None and not np.array_equal(policy.design, xi):
+    where = f"{run_dir}/designs.jsonl: design {design_id}"
+    try:
+        xi = env.validate_design(design)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+    if not np.array_equal(policy.design, xi):
         raise ValueError(
             f"{policy_path(run_dir, design_id)} was trained on design {policy.design.tolist()}, "
             f"designs.jsonl records {xi.tolist()} for design {design_id}"
@@ -211,24 +239,47 @@ def export_design(
             f"{policy_path(run_dir, design_id)}: a policy of {policy.obs_dim} observations and "
             f"{policy.act_dim} actions; {env.robot} has {dims[0]} and {dims[1]}"
         )
-    env.set_design(xi)
-    files = {  # all made before anything is written; design.json, the index, comes last
-        "robot.xml": exact_mjcf(env).encode(),
+    try:
+        env.set_design(xi)
+    except ValueError as exc:  # MuJoCo's compiler: "size 1 must be positive in geom"
+        raise ValueError(f"{where}: MuJoCo cannot build {env.robot} at it ({_line(exc)})") from None
+    return env, policy
+
+
+def _line(exc: Exception) -> str:
+    """MuJoCo's message on one line (its compiler adds the element on a second)."""
+    return " ".join(str(exc).split())[:300]
+
+
+def check_out(out: str | os.PathLike[str], run_dir: str | os.PathLike[str] | None = None) -> Path:
+    """``--out`` checked before any work: a new folder in an existing one, an empty folder or
+    an earlier export (only its four files, each a plain file), never a link, never inside the
+    run ``run_dir``."""
+    return outdir.check_out(out, EXPORT_FILES, inside=run_dir)
+
+
+def export_design(
+    run_dir: str | Path, design_id: int, design: Any, score: float, out: str | Path
+) -> Path:
+    """Write design ``design_id`` of ``run_dir`` (vector ``design``, score ``score``) and its
+    policy to the folder ``out`` (see the module's docstring); returns ``out``."""
+    run_dir, out = Path(run_dir), check_out(out, run_dir)
+    if not _finite(score):
+        raise ValueError(f"{run_dir}/designs.jsonl: design {design_id} has score {score!r:.40}")
+    config = run_config(run_dir, read_json(run_dir / "config.json"))
+    env, policy = run_policy(run_dir, design_id, design, config)
+    try:
+        xml = exact_mjcf(env)
+    except ValueError as exc:  # "mass and inertia of moving bodies must be larger than ..."
+        where = f"{run_dir}/designs.jsonl: design {design_id}"
+        raise ValueError(f"{where}: MuJoCo cannot write {env.robot} at it ({_line(exc)})") from None
+    files = {  # every byte made before the folder is touched
+        "robot.xml": xml.encode(),
         "policy.npz": _npz(policy),
         "policy.json": _json(_policy_info(env, policy)),
         "design.json": _json(_design_info(env, config, run_dir, design_id, score)),
     }
-    held = HeldDir(out, create=True)  # a link swapped in for ``out`` is refused
-    try:
-        # An earlier export's design.json goes first: an export cut short has none, so it
-        # is never read as a whole one that mixes two designs' files.
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink("design.json", dir_fd=held.check())
-        for name, data in files.items():
-            atomic_write(out / name, lambda f, data=data: f.write(data), dir_fd=held.check())
-    finally:
-        held.close()
-    return out
+    return outdir.write_folder(out, files)
 
 
 def _json(obj: Any) -> bytes:
