@@ -139,9 +139,12 @@ class RunData:
         return max(0.0, end - start)
 
 
-def _read_json(path: Path) -> dict[str, Any]:
+def _read_json(path: Path, missing: str = "") -> dict[str, Any]:
+    """The JSON object in ``path``; ``missing``: what to add when there is no such file."""
     try:
         value = read_json(path)
+    except FileNotFoundError:  # not describe_os_error's "directory does not exist": a write's
+        raise ValueError(f"{path}: no such file{missing}") from None
     except OSError as exc:
         raise ValueError(f"cannot read {path}: {describe_os_error(exc)}") from None
     if not isinstance(value, dict):
@@ -231,10 +234,16 @@ def _surrogate(value: Any) -> dict[str, float] | None:
     return kept or None
 
 
+_NO_CONFIG = (
+    " (a run folder holds config.json, written when the run starts: its robot, method and "
+    "settings; restore it from a copy of the run)"
+)
+
+
 def load_run(path: str | Path) -> RunData:
     """Read one run directory. Raises ``ValueError`` naming the file and field for bad input."""
     path = Path(path)
-    config = _read_json(path / "config.json")
+    config = _read_json(path / "config.json", _NO_CONFIG)
     for key in ("robot", "method"):
         if not isinstance(config.get(key), str):
             raise ValueError(

@@ -42,7 +42,7 @@ _PLAIN_CAUSES = {
     errno.EACCES: "permission denied",
     errno.EPERM: "permission denied (operation not permitted)",
     errno.EROFS: "read-only file system",
-    errno.ENOENT: "directory does not exist",
+    errno.ENOENT: "directory does not exist",  # a write's cause; a reader says "no such file"
     errno.ENOTDIR: "a parent path is not a directory",
     errno.EIO: "input/output error (failing disk or network file system)",
     errno.EISDIR: "the target is a directory",
