@@ -11,7 +11,8 @@
   split into mean and log-std, the squashing) and the observation's layout.
 
 :class:`NumpyPolicy` is the same policy in numpy alone, with the ``predict`` of
-Stable-Baselines3. Reading a run uses its readers (no pickle, no link followed), and every
+Stable-Baselines3. Reading a run uses its readers (no pickle, no link followed; the policy
+through :mod:`cosil.runs.policy_io`, as ``cosil video`` reads it), and every
 value of the run that reaches the files is checked first (a design MuJoCo cannot build, weights
 that are not finite numbers, a ``config.json`` field of the wrong type are each one error naming
 the file); the folder is written whole (:mod:`cosil.runs.outdir`): an earlier export is
@@ -33,19 +34,23 @@ import numpy as np
 from numpy.typing import NDArray
 
 import cosil.envs
-from cosil.coadapt.validate import METHODS
 from cosil.envs.base import PAPER_DESIGN_BOUNDS
 from cosil.runs import outdir
-from cosil.runs.checkpoint import load_tree
 from cosil.runs.files import read_json
 from cosil.runs.mjcf import START_KEY, exact_mjcf
-from cosil.runs.policy_io import policy_path
+from cosil.runs.policy_io import (
+    check_policy,
+    layers,
+    one_line,
+    policy_path,
+    read_tree,
+    run_config,
+    trained_design,
+)
 
 #: The files an export folder holds; a folder with anything else in it is not overwritten.
 EXPORT_FILES = ("robot.xml", "design.json", "policy.npz", "policy.json")
 FORMAT = "cosil-policy-1"
-_MAX_LAYERS, _MAX_WIDTH = 16, 1 << 16
-_MAX_STEPS = (1 << 31) - 1  # an episode's steps: a C int in MuJoCo
 
 
 @dataclass(frozen=True)
@@ -105,102 +110,19 @@ class NumpyPolicy:
         return self(observation, deterministic), None
 
 
+def numpy_policy(tree: Any, path: Path, config: Mapping[str, Any]) -> NumpyPolicy:
+    """The policy in ``tree`` (read from ``path``) as numpy, its layers checked
+    (:func:`cosil.runs.policy_io.layers`); ``config``: the run's, checked."""
+    kernels, biases = layers(tree, path)
+    std = [float(config.get(k, d)) for k, d in (("log_std_min", -20.0), ("log_std_max", 2.0))]
+    return NumpyPolicy(kernels, biases, std[0], std[1], trained_design(tree, path))
+
+
 def read_policy(run_dir: str | Path, design_id: int, config: Mapping[str, Any]) -> NumpyPolicy:
     """The policy trained on design ``design_id`` of ``run_dir`` (its ``config.json`` is
     ``config``), checked layer by layer; a ``ValueError`` names the file and what is wrong."""
-    path = policy_path(run_dir, design_id)
-    if path.parent.is_symlink():  # a run's policies are its own, not a folder elsewhere
-        raise ValueError(f"{path.parent} is a symbolic link; allowed: the run's own folder")
-    try:
-        tree = load_tree(path)
-    except FileNotFoundError:
-        raise ValueError(f"no policy for design {design_id}: {path} does not exist") from None
-    try:
-        layers = tree["policy"]["params"]["MLP_0"]
-        names = [f"Dense_{i}" for i in range(len(layers))]
-        if sorted(layers) != sorted(names) or not 2 <= len(names) <= _MAX_LAYERS + 1:
-            raise KeyError(sorted(layers))
-        kernels = tuple(np.asarray(layers[n]["kernel"]) for n in names)
-        biases = tuple(np.asarray(layers[n]["bias"]) for n in names)
-    except (KeyError, TypeError) as exc:
-        raise ValueError(
-            f"{path}: not a cosil policy (policy/params/MLP_0/Dense_i: {exc})"
-        ) from None
-    _check_layers(kernels, biases, path)
-    std = [config.get(k, d) for k, d in (("log_std_min", -20.0), ("log_std_max", 2.0))]
-    if not all(_finite(v) for v in std) or std[0] > std[1]:
-        raise ValueError(
-            f"{run_dir}/config.json: log_std_min, log_std_max = {std}; allowed: numbers, min <= max"
-        )
-    design = tree.get("design")  # the design it was trained on, checked against designs.jsonl
-    ok = isinstance(design, np.ndarray) and design.ndim == 1 and design.dtype.kind == "f"
-    if not (ok and np.isfinite(design).all()):
-        raise ValueError(
-            f"{path}: design = {design!r:.80}; allowed: the design it was trained on, a vector "
-            "of finite floats"
-        )
-    return NumpyPolicy(kernels, biases, float(std[0]), float(std[1]), design.astype(np.float64))
-
-
-def _check_layers(
-    kernels: tuple[np.ndarray, ...], biases: tuple[np.ndarray, ...], path: Path
-) -> None:
-    """Float32 layers that chain: each kernel ``(in, out)`` with a bias ``(out,)``, the next
-    kernel's ``in`` its ``out``, the last ``out`` even (mean and log-std); finite numbers."""
-    width = kernels[0].shape[0] if kernels[0].ndim == 2 else 0
-    for i, (k, b) in enumerate(zip(kernels, biases, strict=True)):
-        ok = k.dtype == np.float32 == b.dtype and k.ndim == 2 and b.shape == k.shape[1:]
-        if not ok or k.shape[0] != width or not 1 <= k.shape[1] <= _MAX_WIDTH:
-            raise ValueError(
-                f"{path}: layer Dense_{i} has kernel {k.shape} {k.dtype} and bias {b.shape} "
-                f"{b.dtype}; allowed: float32 ({width}, n) and (n,), n in [1, {_MAX_WIDTH}]"
-            )
-        if not (np.isfinite(k).all() and np.isfinite(b).all()):  # NaN actions, NaN physics
-            raise ValueError(f"{path}: layer Dense_{i} holds NaN or inf; allowed: finite numbers")
-        width = k.shape[1]
-    if width % 2:
-        raise ValueError(f"{path}: the output has {width} numbers; allowed: 2 x the action size")
-
-
-def _finite(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def _whole(v: Any, low: int, high: int) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool) and low <= v <= high
-
-
-def run_config(run_dir: str | Path, config: Any) -> dict[str, Any]:
-    """The fields of a run's ``config.json`` that an export copies, checked (``design.json``
-    holds them, ``examples/run_exported.py`` passes them to ``gym.make``)."""
-    where = f"{run_dir}/config.json"
-    if not isinstance(config, dict):
-        raise ValueError(f"{where}: not a JSON object")
-    checks = {  # field: (allowed, what is allowed)
-        "max_episode_steps": (lambda v: _whole(v, 1, _MAX_STEPS), f"1 to {_MAX_STEPS} steps"),
-        "method": (lambda v: v in METHODS, f"one of {list(METHODS)}"),
-        "seed": (lambda v: v is None or _whole(v, -(1 << 63), (1 << 63) - 1), "an integer"),
-    }
-    for name, (allowed, text) in checks.items():
-        if name in config and not allowed(config[name]):
-            raise ValueError(f"{where}: {name} = {config[name]!r:.80}; allowed: {text}")
-    return config
-
-
-def run_env(run_dir: str | Path, config: Mapping[str, Any]) -> cosil.envs.CoDesignEnv:
-    """The (unwrapped) environment a run trained in: its robot and design box."""
-    robot = config.get("robot")
-    if not isinstance(robot, str):
-        raise ValueError(f"{run_dir}/config.json: robot = {robot!r:.80}; allowed: a robot's name")
-    box = config.get("design_bounds", list(PAPER_DESIGN_BOUNDS))
-    if not (isinstance(box, list) and len(box) == 2 and all(_finite(v) for v in box)):
-        raise ValueError(
-            f"{run_dir}/config.json: design_bounds = {box!r:.80}; allowed: [LOW, HIGH]"
-        )
-    try:
-        return cosil.envs.make(robot, design_bounds=tuple(box)).unwrapped
-    except ValueError as exc:
-        raise ValueError(f"{run_dir}/config.json: {exc}") from None
+    config = run_config(run_dir, config)
+    return numpy_policy(read_tree(run_dir, design_id), policy_path(run_dir, design_id), config)
 
 
 def check_design(which: Any, name: str = "design") -> str | int:
@@ -219,36 +141,12 @@ def run_policy(
     run_dir: str | Path, design_id: int, design: Any, config: Any
 ) -> tuple[cosil.envs.CoDesignEnv, NumpyPolicy]:
     """The run's environment set to design ``design_id`` (vector ``design``, as designs.jsonl
-    records it) and the policy trained on it, each checked against the other."""
+    records it) and the policy trained on it, each checked against the other
+    (:func:`cosil.runs.policy_io.check_policy`, as ``cosil video`` reads it)."""
     config = run_config(run_dir, config)
-    env = run_env(run_dir, config)
-    policy = read_policy(run_dir, design_id, config)
-    where = f"{run_dir}/designs.jsonl: design {design_id}"
-    try:
-        xi = env.validate_design(design)
-    except ValueError as exc:
-        raise ValueError(f"{where}: {exc}") from None
-    if not np.array_equal(policy.design, xi):
-        raise ValueError(
-            f"{policy_path(run_dir, design_id)} was trained on design {policy.design.tolist()}, "
-            f"designs.jsonl records {xi.tolist()} for design {design_id}"
-        )
-    dims = (env.observation_space.shape[0], env.action_space.shape[0])
-    if (policy.obs_dim, policy.act_dim) != dims:
-        raise ValueError(
-            f"{policy_path(run_dir, design_id)}: a policy of {policy.obs_dim} observations and "
-            f"{policy.act_dim} actions; {env.robot} has {dims[0]} and {dims[1]}"
-        )
-    try:
-        env.set_design(xi)
-    except ValueError as exc:  # MuJoCo's compiler: "size 1 must be positive in geom"
-        raise ValueError(f"{where}: MuJoCo cannot build {env.robot} at it ({_line(exc)})") from None
-    return env, policy
-
-
-def _line(exc: Exception) -> str:
-    """MuJoCo's message on one line (its compiler adds the element on a second)."""
-    return " ".join(str(exc).split())[:300]
+    tree = read_tree(run_dir, design_id)
+    env = check_policy(run_dir, design_id, tree, config, design)
+    return env, numpy_policy(tree, policy_path(run_dir, design_id), config)
 
 
 def check_out(out: str | os.PathLike[str], run_dir: str | os.PathLike[str] | None = None) -> Path:
@@ -264,7 +162,7 @@ def export_design(
     """Write design ``design_id`` of ``run_dir`` (vector ``design``, score ``score``) and its
     policy to the folder ``out`` (see the module's docstring); returns ``out``."""
     run_dir, out = Path(run_dir), check_out(out, run_dir)
-    if not _finite(score):
+    if isinstance(score, bool) or not isinstance(score, int | float) or not math.isfinite(score):
         raise ValueError(f"{run_dir}/designs.jsonl: design {design_id} has score {score!r:.40}")
     config = run_config(run_dir, read_json(run_dir / "config.json"))
     env, policy = run_policy(run_dir, design_id, design, config)
@@ -272,7 +170,9 @@ def export_design(
         xml = exact_mjcf(env)
     except ValueError as exc:  # "mass and inertia of moving bodies must be larger than ..."
         where = f"{run_dir}/designs.jsonl: design {design_id}"
-        raise ValueError(f"{where}: MuJoCo cannot write {env.robot} at it ({_line(exc)})") from None
+        raise ValueError(
+            f"{where}: MuJoCo cannot write {env.robot} at it ({one_line(exc)})"
+        ) from None
     files = {  # every byte made before the folder is touched
         "robot.xml": xml.encode(),
         "policy.npz": _npz(policy),
