@@ -5,7 +5,8 @@
 * ``robot.xml``: the environment's model at the design (:mod:`cosil.runs.mjcf`), with the
   design's start state as the keyframe ``start``;
 * ``design.json``: robot, Gymnasium id and options, design vector and parameter names, the
-  run, design id and score;
+  run (its folder's name and, from its ``meta.json``, when and with which code it ran; no
+  path, host or command line: a bundle is shared), design id and score;
 * ``policy.npz``: the policy network's weights as plain arrays (``allow_pickle=False``);
 * ``policy.json``: how to compute an action from them (layer order, activations, the output's
   split into mean and log-std, the squashing) and the observation's layout.
@@ -207,7 +208,8 @@ def _design_info(
         "design_names": list(env.design_names),
         "design_id": did,
         "score": float(score),
-        "run": str(run_dir.resolve()),
+        "run": Path(os.path.abspath(run_dir)).name,  # its name: a path would tell whose disk
+        "run_provenance": _provenance(run_dir),
         "method": config.get("method"),
         "seed": config.get("seed"),
         "cosil_version": cosil.__version__,
@@ -215,6 +217,24 @@ def _design_info(
         "start_keyframe": START_KEY,
         "frame_skip": env.frame_skip,
         "timestep": env.model.opt.timestep,
+    }
+
+
+def _provenance(run_dir: Path) -> dict[str, str]:
+    """When and with which code the run ran, from its ``meta.json``: best effort (the file is
+    optional, an export needs nothing in it), and never its host, command line or paths (a
+    bundle is shared)."""
+    try:
+        meta = read_json(run_dir / "meta.json")
+    except (OSError, ValueError):  # missing, a link, a FIFO, too big, not JSON
+        return {}
+    meta = meta if isinstance(meta, dict) else {}
+    git = meta.get("git") if isinstance(meta.get("git"), dict) else {}
+    found = {k: meta.get(k) for k in ("start_time", "cosil_version")} | {
+        "commit": git.get("commit")
+    }
+    return {
+        k: v for k, v in found.items() if isinstance(v, str) and v.isprintable() and len(v) <= 64
     }
 
 
