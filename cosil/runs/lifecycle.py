@@ -27,6 +27,7 @@ from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.learner import learner_for
 from cosil.coadapt.presets import bootstrap_config
 from cosil.runs.atomic import RunDirError
+from cosil.runs.bootstrap_entry import BadEntry, check_adoptable
 from cosil.runs.cache import (
     bootstrap_dir,
     cached_expert,
@@ -36,6 +37,7 @@ from cosil.runs.cache import (
 )
 from cosil.runs.checkpoints import CheckpointManager
 from cosil.runs.choose import NoUsableCheckpoint, check_config, choose_checkpoint
+from cosil.runs.files import UnreadableFile
 from cosil.runs.preflight import (
     check_cache_flag,
     check_memory,
@@ -287,12 +289,19 @@ class UnusableEntry(ValueError):
 def _finished_bootstrap(path: Path, want: CoDesignConfig) -> Checkpoint:
     try:
         run_dir = RunDir.open(path)
-        have = CoDesignConfig.from_dict(run_dir.config)
+        values = run_dir.config
+        if not isinstance(values, dict):  # from_dict of a list raises a TypeError
+            raise ValueError(f"it holds a {type(values).__name__}, not an object")
+        have = CoDesignConfig.from_dict(values)
     except (OSError, ValueError, RunDirError) as exc:
         raise UnusableEntry(f"its config.json is unusable: {exc}") from None
     if key_values(have, "bootstrap") != key_values(want, "bootstrap"):
         raise UnusableEntry("its config does not match its key")
-    if run_dir.status != "completed":
+    try:
+        status = run_dir.status
+    except UnreadableFile as exc:  # a FIFO, a device, not text: damage, as any other
+        raise UnusableEntry(f"its status is unreadable: {exc}") from None
+    if status != "completed":
         try:
             _stop_if_stopped(resume(path, interactive=False))
         except NoUsableCheckpoint as exc:
@@ -300,9 +309,18 @@ def _finished_bootstrap(path: Path, want: CoDesignConfig) -> Checkpoint:
         if run_dir.status != "completed":  # stopped (a signal): the run stops with it
             raise RunDirError(f"the shared bootstrap {path} was stopped; run again to go on", path)
     agent = learner_for(want).init_expert(jax.random.PRNGKey(0))  # what an adopter restores
-    checkpoint, rejected = usable_checkpoint(path, want.schedule.buffer_capacity, agent=agent)
+    try:
+        checkpoint, rejected = usable_checkpoint(path, want.schedule.buffer_capacity, agent=agent)
+    except RunDirError as exc:  # buffers/P a link or a file; a full disk is no damage
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EIO):
+            raise
+        raise UnusableEntry(f"its buffers are unusable: {exc}") from None
     if checkpoint is None or not checkpoint.state["progress"]["done"]:
         raise UnusableEntry(f"no usable final checkpoint ({rejected})")
+    try:
+        check_adoptable(path, checkpoint.meta, checkpoint.state["designs"])  # what adopt copies
+    except BadEntry as exc:
+        raise UnusableEntry(str(exc)) from None
     return checkpoint
 
 
