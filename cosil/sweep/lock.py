@@ -23,6 +23,9 @@ class SweepLock:
     def __enter__(self) -> SweepLock:
         check_dir(self.path.parent.parent)
         check_dir(self.path.parent, create=True)
+        for name in ("logs", "results"):  # where jobs write: refused now, not mid-sweep
+            if os.path.lexists(self.path.parent / name):
+                check_dir(self.path.parent / name)
         fd = open_nofollow(self.path, os.O_RDWR | os.O_CREAT)  # a planted link is refused
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -4,6 +4,7 @@ of every job (run or shared preparation) with its outcome."""
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import os
 from pathlib import Path
 from typing import Any
@@ -33,6 +34,13 @@ def _checked(data: Any, path: Path) -> dict[str, Any]:
                 f"{path}: {key!r} = {str(data.get(key))[:60]}; expected a JSON "
                 f"{'array' if kind is list else 'object'} (is this a cosil sweep manifest?)"
             )
+    try:
+        json.dumps(data, allow_nan=False)  # as save() writes it
+    except ValueError:
+        raise ValueError(
+            f"{path} holds NaN or Infinity, which is no JSON value and none cosil writes; move "
+            "it away to start the sweep's record afresh"
+        ) from None
     for table in ("runs", "prepare"):
         for name, entry in data[table].items():
             if (

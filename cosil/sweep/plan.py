@@ -16,7 +16,7 @@ from cosil.coadapt.presets import SIZE_PRESETS, make_config
 from cosil.envs import ROBOTS
 from cosil.runs.files import read_json
 from cosil.sweep.engines import ENGINES
-from cosil.sweep.rundirs import run_dir_state
+from cosil.sweep.rundirs import read_designs, run_dir_state
 
 __all__ = [
     "SweepRun",
@@ -244,6 +244,9 @@ def _check_existing(run: SweepRun) -> None:
     config_path = run.path / "config.json"
     if state == "new" or not config_path.is_file():
         return
+    # What the summary reads of the run at the end, read now: a damaged table is refused
+    # before any work, not after every run has trained.
+    read_designs(run.path)
     stored = read_json(config_path)
     if not isinstance(stored, dict):
         raise ValueError(f"run {run.name}: {config_path} holds no JSON object; move it away")

@@ -3,6 +3,7 @@ repairs a killed attempt needs before its run directory can be trained or resume
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -34,11 +35,17 @@ def _refuse_link(path: Path) -> None:
 def run_dir_state(path: Path) -> str:
     """``new`` (absent, or never started), ``completed``, ``resumable`` or ``foreign``.
 
-    A run directory that is a symbolic link is refused (``RunDirError``): the sweep would
-    write, and clean, wherever it points."""
+    A run directory that is a symbolic link, or no directory, is refused (``RunDirError``): the
+    sweep would write, and clean, wherever it points."""
     _refuse_link(path)
     if not path.exists():
         return "new"
+    if not path.is_dir():  # a FIFO would read as an empty, new run: refused before any work
+        raise RunDirError(
+            f"{path} is not a directory (a file, a FIFO or a device); a sweep keeps a run "
+            "directory there (move it away, or choose another --out)",
+            path,
+        )
     files = [p for p in path.rglob("*") if p.is_file()]
     if not (path / "config.json").is_file():
         return "foreign" if files else "new"
@@ -61,9 +68,11 @@ def run_status(run_dir: Path) -> str | None:
 
 
 def read_designs(run_dir: Path) -> list[dict[str, Any]]:
-    """The records of ``designs.jsonl`` (a torn last line is left out)."""
+    """The records of ``designs.jsonl`` (a torn last line is left out); none if it is absent.
+    Anything but a regular file under its name (a FIFO, a link, a folder) is refused, naming
+    it, as a run's own reader refuses it (:class:`~cosil.runs.files.UnreadableFile`)."""
     path = run_dir / "designs.jsonl"
-    if not path.is_file():
+    if not os.path.lexists(path):
         return []
     out = []
     for n, line in enumerate(read_text(path, TABLE_LIMIT).split("\n")[:-1], 1):

@@ -21,7 +21,14 @@ from cosil.sweep.lock import SweepLock
 from cosil.sweep.manifest import MANIFEST, Manifest, now
 from cosil.sweep.plan import SweepRun, SweepSpec, available_cores, config_digest, plan_runs
 from cosil.sweep.rundirs import read_designs, run_dir_state, run_status
-from cosil.sweep.summary import live_display, live_table, render_table, summary_rows, write_summary
+from cosil.sweep.summary import (
+    check_summary,
+    live_display,
+    live_table,
+    render_table,
+    summary_rows,
+    write_summary,
+)
 
 __all__ = ["SweepResult", "run_sweep"]
 
@@ -327,6 +334,7 @@ def run_sweep(
         if not console.is_terminal:  # a log file: do not fold the table into 80 columns
             console = Console(width=160)
     runs = plan_runs(spec)  # validates everything before any work
+    check_summary(spec.out)
     if "cache_dir" not in spec.overrides and os.path.lexists(spec.out / ".cache"):
         check_dir(spec.out / ".cache")  # the sweep's own cache: a planted link is refused
     if dry_run:

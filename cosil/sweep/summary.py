@@ -18,6 +18,7 @@ from cosil.sweep.rundirs import episodes_done, read_designs, run_status
 
 __all__ = [
     "SUMMARY_FIELDS",
+    "check_summary",
     "live_display",
     "live_table",
     "render_table",
@@ -137,6 +138,18 @@ def render_table(rows: Sequence[dict[str, Any]], title: str) -> Any:
             r["detail"],
         )
     return table
+
+
+def check_summary(out: Path) -> None:
+    """Refuse, before any work, a folder where the summary goes (it would fail at the end,
+    once every run has trained); a link or another file there is replaced, never followed."""
+    for name in ("summary.csv", "summary.json"):
+        path = out / name
+        if path.is_dir() and not path.is_symlink():
+            raise ValueError(
+                f"{path} is a directory; the sweep writes its summary table there (move the "
+                "folder away, or choose another --out)"
+            )
 
 
 def write_summary(out: Path, rows: Sequence[dict[str, Any]]) -> None:
