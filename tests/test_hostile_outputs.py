@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import errno
 import shutil
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -100,5 +102,103 @@ def test_video_of_a_policy_of_another_width_names_the_file(trained, tmp_path, ca
         shutil.copyfile(tmp_path / "w" / "policies" / policy.name, policy)
     argv = ["video", str(run), "--steps", "3", "--out", str(tmp_path / "v.gif")]
     err = error_of(capsys, argv)
-    assert "policies/design-" in err and "not this robot's policy" in err
+    # policy_io refuses the walker policy's own design first (4 values, not HalfCheetah's 6)
+    assert "policies/design-0000.cosil: halfcheetah: a design has 6 values" in err
     assert not (tmp_path / "v.gif").exists()
+
+
+# ----------------------------------------------------------------- a report on a full disk
+#: A rendering report of the trained run, as small as it gets.
+REPORT_FLAGS = ["--tile", "64x48", "--strip-designs", "1", "--video-steps", "4"]
+REPORT_FLAGS += ["--video-size", "64x48", "--bootstrap-reps", "100"]
+#: A report already in its folder (what a failed report must leave as it was), beside a file
+#: of the user's.
+OLD_REPORT = {
+    "index.html": b"<html>the old report</html>\n",
+    "report.json": b'{"old": true}\n',
+    "halfcheetah-sorted.png": b"\x89PNG\r\n\x1a\n the old figure",
+    "halfcheetah-coadapt-strip.png": b"\x89PNG\r\n\x1a\n the old strip",
+    "halfcheetah-coadapt-best.gif": b"GIF89a the old clip",
+    "mine.txt": b"keep me\n",
+}
+
+
+@pytest.fixture
+def drawn_quickly(monkeypatch) -> None:
+    """The report's pictures without their pixels: Matplotlib's drawing, the strip's and the
+    video's MuJoCo renders (seconds each) stand in as blank frames; every file is written
+    through the report's own writers, which are what is tested."""
+    from matplotlib.figure import Figure
+
+    from cosil.analysis import strip
+
+    monkeypatch.setattr(Figure, "savefig", lambda _fig, buf, **_k: buf.write(b"\x89PNG\r\n\x1a\n"))
+    blank = (np.zeros((48, 64, 3), np.uint8), np.ones((48, 64), bool))  # a frame, its robot
+    monkeypatch.setattr(strip, "_render", lambda *_a: blank)
+    monkeypatch.setattr(video, "rollout_frames", lambda *_a, **_k: (FRAMES, 20.0))
+
+
+def old_report(out: Path) -> dict[str, bytes]:
+    out.mkdir()
+    for name, data in OLD_REPORT.items():
+        (out / name).write_bytes(data)
+    return tree(out)
+
+
+def fills_the_disk(real: Callable[..., Any], name: str) -> Callable[..., Any]:
+    """``atomic_write`` whose write of ``name`` fills the disk half way through."""
+
+    def write(path: Path, writer: Callable[..., Any], **kwargs: Any) -> Any:
+        if Path(path).name != name:
+            return real(path, writer, **kwargs)
+
+        def half(f: Any) -> None:
+            f.write(b"\x89PNG\r\n\x1a\n half a file")
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        return real(path, half, **kwargs)
+
+    return write
+
+
+def tree(path: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(path)): p.read_bytes() for p in sorted(path.rglob("*"))}
+
+
+@pytest.mark.parametrize(
+    "where",
+    ["halfcheetah-order.png", "halfcheetah-coadapt-strip.png", "video", "index.html"],
+)
+def test_a_full_disk_while_a_report_renders_is_one_error_and_the_old_report_stays(
+    trained, drawn_quickly, tmp_path, capsys, monkeypatch, where
+) -> None:
+    from cosil.analysis import plots, strip
+    from cosil.runs import atomic
+
+    out = tmp_path / "report"
+    before = old_report(out)
+    if where == "video":
+        monkeypatch.setattr(video, "_write_mp4", full_disk)
+        monkeypatch.setattr(video, "_write_gif", full_disk)
+        named = out / "halfcheetah-coadapt-best.mp4"
+    else:
+        for module in (plots, strip, atomic):  # the figures', the strip's, the page's writes
+            monkeypatch.setattr(module, "atomic_write", fills_the_disk(atomic.atomic_write, where))
+        named = out / where
+    err = error_of(capsys, ["report", str(trained), "--out", str(out), *REPORT_FLAGS])
+    assert err.count("cosil: error:") == 1 and f"cannot write {named}: disk full" in err, err
+    assert "imageio-ffmpeg" not in err and "not made" not in err and "note:" not in err
+    assert tree(out) == before  # the old report whole; no half file, no stage left behind
+
+
+def test_a_report_replaces_the_old_one_whole(trained, drawn_quickly, tmp_path, capsys) -> None:
+    out = tmp_path / "report"
+    before = old_report(out)
+    assert cli_main(["report", str(trained), "--out", str(out), *REPORT_FLAGS]) == 0
+    after = tree(out)
+    assert after["mine.txt"] == before["mine.txt"]  # not the report's: left alone
+    assert "halfcheetah-coadapt-best.gif" not in after  # the new clip is an MP4: the GIF goes
+    assert video._complete_mp4(out / "halfcheetah-coadapt-best.mp4")
+    for name in ("index.html", "report.json", "halfcheetah-sorted.png"):
+        assert after[name] != before[name], name
+    assert not [name for name in after if name.startswith(".")]  # no stage left behind

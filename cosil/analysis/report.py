@@ -37,7 +37,10 @@ Scores are recomputed from ``metrics.csv`` with :func:`cosil.coadapt.score.desig
 (the run's ``score_top_fraction``) for every design that has a ``designs.jsonl`` record, i.e.
 every finished design; a design still being trained is left out. A figure that cannot be made
 (no GL for rendering, no policy loader, no checkpoint) is replaced by a note saying why, and the
-rest of the report is still written. Only the files named above are (over)written in ``out``.
+rest of the report is still written; a full disk is no such figure: the report fails with one
+error. Only the files named above are (over)written in ``out``, and only once all of them are
+written (into a hidden folder in ``out``, :mod:`~cosil.analysis.report_stage`): a report cut
+short leaves the one already there as it was.
 
 This module only orchestrates: :mod:`~cosil.analysis.results` reads the runs,
 :mod:`~cosil.analysis.stats` computes the numbers, :mod:`~cosil.analysis.plots` draws them and
@@ -71,6 +74,7 @@ from cosil.analysis.provenance import (
     short_names,
     version_summary,
 )
+from cosil.analysis.report_stage import staged
 from cosil.analysis.results import (
     PolicyLoader,
     RunData,
@@ -91,7 +95,6 @@ from cosil.analysis.stats import (
 from cosil.analysis.style import method_label, ordered_methods
 from cosil.analysis.surrogate_rank import rank_correlation
 from cosil.runs.atomic import atomic_write_text
-from cosil.runs.files import check_dir
 
 __all__ = ["Report", "build_report"]
 
@@ -145,7 +148,6 @@ def build_report(
         raise ValueError(f"--out {out} exists and is not a directory")
     runs, skipped = load_runs(dirs)
     out.parent.mkdir(parents=True, exist_ok=True)
-    check_dir(out, create=True)  # refuses a link planted meanwhile
     opts = Options(
         include_bootstrap, strips, videos, max_strip_designs, tile, video_steps, video_size,
         bootstrap_reps, drop_episodes, stats_seed, paired_reference,
@@ -157,18 +159,23 @@ def build_report(
     data["include_bootstrap"] = include_bootstrap
     data["score_top_fractions"] = sorted({r.top_fraction for r in runs})
     notes = skipped + [f"{r.path}: {n}" for r in runs for n in r.notes]
-    files: list[Path] = []
+    names: list[str] = []
     tasks = group_runs(runs)
-    for task in tasks:
-        section = _task_section(task, out, opts, media)
-        data["tasks"][task.label] = section.data
-        files += section.files
-        notes += _task_notes(task.label, section.data)
-    data["notes"] = notes
-    json_path, index = out / "report.json", out / "index.html"
-    atomic_write_text(json_path, json.dumps(data, indent=1, default=_jsonable) + "\n")
-    atomic_write_text(index, render_page(data, tasks))
-    return Report(out=out, index=index, files=[*files, json_path, index], data=data, notes=notes)
+    # Written into a stage inside out, moved into place once whole: a report cut short (a full
+    # disk) leaves the one already there as it was (staged refuses a link planted as out).
+    with staged(out) as stage:
+        for task in tasks:
+            section = _task_section(task, stage, out, opts, media)
+            data["tasks"][task.label] = section.data
+            names += [p.name for p in section.files]
+            notes += _task_notes(task.label, section.data)
+        data["notes"] = notes
+        atomic_write_text(
+            stage / "report.json", json.dumps(data, indent=1, default=_jsonable) + "\n"
+        )
+        atomic_write_text(stage / "index.html", render_page(data, tasks))
+    files = [out / name for name in [*names, "report.json", "index.html"]]
+    return Report(out=out, index=out / "index.html", files=files, data=data, notes=notes)
 
 
 def _check_counts(**counts: int) -> None:
@@ -177,11 +184,12 @@ def _check_counts(**counts: int) -> None:
             raise ValueError(f"{name} = {value!r}; allowed: an integer >= 1")
 
 
-def _task_section(task: Task, out: Path, opts: Options, media: Media) -> Section:
-    """One task's figures, strips, videos and tables (``report.json``'s ``tasks[label]``)."""
+def _task_section(task: Task, stage: Path, out: Path, opts: Options, media: Media) -> Section:
+    """One task's figures, strips, videos and tables (``report.json``'s ``tasks[label]``),
+    written into ``stage``, linking to the runs' files from ``out``."""
     names, bounds, default, space_note = robot_space(task.robot, design_bounds(task))
     tdata: dict[str, Any] = {"robot": task.robot, "figures": {}, "notes": [], "items": []}
-    section = Section(out, task.slug, tdata)
+    section = Section(stage, task.slug, tdata)
     notes = [space_note, unfinished_note(task)]
     section.data["notes"] += [n for n in notes if n]
     scored = runs_with_designs(task.runs_by_method)
@@ -208,17 +216,17 @@ def _task_section(task: Task, out: Path, opts: Options, media: Media) -> Section
         if opts.videos:
             add_video(section, task, method, run, best, opts, media)
     section.data["table"] = best_table(task, names, opts.include_bootstrap)
-    _runs_and_settings(section, task)
+    _runs_and_settings(section, task, out)
     return section
 
 
-def _runs_and_settings(section: Section, task: Task) -> None:
-    """The runs table (short names, links to their files, the cosil that made them) and the
-    settings of each method."""
+def _runs_and_settings(section: Section, task: Task, out: Path) -> None:
+    """The runs table (short names, links to their files from ``out``, the cosil that made
+    them) and the settings of each method."""
     runs = [r for rs in task.runs_by_method.values() for r in rs]
     short = short_names([r.path for r in runs])
     section.data["runs"] = [
-        run_row(r) | {"name": short[str(r.path)], "links": run_links(r, section.out),
+        run_row(r) | {"name": short[str(r.path)], "links": run_links(r, out),
                       "versions": run_versions(r)}
         for r in runs
     ]  # fmt: skip

@@ -16,6 +16,7 @@ from typing import Any
 
 from cosil.analysis import summary
 from cosil.analysis.intervals import DEFAULT_REPS
+from cosil.analysis.report_stage import disk_full
 from cosil.analysis.results import DesignRecord, PolicyLoader, RunData, Task, default_policy_loader
 from cosil.analysis.strip import plot_design_strip
 from cosil.analysis.style import method_label
@@ -75,6 +76,8 @@ class Section:
         except RenderingUnavailable:
             raise
         except Exception as exc:  # noqa: BLE001 - one figure's failure must not stop the rest
+            if disk_full(exc):  # but a full disk stops them all: one clear error, no notes
+                raise
             msg = f"{title}: not made ({type(exc).__name__}: {exc})"
             warnings.warn(msg, RuntimeWarning, stacklevel=3)
             self.note(title, msg)
@@ -133,6 +136,8 @@ def add_video(
         except RenderingUnavailable as exc:
             media.gl_error = note = f"rendering unavailable: {exc}"
         except Exception as exc:  # noqa: BLE001 - e.g. a missing checkpoint
+            if disk_full(exc):  # no note: the report itself cannot be written either
+                raise
             note = f"video not made ({type(exc).__name__}: {exc})"
         else:
             section.files.append(path)
@@ -144,13 +149,10 @@ def add_video(
 def _record_best(
     task: Task, method: str, best: DesignRecord, policy: Any, opts: Options, out: Path
 ) -> Path:
-    """Record ``policy`` on ``best``'s design into ``<task>-<method>-best.mp4`` (or .gif)."""
-    # Remove a stale clip of the other format so the page never shows an old video.
+    """Record ``policy`` on ``best``'s design into ``<task>-<method>-best.mp4`` (or .gif); a
+    stale clip of the other format goes when the report is moved into place (report_stage)."""
     target = out / f"{task.slug}-{method}-best.mp4"
     width, height = opts.video_size
-    written = record_video(
+    return record_video(
         task.robot, best.design, policy, target, steps=opts.video_steps, width=width, height=height
     )
-    other = target.with_suffix(".gif" if written.suffix == ".mp4" else ".mp4")
-    other.unlink(missing_ok=True)
-    return written

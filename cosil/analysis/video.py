@@ -196,20 +196,24 @@ def _complete_mp4(path: Path) -> bool:
     return pos == size and {b"moov", b"mdat"} <= kinds
 
 
-def _disk_failure(exc: BaseException, directory: Path) -> str | None:
-    """The plain cause if writing failed for want of space or rights (a GIF would fail too,
-    and installing imageio-ffmpeg would not help), else None."""
+def _disk_failure(exc: BaseException, path: Path) -> RunDirError | None:
+    """The error to raise if writing ``path`` failed for want of space or rights (a GIF would
+    fail too, and installing imageio-ffmpeg would not help), with its errno; else None."""
     seen: BaseException | None = exc
-    while seen is not None:
+    code = None
+    while seen is not None and code is None:
         if isinstance(seen, OSError) and seen.errno in _DISK_ERRORS:
-            return describe_os_error(seen)
-        if "No space left on device" in str(seen):
-            return describe_os_error(OSError(errno.ENOSPC, ""))
+            code = seen.errno
+        elif "No space left on device" in str(seen):
+            code = errno.ENOSPC
         seen = seen.__cause__ or seen.__context__
-    with contextlib.suppress(OSError):
-        if shutil.disk_usage(directory).free < _MIN_FREE:
-            return describe_os_error(OSError(errno.ENOSPC, ""))
-    return None
+    if code is None:
+        with contextlib.suppress(OSError):
+            if shutil.disk_usage(path.parent).free < _MIN_FREE:
+                code = errno.ENOSPC
+    if code is None:
+        return None
+    return RunDirError(f"cannot write {path}: {describe_os_error(OSError(code, ''))}", path, code)
 
 
 def write_video(
@@ -231,8 +235,8 @@ def write_video(
         _atomic_media(out, lambda p: _write_mp4(p, frames, fps))
         return out
     except Exception as exc:  # noqa: BLE001 - any ffmpeg failure: fall back to GIF
-        if (cause := _disk_failure(exc, out.parent)) is not None:
-            raise RunDirError(f"cannot write {out}: {cause}", out) from None
+        if (failure := _disk_failure(exc, out)) is not None:
+            raise failure from None
         if not gif_fallback:
             raise
         gif = out.with_suffix(".gif")
@@ -250,8 +254,8 @@ def _write_gif_at(path: Path, frames: Sequence[NDArray[np.uint8]], fps: float) -
     try:
         _atomic_media(path, lambda p: _write_gif(p, frames, fps))
     except Exception as exc:  # noqa: BLE001 - a disk's failure is named; the rest propagate
-        if (cause := _disk_failure(exc, path.parent)) is not None:
-            raise RunDirError(f"cannot write {path}: {cause}", path) from None
+        if (failure := _disk_failure(exc, path)) is not None:
+            raise failure from None
         raise
 
 
