@@ -20,7 +20,6 @@ import pytest
 
 from cosil.cli import main as cli_main
 from cosil.coadapt.presets import make_config
-from cosil.runs.atomic import RunDirError
 from cosil.runs.cache import bootstrap_dir, expert_cache_path
 from cosil.runs.checkpoint import read_meta
 from cosil.runs.lifecycle import prepare_bootstrap, prepare_shared, resume, train
@@ -231,10 +230,14 @@ def test_a_link_planted_in_a_shared_bootstrap_is_not_copied(tmp_path) -> None:
     policy = sorted((path / "policies").glob("design-*.cosil"))[0]
     policy.unlink()
     policy.symlink_to(secret)
-    with pytest.raises(RunDirError, match=f"{re.escape(str(policy))}.*not a plain file"):
+    # The damaged entry is set aside, named, and rebuilt; nothing is read through the link.
+    with pytest.warns(RuntimeWarning, match=f"{re.escape(str(policy))} is a symbolic link"):
         train(config, tmp_path / "run", interactive=False)
     copied = tmp_path / "run" / "policies" / policy.name
-    assert not copied.exists() and RunDir(tmp_path / "run").status == "failed"
+    assert copied.is_file() and not copied.is_symlink()
+    assert b"private key" not in copied.read_bytes()
+    assert RunDir(tmp_path / "run").status == "completed"
+    assert list(path.parent.glob(f"{path.name}.bad-*"))  # kept for a look, never adopted
 
 
 def colleagues_cache(run: Path, cache: str) -> None:
