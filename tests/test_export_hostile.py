@@ -41,12 +41,10 @@ from cosil.runs.rundir import RunDir
 POLICY = "policies/design-0001.cosil"  # the best design's
 
 
-@pytest.fixture(scope="module")
-def finished(tmp_path_factory) -> Path:
+def write_finished_run(path: Path) -> Path:
     """A finished smoke-preset run as cosil's own writers leave it, without the training (a
     smoke training costs ~25 s of CPU; export reads nothing training adds): two designs of 3
     episodes, each with a freshly initialised policy saved as a run saves its policies."""
-    path = tmp_path_factory.mktemp("finished") / "run"
     config = make_config("halfcheetah", "coadapt", "smoke", cache_dir=str(path.parent / "c"))
     flat = config.to_dict()
     env = cosil.envs.make("halfcheetah", design_bounds=tuple(flat["design_bounds"])).unwrapped
@@ -67,6 +65,11 @@ def finished(tmp_path_factory) -> Path:
     run.set_status("completed")
     run.release()
     return path
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory) -> Path:
+    return write_finished_run(tmp_path_factory.mktemp("finished") / "run")
 
 
 @pytest.fixture

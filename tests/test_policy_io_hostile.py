@@ -11,50 +11,28 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import time
 from collections.abc import Callable
 from pathlib import Path
 
-import jax
 import numpy as np
 import pytest
+from test_export_hostile import write_finished_run
 from test_probe_matrix import snapshot
 from test_probe_readers import no_hang
 
 import cosil
-from cosil.agents.networks import GaussianPolicy
 from cosil.cli import main as cli_main
-from cosil.coadapt.presets import make_config
 from cosil.runs import policy_io
 from cosil.runs.checkpoint import load_tree, save_tree
-from cosil.runs.metrics import DesignLog, EpisodeLog
-from cosil.runs.rundir import RunDir
 
 POLICY = "policies/design-0001.cosil"  # the design the probes film
 OBS, ACT = 23, 6  # HalfCheetah's observation (its state, then its 6 design values) and action
 
 
 @pytest.fixture(scope="module")
-def finished(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A finished smoke-preset run as cosil's writers leave it, without the training: two
-    designs, each with a freshly initialised policy saved as a run saves its policies."""
-    path = tmp_path_factory.mktemp("finished") / "run"
-    config = make_config("halfcheetah", "coadapt", "smoke", cache_dir=str(path.parent / "c"))
-    flat = config.to_dict()
-    env = cosil.envs.make("halfcheetah", design_bounds=tuple(flat["design_bounds"])).unwrapped
-    hidden, rng = tuple(flat["hidden_sizes"]), np.random.default_rng(0)
-    run = RunDir.create(path, flat)
-    with EpisodeLog(run.metrics_path) as episodes, DesignLog(run.designs_path) as designs:
-        for did, score in enumerate((3.0, 5.0)):
-            design = rng.uniform(env.design_space.low, env.design_space.high)
-            row = {"design_id": did, "episode": did, "env_return": score, "il_return": 0.0}
-            episodes.append(row | {"episode_length": 25, "unstable": False}, wall_time=time.time())
-            designs.append(did, design, score, 1, None, phase="optimised")
-            params = GaussianPolicy(hidden, ACT).init(jax.random.key(did), np.zeros(OBS, "f4"))
-            policy_io.save_policy(path, did, params, hidden, design, act_dim=ACT)
-    run.set_status("completed")
-    run.release()
-    return path
+def finished(tmp_path_factory) -> Path:
+    """A finished smoke-preset run of two designs, written as cosil writes one (no training)."""
+    return write_finished_run(tmp_path_factory.mktemp("finished") / "run")
 
 
 @pytest.fixture
