@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cosil.analysis import exploration, intervals, summary
 from cosil.analysis.results import DesignRecord, RunData
@@ -236,3 +238,37 @@ def test_run_scores_give_the_mean_of_the_optimised_designs_and_the_final_one() -
     entry = iv["methods"]["cosil"]
     assert entry["mean_per_run"] == [200.0, None]
     assert entry["mean_iqm"]["value"] == 200.0 and entry["mean_iqm"]["n"] == 1
+
+
+# Values with ties (a coarse grid) and without, 1 to 12 runs.
+_samples = st.lists(
+    st.one_of(st.integers(-5, 5).map(float), st.floats(-1e3, 1e3, allow_nan=False)),
+    min_size=1,
+    max_size=12,
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(x=_samples, y=_samples)
+def test_the_statistics_equal_rliables_to_the_last_bit(x, y):
+    from rliable import metrics
+
+    a, b = np.array(x)[:, None], np.array(y)[:, None]
+    assert intervals.iqm_statistic(a) == metrics.aggregate_iqm(a)
+    assert intervals.mean_statistic(a) == metrics.aggregate_mean(a)
+    assert intervals.improvement_statistic(a, b) == metrics.probability_of_improvement(a, b)
+    assert intervals.improvement_statistic(a, a) == 0.5
+
+
+def test_an_interval_equals_rliables_own_with_its_metric(monkeypatch):
+    """The same bootstrap, evaluated with rliable's own metric functions: the same interval."""
+    from rliable import metrics
+
+    rng = np.random.default_rng(3)
+    x, y = rng.normal(size=7).round(1), rng.normal(size=5).round(1)
+    ours = intervals.iqm(x, reps=REPS), intervals.probability_of_improvement(x, y, reps=REPS)
+    monkeypatch.setattr(intervals, "iqm_statistic", metrics.aggregate_iqm)
+    monkeypatch.setattr(intervals, "improvement_statistic", metrics.probability_of_improvement)
+    theirs_iqm = intervals.iqm(x, reps=REPS)
+    theirs_poi = intervals.probability_of_improvement(x, y, reps=REPS)
+    assert ours == (theirs_iqm, theirs_poi)

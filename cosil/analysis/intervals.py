@@ -12,6 +12,10 @@ call and restored after), so a report is reproducible.
 since rliable's bootstrap resamples runs, not groups of values.
 
 rliable is imported on first use: it pulls in pandas, seaborn and arch, which take seconds.
+The bootstrap is rliable's; the statistic it evaluates on each resample is computed here
+(:func:`iqm_statistic`, :func:`improvement_statistic`), with the same arithmetic as
+``rliable.metrics`` (equal to the last bit, tested), because SciPy's per-call checks behind
+rliable's own made them ~200 times slower: they were most of a report's time.
 """
 
 from __future__ import annotations
@@ -84,24 +88,48 @@ def _estimate(
 def iqm(values: Sequence[float], *, reps: int = DEFAULT_REPS, seed: int = 0) -> dict[str, Any]:
     """The interquartile mean (25% trimmed mean) of ``values`` with its 95% CI. As in rliable,
     ``floor(n / 4)`` runs are cut from each end, so with fewer than four runs it is the mean."""
-    return _aggregate(values, "aggregate_iqm", reps, seed)
+    return _aggregate(values, iqm_statistic, reps, seed)
 
 
 def mean_interval(
     values: Sequence[float], *, reps: int = DEFAULT_REPS, seed: int = 0
 ) -> dict[str, Any]:
     """The mean of ``values`` with its 95% bootstrap CI."""
-    return _aggregate(values, "aggregate_mean", reps, seed)
+    return _aggregate(values, mean_statistic, reps, seed)
 
 
-def _aggregate(values: Sequence[float], name: str, reps: int, seed: int) -> dict[str, Any]:
-    from rliable import metrics
+def iqm_statistic(scores: NDArray[np.float64]) -> float:
+    """``rliable.metrics.aggregate_iqm`` (SciPy's ``trim_mean(scores, 0.25, axis=None)``):
+    ``floor(n / 4)`` values cut from each end, the same partition, the same mean."""
+    a = np.ravel(scores)
+    low = int(0.25 * a.size)
+    high = a.size - low
+    return float(np.mean(np.partition(a, (low, high - 1))[low:high]))
 
+
+def mean_statistic(scores: NDArray[np.float64]) -> float:
+    """``rliable.metrics.aggregate_mean``: the mean over runs of each task, then over tasks."""
+    return float(np.mean(np.mean(scores, axis=0)))
+
+
+def improvement_statistic(x: NDArray[np.float64], y: NDArray[np.float64]) -> float:
+    """``rliable.metrics.probability_of_improvement`` for runs x 1 task: the Mann-Whitney U
+    statistic of ``x`` over ``len(x) * len(y)`` (ties count half), 0.5 for equal samples."""
+    a, b = x[:, 0], y[:, 0]
+    if np.array_equal(a, b):
+        return 0.5
+    u = np.count_nonzero(a[:, None] > b) + 0.5 * np.count_nonzero(a[:, None] == b)
+    return float(u / (a.size * b.size))
+
+
+def _aggregate(
+    values: Sequence[float], func: Callable[..., float], reps: int, seed: int
+) -> dict[str, Any]:
     _check_reps(reps)
     x = _finite(values)
     if x.size == 0:
         return {"value": None, "low": None, "high": None, "n": 0}
-    return {**_estimate([x[:, None]], getattr(metrics, name), reps, seed), "n": int(x.size)}
+    return {**_estimate([x[:, None]], func, reps, seed), "n": int(x.size)}
 
 
 def probability_of_improvement(
@@ -110,13 +138,11 @@ def probability_of_improvement(
     """P(X > Y) of a run of X over a run of Y (ties count half: the Mann-Whitney U
     statistic over ``len(x) * len(y)``) with its 95% CI, X's and Y's runs resampled
     independently."""
-    from rliable import metrics
-
     _check_reps(reps)
     a, b = _finite(x), _finite(y)
     if a.size == 0 or b.size == 0:
         return {"value": None, "low": None, "high": None, "n": int(a.size), "n_other": int(b.size)}
-    est = _estimate([a[:, None], b[:, None]], metrics.probability_of_improvement, reps, seed)
+    est = _estimate([a[:, None], b[:, None]], improvement_statistic, reps, seed)
     return {**est, "n": int(a.size), "n_other": int(b.size)}
 
 

@@ -19,7 +19,6 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
-import scipy.stats
 from jax.tree_util import Partial
 
 from cosil.design.base import check_float, check_int
@@ -198,6 +197,8 @@ def surrogate_rank_corr(objective: Partial, designs: np.ndarray, scores: np.ndar
         values = np.asarray(jax.device_get(_values(objective, jnp.asarray(designs, jnp.float32))))
         scores = np.asarray(scores, np.float64)
         if np.ptp(values) > 0 and np.ptp(scores) > 0 and np.all(np.isfinite(values)):
+            import scipy.stats  # lazy: importing it costs every cosil process about a second
+
             corr = float(scipy.stats.spearmanr(values, scores).statistic)
     return {"surrogate_rank_corr": corr, "surrogate_rank_n": n}
 
