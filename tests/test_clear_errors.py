@@ -255,14 +255,17 @@ def test_networks_larger_than_memory_are_refused_before_any_folder(tmp_path, cap
 
 
 def test_a_design_sequence_whose_config_the_run_could_not_read_back_is_refused(
-    tmp_path, capsys
+    tmp_path, capsys, monkeypatch
 ) -> None:
+    # With cosil's limit lowered to 1 MiB: 16 MiB takes 130,000 designs, and checking each
+    # costs the suite 20 s.
+    monkeypatch.setattr("cosil.runs.preflight.JSON_LIMIT", 1 << 20)
     line = json.dumps({"design_id": 1, "design": [0.123456789012345] * 6, "phase": "x"})
-    (tmp_path / "designs.jsonl").write_text((line + "\n") * 130_000)
+    (tmp_path / "designs.jsonl").write_text((line + "\n") * 9_000)
     out = tmp_path / "run"
     argv = [*TRAIN, "--design-sequence", str(tmp_path / "designs.jsonl"), "--out", str(out)]
     err = error_of(capsys, [*argv, "--cache-dir", str(tmp_path / "c")])
-    assert "config.json of" in err and "MiB" in err
+    assert "config.json of 1.4 MiB, more than the 1 MiB cosil reads back" in err
     assert not out.exists()
 
 

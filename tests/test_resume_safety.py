@@ -132,6 +132,16 @@ def test_a_missing_chunk_falls_back_to_the_older_checkpoint(run, finished) -> No
     assert metrics(run) == metrics(finished)  # the last design retrained, identically
 
 
+def test_resume_without_the_buffers_refuses_and_makes_no_folder(run, capsys) -> None:
+    """Checking the checkpoints reads P's chunks; it never makes the folder they were in."""
+    shutil.rmtree(run / "buffers")
+    before = snapshot(run)
+    assert cli_main(["resume", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert "no usable checkpoint" in err and "buffers/P is missing" in err
+    assert snapshot(run) == before and not (run / "buffers").exists()
+
+
 def test_an_edited_config_is_refused_with_a_field_by_field_diff(run, capsys) -> None:
     config = json.loads((run / "config.json").read_text())
     config["alpha"], config["designs"] = 0.5, config["designs"] + 3

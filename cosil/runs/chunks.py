@@ -50,10 +50,12 @@ class ChunkedArrayStore:
         manifest: Mapping[str, Any] | None = None,
         *,
         prefix: str = "chunk",
+        create: bool = True,
     ) -> None:
         self.directory = Path(directory)
-        ensure_dir(self.directory.parent)
-        self.held = HeldDir(self.directory, create=True)  # written through its descriptor
+        if create:  # a writer's; a reader (``create=False``) leaves a missing folder missing
+            ensure_dir(self.directory.parent)
+        self.held = HeldDir(self.directory, create=create)  # written through its descriptor
         self.prefix = prefix
         self._chunks: list[dict[str, Any]] = []
         self._columns: dict[str, tuple[np.dtype, tuple[int, ...]]] | None = None

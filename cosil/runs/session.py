@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import shutil
 import time
 from dataclasses import asdict, dataclass
@@ -70,8 +71,11 @@ def usable_checkpoint(
             check_counts(meta, ("metrics_rows", "design_rows", "diagnostics_rows", "episode"))
         except ValueError as exc:
             raise CheckpointError(f"{manager.path_for(step)}: {exc}") from None
+        p_dir = run_path / "buffers" / "P"
+        if not os.path.lexists(p_dir):  # deleted: nothing to restore P from (never re-made)
+            raise CheckpointError(f"{manager.path_for(step)}: {p_dir} is missing")
         try:
-            store = ChunkedArrayStore(run_path / "buffers" / "P", meta["p_manifest"])
+            store = ChunkedArrayStore(p_dir, meta["p_manifest"], create=False)
         except (KeyError, TypeError, ValueError) as exc:
             raise CheckpointError(f"its buffer manifest is damaged ({exc!r})") from None
         counted = (tree["p_rows"], tree["progress"]["episode"])
