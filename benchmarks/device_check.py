@@ -45,12 +45,12 @@ SIZES: dict[str, dict[str, Any]] = {
         "concurrency": (1, 4, 8),
         "worker_episodes": 1,
     },
-    "small": {
-        "k": 10,
+    "small": {  # the code paths only: on CPU the suite's runs compile more than they run
+        "k": 4,
         "calls": 2,
         "repeats": 2,
         "buffer": 5000,
-        "episode_steps": 50,
+        "episode_steps": 20,
         "pso": (40, 10, 4),
         "concurrency": (1, 2),
         "worker_episodes": 1,

@@ -5,7 +5,10 @@ naming the path; nothing is written through a link, no unplayable video is left 
 from __future__ import annotations
 
 import errno
+import os
 import shutil
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -202,3 +205,29 @@ def test_a_report_replaces_the_old_one_whole(trained, drawn_quickly, tmp_path, c
     for name in ("index.html", "report.json", "halfcheetah-sorted.png"):
         assert after[name] != before[name], name
     assert not [name for name in after if name.startswith(".")]  # no stage left behind
+
+
+def test_a_killed_reports_stage_is_removed_by_the_next_report_and_nothing_else(tmp_path) -> None:
+    from cosil.analysis.report_stage import _stage_prefix, staged
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    out, victim = tmp_path / "out", tmp_path / "victim"
+    victim.mkdir()
+    (victim / "keep").write_text("mine")
+    abandoned = out / f"{_stage_prefix()}{dead.pid}-abc123"
+    abandoned.mkdir(parents=True)
+    (abandoned / "fig.png").write_bytes(b"half")
+    live = out / f"{_stage_prefix()}{os.getpid()}-def456"  # a report still writing
+    live.mkdir()
+    (out / f"{_stage_prefix()}{dead.pid}-link99").symlink_to(victim)
+    (out / f"{_stage_prefix()}{dead.pid}-file00").write_text("not a stage")
+    (out / ".report-otherhost-1-ghi789").mkdir()  # another host's: its pids are not ours
+    with staged(out) as stage:
+        (stage / "index.html").write_text("<html></html>")
+    assert not abandoned.exists()
+    assert live.is_dir() and (out / ".report-otherhost-1-ghi789").is_dir()
+    assert (out / f"{_stage_prefix()}{dead.pid}-link99").is_symlink()
+    assert (victim / "keep").read_text() == "mine"
+    assert (out / f"{_stage_prefix()}{dead.pid}-file00").read_text() == "not a stage"
+    assert (out / "index.html").is_file()

@@ -8,7 +8,9 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import re
 import shutil
+import socket
 import stat
 import tempfile
 from collections.abc import Iterator
@@ -39,9 +41,9 @@ def staged(out: Path) -> Iterator[Path]:
     last; if the body raises, the folder is removed and ``out`` is left as it was."""
     held = HeldDir(out, create=True)
     try:
-        held.check()
+        _remove_abandoned(out, held.check())
         try:
-            stage = Path(tempfile.mkdtemp(prefix=".report-", dir=out))
+            stage = Path(tempfile.mkdtemp(prefix=f"{_stage_prefix()}{os.getpid()}-", dir=out))
         except OSError as exc:
             why = describe_os_error(exc)
             raise RunDirError(
@@ -56,6 +58,34 @@ def staged(out: Path) -> Iterator[Path]:
             shutil.rmtree(stage, ignore_errors=True)
     finally:
         held.close()
+
+
+def _stage_prefix() -> str:
+    return f".report-{re.sub(r'[^A-Za-z0-9.-]', '_', socket.gethostname())}-"
+
+
+def _remove_abandoned(out: Path, fd: int) -> None:
+    """Remove the stages of reports into ``out`` killed before they could (SIGKILL): those of
+    this host whose process is gone. A live report's stage, another host's, or anything else
+    under such a name that is not a plain folder is left alone."""
+    pattern = re.compile(re.escape(_stage_prefix()) + r"(\d+)-\w+")
+    for name in os.listdir(fd):
+        match = pattern.fullmatch(name)
+        if match is None or _alive(int(match.group(1))):
+            continue
+        with contextlib.suppress(OSError):
+            if stat.S_ISDIR(os.stat(name, dir_fd=fd, follow_symlinks=False).st_mode):
+                shutil.rmtree(name, dir_fd=fd)  # descriptor-based: never follows a link
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True  # another user's process, or no pid at all: not ours to judge
+    return True
 
 
 def _commit(stage: Path, out: Path, held: HeldDir) -> None:
