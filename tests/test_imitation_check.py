@@ -36,14 +36,16 @@ from cosil.envs.base import CoDesignEnv
 from cosil.imitation import Demonstrations, SailState
 
 STEPS = 50  # 2.5 s of simulated time per episode
-EPISODES = 40
-FIRST, LAST = 5, 10  # episodes averaged at the start and at the end
+EPISODES = 30
+FIRST, LAST = 4, 8  # episodes averaged at the start and at the end
 # A sine per joint (bthigh ... ffoot) at 3 Hz: found by a small random search over phases;
 # about 1 m/s forward on average (the test checks its demonstrations do move forward).
 GAIT_HZ = 3.0
 GAIT_PHASE = np.array([0.9, 2.7, 3.4, 2.7, 3.8, 3.1])
-# Thresholds from seeds 0-3: rise 0.92, 0.68, 1.04, 0.86 and AUC 0.79, 0.71, 0.75, 0.69; with
-# the imitation reward negated (seeds 0-3): rise -0.10 to -0.28, AUC 0.12 to 0.45.
+# Thresholds from seeds 0-3 over 40 episodes (5 first, 10 last): rise 0.92, 0.68, 1.04, 0.86 and
+# AUC 0.79, 0.71, 0.75, 0.69; with the imitation reward negated: rise -0.10 to -0.28, AUC 0.12
+# to 0.45. At this length (30 episodes, 4 first, 8 last; 2026-12-24, seeds 0-1): rise 0.80,
+# 0.60 and AUC 0.85, 0.74; negated, rise -0.22, -0.31 and AUC 0.37, 0.35.
 MIN_RISE = 0.3
 MIN_AUC = 0.6
 

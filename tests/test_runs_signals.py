@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import time
 
 import pytest
@@ -37,9 +39,12 @@ def test_second_sigint_raises_keyboard_interrupt(capfd) -> None:
         os.kill(os.getpid(), signal.SIGINT)
         _wait_for(lambda: stop.stop_requested)
         assert stop.signal_name == "SIGINT"
-        os.kill(os.getpid(), signal.SIGINT)
-        time.sleep(1.0)
-        pytest.fail("second SIGINT did not interrupt")
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)
+            pytest.fail("second SIGINT did not interrupt")
+        finally:
+            stop.disarm()  # this process lives on: no watchdog
     assert "stopping after this episode" in capfd.readouterr().err
     assert signal.getsignal(signal.SIGINT) is before
 
@@ -62,3 +67,54 @@ def test_request_and_thread_check() -> None:
     t.start()
     t.join()
     assert errors and "main thread" in errors[0]
+
+
+# A cleanup that never ends after the second SIGINT, as a KeyboardInterrupt raised inside a
+# library's lock can leave one: the watchdog ends the process.
+HANGING_ABORT = """
+import os, signal, threading, time
+from cosil.runs import signals
+signals.ABORT_GRACE_S = 1.0
+with signals.GracefulStop(notify=False) as stop:
+    os.kill(os.getpid(), signal.SIGINT)
+    while not stop.stop_requested:
+        time.sleep(0.01)
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(10)
+    except KeyboardInterrupt:
+        threading.Event().wait()  # a lock that is never released
+"""
+
+
+def test_an_abort_whose_cleanup_hangs_is_ended_by_the_watchdog_with_every_stack() -> None:
+    start = time.monotonic()
+    done = subprocess.run(
+        [sys.executable, "-c", HANGING_ABORT], capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 1 and time.monotonic() - start < 30
+    assert "Timeout" in done.stderr and "most recent call first" in done.stderr
+
+
+def test_an_aborted_run_does_not_wait_for_the_tensorboard_thread(tmp_path, monkeypatch) -> None:
+    """A second Ctrl-C can land inside tensorboardX's queue, whose thread ``close`` then joins
+    forever: an aborted run drops the writer instead (seen: a hang of minutes)."""
+    from cosil.coadapt.loop import CoDesignRun
+    from cosil.coadapt.presets import make_config
+    from cosil.runs import metrics
+    from cosil.runs.lifecycle import train
+    from cosil.runs.rundir import RunDir
+
+    calls = []
+    monkeypatch.setattr(metrics.TBWriter, "close", lambda self: calls.append("close"))
+    monkeypatch.setattr(metrics.TBWriter, "abandon", lambda self: calls.append("abandon"))
+
+    def second_ctrl_c(self):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(CoDesignRun, "run", second_ctrl_c)
+    config = make_config("halfcheetah", "coadapt", "smoke", cache_dir=str(tmp_path / "c"))
+    with pytest.raises(KeyboardInterrupt):
+        train(config, tmp_path / "run", interactive=False)
+    assert calls == ["abandon"]
+    assert RunDir(tmp_path / "run").status == "stopped"

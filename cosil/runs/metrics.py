@@ -351,6 +351,13 @@ class TBWriter:
                 self._fail(exc)
             self._writer = None
 
+    def abandon(self) -> None:
+        """Drop the writer without waiting for its thread, after an abort: a KeyboardInterrupt
+        raised inside tensorboardX's queue can leave that thread waiting forever, and
+        ``close`` joins it. Events not yet flushed are lost; a resume hides those logged after
+        its checkpoint anyway (``purge_step``)."""
+        self._writer = None
+
     def __enter__(self) -> TBWriter:
         return self
 

@@ -285,6 +285,7 @@ class Session:
         self.tb = TBWriter(self.run_dir.tb_dir, purge_step=run.progress.episode)
         self.run_dir.set_status("running")
         self.logger.info(self._heading())
+        aborted = False
         try:
             with (
                 GracefulStop() as self.stop,
@@ -294,6 +295,7 @@ class Session:
             ):
                 designs = run.run()
         except KeyboardInterrupt:  # a second Ctrl-C: no checkpoint now, the last one stands
+            aborted = True
             self.logger.warning(
                 "aborted by a second SIGINT; resume continues from the last checkpoint, if any"
             )
@@ -303,9 +305,14 @@ class Session:
             self.run_dir.set_status("failed", f"{type(exc).__name__}: {exc}")
             raise
         finally:
-            self.tb.close()
+            if aborted:
+                self.tb.abandon()
+            else:
+                self.tb.close()
             self.episodes.close()
             self.diagnostics.close()
+            if self.stop is not None:  # an abort's cleanup ended: no watchdog (runs/signals.py)
+                self.stop.disarm()
         if run.progress.done:
             self.run_dir.set_status("completed")
             best = max(designs, key=lambda d: d.score)

@@ -4,18 +4,29 @@ The first SIGINT or SIGTERM only sets ``stop_requested``; the loop checks it at 
 boundary, writes a checkpoint and returns. A second SIGINT (an impatient Ctrl-C) raises
 ``KeyboardInterrupt`` at once. Repeated SIGTERMs are ignored: schedulers follow SIGTERM with
 SIGKILL after a grace period, and that is the escalation path there.
+
+An exception raised at an arbitrary point can land inside a library's lock (a queue of the
+TensorBoard writer's thread, say), and the cleanup that follows can then wait on it forever.
+So the second SIGINT also arms a watchdog (``faulthandler``'s, a C thread that needs no Python
+lock): if the cleanup has not ended (:meth:`GracefulStop.disarm`) ``ABORT_GRACE_S`` seconds
+later, it prints every thread's stack and exits with status 1. That is no worse for the run
+than a SIGKILL, which it survives.
 """
 
 from __future__ import annotations
 
 import contextlib
+import faulthandler
 import os
 import signal
 import threading
 from types import FrameType
 from typing import Any
 
-__all__ = ["GracefulStop", "signal_exit_code"]
+__all__ = ["ABORT_GRACE_S", "GracefulStop", "signal_exit_code"]
+
+#: Seconds an aborted process (a second Ctrl-C) has to exit before the watchdog ends it.
+ABORT_GRACE_S = 30.0
 
 
 class GracefulStop:
@@ -37,6 +48,7 @@ class GracefulStop:
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         if self.stop_requested and signum == signal.SIGINT:
+            faulthandler.dump_traceback_later(ABORT_GRACE_S, exit=True)
             raise KeyboardInterrupt
         if self.stop_requested:
             return
@@ -49,6 +61,11 @@ class GracefulStop:
             )
             with contextlib.suppress(OSError):
                 os.write(2, msg.encode())
+
+    def disarm(self) -> None:
+        """The abort's cleanup is done: cancel the watchdog the second SIGINT armed (if any);
+        the process, a notebook's kernel say, may live on."""
+        faulthandler.cancel_dump_traceback_later()
 
     def request(self, reason: str = "requested") -> None:
         """Request a stop programmatically (same effect as the first signal)."""
