@@ -62,7 +62,8 @@ class GracefulStop:
             with contextlib.suppress(OSError):
                 os.write(2, msg.encode())
 
-    def disarm(self) -> None:
+    @staticmethod
+    def disarm() -> None:
         """The abort's cleanup is done: cancel the watchdog the second SIGINT armed (if any);
         the process, a notebook's kernel say, may live on."""
         faulthandler.cancel_dump_traceback_later()

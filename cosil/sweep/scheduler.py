@@ -127,11 +127,14 @@ class _Sweep:
     # -- the loop ---------------------------------------------------------------------
     def execute(self) -> SweepResult:
         # The engine first: a missing Ray or an unreachable cluster fails before any record.
+        from cosil.runs.signals import GracefulStop
+
         engine = make_engine(self.spec.engine, self.parallel, self.spec.address)
         try:
             return self._execute(engine)
         finally:
             engine.close()
+            GracefulStop.disarm()  # an abort's cleanup ended: no watchdog (runs/signals.py)
 
     def _execute(self, engine: Any) -> SweepResult:
         self._open_invocation()
