@@ -342,12 +342,12 @@ def test_strip_shows_designs_in_evolved_order(built: report.Report) -> None:
 def test_missing_gl_gives_a_note_naming_the_package_and_the_rest_is_written(
     sweep: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import cosil.envs.base
+    import cosil.envs.offscreen
 
-    def no_gl(*args: object, **kwargs: object) -> None:
+    def no_gl() -> None:
         raise RuntimeError("gladLoadGL error")
 
-    monkeypatch.setattr(cosil.envs.base.mujoco, "Renderer", no_gl)
+    monkeypatch.setattr(cosil.envs.offscreen, "_shared_context", no_gl)
     rep = report.build_report(
         [sweep],
         tmp_path,

@@ -15,7 +15,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import mujoco
 import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
@@ -107,17 +106,9 @@ def _render(
     try:
         env.reset(seed=0, options={"design": np.asarray(design, dtype=np.float64)})
         frame = env.render()  # raises RenderingUnavailable without GL
-        renderer = env.renderer
-        renderer.enable_segmentation_rendering()
-        try:
-            renderer.update_scene(env.data, camera=env.camera())
-            seg = renderer.render()
-        finally:
-            renderer.disable_segmentation_rendering()
-        ids, kinds = seg[..., 0], seg[..., 1]
-        is_geom = (kinds == mujoco.mjtObj.mjOBJ_GEOM) & (ids >= 0)
+        ids = env.renderer.geom_ids()
         body = env.model.geom_bodyid[np.clip(ids, 0, env.model.ngeom - 1)]
-        return frame, is_geom & (body > 0)  # body 0 is the world: floor, sky
+        return frame, (ids >= 0) & (body > 0)  # body 0 is the world: the floor
     finally:
         env.close()
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import mujoco
 import numpy as np
@@ -140,15 +141,20 @@ class _Eye:
     view: View
     tan_half: float
 
-    def project(
-        self, points: NDArray[np.float64], lookat: tuple[float, ...], distance: float
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Screen (x, y) of ``points``, in units of half the frame's height (y up)."""
+    @cached_property
+    def _axes(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """(forward, right, up), computed once: the framing's bisections project ~1,600 times."""
         az, el = math.radians(self.view.azimuth), math.radians(self.view.elevation)
         forward = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
         right = np.cross(forward, [0.0, 0.0, 1.0])
         right /= np.linalg.norm(right)
-        up = np.cross(right, forward)
+        return forward, right, np.cross(right, forward)
+
+    def project(
+        self, points: NDArray[np.float64], lookat: tuple[float, ...], distance: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Screen (x, y) of ``points``, in units of half the frame's height (y up)."""
+        forward, right, up = self._axes
         rel = points - (np.asarray(lookat) - distance * forward)
         depth = rel @ forward
         return (rel @ right) / depth / self.tan_half, (rel @ up) / depth / self.tan_half

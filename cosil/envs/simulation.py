@@ -5,7 +5,8 @@ here compile theirs from an edited :class:`mujoco.MjSpec` and compile it again w
 design changes. So they subclass ``gymnasium.Env`` directly and take from :class:`MujocoSimEnv`
 what ``MujocoEnv`` would have given them, computed the same way (so that trajectories equal
 Gymnasium's bit for bit): ``dt``, ``set_state``, stepping ``frame_skip`` physics steps per action
-with ``mujoco.mj_step`` and rendering, offscreen with :class:`mujoco.Renderer` (``"rgb_array"``)
+with ``mujoco.mj_step`` and rendering, offscreen (``"rgb_array"``: the frames of
+:class:`mujoco.Renderer`, every model drawn in one OpenGL context, see :mod:`cosil.envs.offscreen`)
 or in MuJoCo's passive viewer (``"human"``).
 """
 
@@ -18,6 +19,8 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
+
+from cosil.envs.offscreen import OffscreenRenderer
 
 
 class RenderingUnavailable(RuntimeError):
@@ -47,7 +50,7 @@ class MujocoSimEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         self.frame_skip = frame_skip
         self.render_mode = render_mode
         self.width, self.height = width, height
-        self._renderer: mujoco.Renderer | None = None
+        self._renderer: OffscreenRenderer | None = None
         self._viewer: Any = None
 
     def _use_model(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
@@ -100,7 +103,7 @@ class MujocoSimEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         return self._camera()
 
     @property
-    def renderer(self) -> mujoco.Renderer | None:
+    def renderer(self) -> OffscreenRenderer | None:
         """The offscreen renderer of ``"rgb_array"`` frames, once one was rendered."""
         return self._renderer
 
@@ -114,7 +117,7 @@ class MujocoSimEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
     def _render_rgb(self) -> NDArray[np.uint8]:
         if self._renderer is None:
             try:
-                self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+                self._renderer = OffscreenRenderer(self.model, self.height, self.width)
             except Exception as exc:  # missing GL libraries: say which packages to install
                 raise RenderingUnavailable(
                     f"offscreen rendering failed ({exc}): set MUJOCO_GL=egl (Debian: libegl1 "
