@@ -20,6 +20,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from cosil.agents.transfer import to_device
+
 
 @struct.dataclass
 class DeviceBuffer:
@@ -35,8 +37,15 @@ def empty_buffer(capacity: int, shapes: Mapping[str, Sequence[int]]) -> DeviceBu
     """A buffer of ``capacity`` float32 rows with ``shapes`` per column."""
     if capacity <= 0 or not shapes:
         raise ValueError(f"capacity = {capacity}, shapes = {dict(shapes)}; need > 0 and a column")
-    arrays = {k: jnp.zeros((capacity, *tuple(s)), jnp.float32) for k, s in shapes.items()}
-    return DeviceBuffer(arrays, jnp.int32(0), jnp.int32(0), int(capacity))
+    layout = tuple((k, (int(capacity), *map(int, s))) for k, s in shapes.items())
+    arrays, ptr, size = _zeros(layout)
+    return DeviceBuffer(arrays, ptr, size, int(capacity))
+
+
+@partial(jax.jit, static_argnums=0)
+def _zeros(layout: tuple[tuple[str, tuple[int, ...]], ...]) -> tuple[dict, jax.Array, jax.Array]:
+    # One compiled call for all columns (op by op, every column's shape would compile its own).
+    return {k: jnp.zeros(shape, jnp.float32) for k, shape in layout}, jnp.int32(0), jnp.int32(0)
 
 
 def pack_row(row: Mapping[str, object]) -> np.ndarray:
@@ -176,12 +185,12 @@ class DeviceReplay:
         if self.stage is None or not self.staged:
             return
         self.add_rows(self.stage.arrays, self.staged)
-        self.stage = self.stage.replace(ptr=jnp.int32(0), size=jnp.int32(0))
+        self.stage = self.stage.replace(ptr=to_device(np.int32(0)), size=to_device(np.int32(0)))
         self.staged = 0
 
     def add_rows(self, rows: Mapping[str, jax.Array], n: int) -> None:
         """Append the first ``n`` rows of ``rows`` (device or host arrays) to the main ring."""
-        self.buf = add_rows(self.buf, dict(rows), jnp.int32(n))
+        self.buf = add_rows(self.buf, dict(rows), to_device(np.int32(n)))
         self.advance(n)
 
     def clear(self) -> None:
@@ -189,10 +198,10 @@ class DeviceReplay:
 
     def truncate(self, n: int) -> None:
         """Keep the first ``n`` rows of the main ring (which never wrapped); drop staged rows."""
-        self.buf = self.buf.replace(ptr=jnp.int32(n), size=jnp.int32(n))
+        self.buf = self.buf.replace(ptr=to_device(np.int32(n)), size=to_device(np.int32(n)))
         self.ptr = self.size = int(n)
         if self.stage is not None:
-            self.stage = self.stage.replace(ptr=jnp.int32(0), size=jnp.int32(0))
+            self.stage = self.stage.replace(ptr=to_device(np.int32(0)), size=to_device(np.int32(0)))
         self.staged = 0
 
     def rows(self, start: int = 0, stop: int | None = None) -> dict[str, np.ndarray]:
@@ -202,8 +211,17 @@ class DeviceReplay:
 
     def load(self, rows: Mapping[str, np.ndarray], ptr: int, size: int, at: np.ndarray) -> None:
         """Put host ``rows`` at storage indices ``at`` and set the pointer and size (restore)."""
-        arrays = dict(self.buf.arrays)
-        for k, a in rows.items():
-            arrays[k] = arrays[k].at[jnp.asarray(at)].set(jnp.asarray(a, arrays[k].dtype))
-        self.buf = self.buf.replace(arrays=arrays, ptr=jnp.int32(ptr), size=jnp.int32(size))
+        host = {k: np.asarray(a, self.buf.arrays[k].dtype) for k, a in rows.items()}
+        arrays = _put_rows(dict(self.buf.arrays), np.asarray(at, np.int32), host)
+        self.buf = self.buf.replace(
+            arrays=arrays, ptr=to_device(np.int32(ptr)), size=to_device(np.int32(size))
+        )
         self.ptr, self.size = int(ptr), int(size)
+
+
+@partial(jax.jit, donate_argnums=0)
+def _put_rows(
+    arrays: dict[str, jax.Array], at: jax.Array, rows: dict[str, jax.Array]
+) -> dict[str, jax.Array]:
+    """``arrays`` with ``rows`` written at storage indices ``at`` (a restore: one call)."""
+    return {k: a.at[at].set(rows[k]) if k in rows else a for k, a in arrays.items()}

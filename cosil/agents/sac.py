@@ -23,6 +23,7 @@ from flax import struct
 from cosil.agents.networks import CriticEnsemble, GaussianPolicy, ensemble_apply, squashed_sample
 from cosil.agents.normalizer import NormalizerState, init_normalizer, normalize
 from cosil.agents.sac_config import SACConfig
+from cosil.agents.transfer import device_copies
 
 Batch = dict[str, jax.Array]
 Params = Any
@@ -90,7 +91,7 @@ def init_sac(
         raise ValueError(f"SACConfig.omega={config.omega} > 0 needs use_il=True")
     state = _build_sac(key, obs_dim, act_dim, config, use_il)
     # Distinct buffers for every leaf, so the donating updates never see an aliased input.
-    return jax.tree_util.tree_map(lambda x: jnp.array(x, copy=True), state)
+    return device_copies(state)
 
 
 @partial(jax.jit, static_argnames=("obs_dim", "act_dim", "config", "use_il"))

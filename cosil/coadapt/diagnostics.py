@@ -27,6 +27,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from cosil.agents.transfer import to_device
+
 UPDATE_KEYS: tuple[str, ...] = (
     "q_rl",
     "q_il",
@@ -69,7 +71,7 @@ DIAGNOSTIC_FIELDS: tuple[str, ...] = (
 
 def zeros() -> jax.Array:
     """An empty accumulator: row 0 sums, row 1 counts, a column per :data:`UPDATE_KEYS`."""
-    return jnp.zeros((2, len(UPDATE_KEYS)), jnp.float32)
+    return to_device(np.zeros((2, len(UPDATE_KEYS)), np.float32))
 
 
 def accumulate(acc: jax.Array, metrics: Mapping[str, jax.Array]) -> jax.Array:

@@ -36,6 +36,7 @@ from cosil.agents.device_replay import (
     unpack_row,
 )
 from cosil.agents.device_replay import sample as sample_rows
+from cosil.agents.transfer import device_copies, to_device
 from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.diagnostics import accumulate
 from cosil.imitation import Demonstrations, SailConfig, SailState, init_sail, sail_update_many
@@ -138,7 +139,7 @@ def sail_pretrain_many(
 
 def _host_key(rng: np.random.Generator) -> jax.Array:
     """A JAX key drawn from the run's numpy generator (one per compiled call)."""
-    return jnp.asarray(rng.integers(0, 2**32, size=2, dtype=np.uint32))
+    return to_device(rng.integers(0, 2**32, size=2, dtype=np.uint32))
 
 
 @partial(jax.jit, static_argnames="sail_config")
@@ -195,7 +196,7 @@ class Learner:
         """A deep copy with its own random key ``key``: the copy must not replay the random
         numbers of the agent it was copied from. (Updates donate their input, so the copy
         must not alias the original's buffers.)"""
-        copy = jax.tree_util.tree_map(lambda x: jnp.array(x, copy=True), state)
+        copy = device_copies(state)
         return copy.replace(rng=key)
 
     # ------------------------------------------------------------------------ acting

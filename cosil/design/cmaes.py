@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.tree_util import Partial
 
+from cosil.agents.transfer import to_device
 from cosil.design import rng
 from cosil.design.base import (
     Objective,
@@ -103,7 +104,7 @@ class CMAES:
 
         es = cma.CMAEvolutionStrategy(u0, self.config.sigma0, opts)
 
-        lo_j, hi_j = jnp.asarray(lo), jnp.asarray(hi)
+        lo_j, hi_j = to_device(lo), to_device(hi)
         best_design, best_value = lo + u0.astype(np.float32) * span, -np.inf
         history: list[float] = []
         evaluations = 0

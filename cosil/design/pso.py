@@ -39,6 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.tree_util import Partial
 
+from cosil.agents.transfer import to_device
 from cosil.design import rng
 from cosil.design.base import (
     Objective,
@@ -192,7 +193,7 @@ class PSO:
         """The lowered run (``.compile()`` it to time compilation or read its cost analysis)."""
         lo, hi = validate_bounds(lower, upper)
         return _pso_run_jit.lower(
-            as_partial(objective), jnp.asarray(lo), jnp.asarray(hi), key, config=self.config
+            as_partial(objective), to_device(lo), to_device(hi), key, config=self.config
         )
 
     def optimise(
@@ -211,7 +212,7 @@ class PSO:
         fn = as_partial(objective)
         t0 = time.perf_counter()
         best, best_f, hist, pos, swarm = _pso_run_jit(
-            fn, jnp.asarray(lo), jnp.asarray(hi), key, config=self.config
+            fn, to_device(lo), to_device(hi), key, config=self.config
         )
         best, best_f, hist, swarm = jax.device_get((best, best_f, hist, swarm))
         pos = None if pos is None else np.asarray(pos)

@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.tree_util import Partial
 
+from cosil.agents.transfer import to_device
 from cosil.design import rng
 from cosil.design.base import (
     Objective,
@@ -87,7 +88,7 @@ class RandomSearch:
         fn = as_partial(objective)
         t0 = time.perf_counter()
         best, best_f, hist = jax.device_get(
-            _random_run_jit(fn, jnp.asarray(lo), jnp.asarray(hi), key, config=self.config)
+            _random_run_jit(fn, to_device(lo), to_device(hi), key, config=self.config)
         )
         return OptimiserResult(
             best_design=np.asarray(best),

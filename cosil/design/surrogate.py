@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.tree_util import Partial
 
+from cosil.agents.transfer import to_device
 from cosil.design.base import check_float, check_int
 
 QFn = Callable[[jax.Array], tuple[jax.Array, jax.Array | None]]
@@ -164,7 +165,7 @@ def surrogate_terms(objective: Partial, designs: np.ndarray) -> dict[str, np.nda
     if not isinstance(eq14, _Eq14):
         raise ValueError("surrogate_terms needs an objective made by design_objective")
     w = eq14.omega_opt
-    rl, il = jax.device_get(_term_means(objective, jnp.asarray(designs, jnp.float32)))
+    rl, il = jax.device_get(_term_means(objective, to_device(designs, np.float32)))
     rl_term = (1.0 - w) * np.asarray(rl, np.float64)
     il_term = w * np.asarray(il, np.float64) if (il is not None and w > 0) else np.zeros_like(rl)
     return {"rl_term": rl_term, "il_term": il_term}
@@ -194,7 +195,7 @@ def surrogate_rank_corr(objective: Partial, designs: np.ndarray, scores: np.ndar
     n = len(designs)
     corr = None
     if n >= 3:
-        values = np.asarray(jax.device_get(_values(objective, jnp.asarray(designs, jnp.float32))))
+        values = np.asarray(jax.device_get(_values(objective, to_device(designs, np.float32))))
         scores = np.asarray(scores, np.float64)
         if np.ptp(values) > 0 and np.ptp(scores) > 0 and np.all(np.isfinite(values)):
             import scipy.stats  # lazy: importing it costs every cosil process about a second

@@ -5,9 +5,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from flax import struct
+
+from cosil.agents.transfer import to_device
 
 
 @struct.dataclass
@@ -65,9 +66,9 @@ class Demonstrations:
         if self._device is None or self._device.feat.shape[0] != rows:
             pad = ((0, rows - m), (0, 0))
             self._device = DeviceDemos(
-                jnp.asarray(np.pad(self._feat, pad)),
-                jnp.asarray(np.pad(self._next, pad)),
-                jnp.int32(m),
+                to_device(np.pad(self._feat, pad)),
+                to_device(np.pad(self._next, pad)),
+                to_device(np.int32(m)),
             )
         return self._device
 

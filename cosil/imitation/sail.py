@@ -26,6 +26,7 @@ import optax
 from flax import struct
 
 from cosil.agents.networks import MLP
+from cosil.agents.transfer import device_copies
 from cosil.ranges import AT_LEAST_0, AT_LEAST_1, FINITE, LAYERS, POSITIVE, Range, check_fields
 
 Params = dict
@@ -152,7 +153,7 @@ def init_sail(
     if config.use_prior and not act_dim:
         raise ValueError("init_sail: act_dim must be given when SailConfig.use_prior")
     state = _build_sail(key, feat_dim, config, act_dim)
-    return jax.tree_util.tree_map(lambda x: jnp.array(x, copy=True), state)
+    return device_copies(state)
 
 
 @partial(jax.jit, static_argnames=("feat_dim", "config", "act_dim"))

@@ -13,6 +13,7 @@ from typing import Any
 import jax
 import numpy as np
 
+from cosil.agents.transfer import device_copies
 from cosil.coadapt.loop import CoDesignRun, DesignRecord, Progress
 from cosil.imitation import Demonstrations
 
@@ -122,4 +123,4 @@ def _restore(template: Any, leaves: list[np.ndarray]) -> Any:
         for a, b in zip(old, leaves, strict=True)
     ):
         raise ValueError("the checkpoint's networks do not match this config's shapes")
-    return jax.tree_util.tree_unflatten(treedef, [jax.numpy.array(x, copy=True) for x in leaves])
+    return jax.tree_util.tree_unflatten(treedef, device_copies(list(leaves)))
