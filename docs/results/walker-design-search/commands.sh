@@ -5,10 +5,11 @@
 # ~/studies/walker-design-search/code (git archive of the commit in code/COMMIT), installed
 # (not editable) in ~/studies/walker-design-search/venv.
 #
-# Two lanes, one core each, in two phases. Phase 1 asks the first question on all six seeds:
+# Two lanes, one core each, in three phases. Phase 1 asks the first question on all six seeds:
 # Co-Adaptation (its sweep also makes the seed's shared expert and bootstrap), then random
-# designs (Co-Adaptation's learner, each next design uniform in the box). Phase 2 adds CoSIL and
-# CoSIL choosing by Q_RL alone. Lane A takes seeds 0, 2, 4 and lane B seeds 1, 3, 5, so a seed's
+# designs (Co-Adaptation's learner, each next design uniform in the box). Phase 2 runs CoSIL on
+# all six seeds and phase 3 CoSIL choosing by Q_RL alone (since 2026-12-24 01:35 UTC; before, a
+# seed's two ran in turn). Lane A takes seeds 0, 2, 4 and lane B seeds 1, 3, 5, so a seed's
 # sweeps never run side by side. (Until 19:20 UTC on 2026-12-23 each lane ran a seed's four
 # variants in turn; the order changes no result, since every run's inputs come from its seed.)
 # Each variant and seed is a sweep folder of its own (VARIANT/seedS: one writer per sweep); all
@@ -36,12 +37,16 @@ phase2() {
   local s=$1
   # CoSIL: PSO over Eq. 14 with omega_opt = 0.2 (the paper's Walker setting).
   nice -n 19 $COSIL sweep --methods cosil --seeds $s --out cosil/seed$s "${COMMON[@]}"
+}
+phase3() {
+  local s=$1
   # CoSIL's learner choosing designs by Q_RL alone: what does Eq. 14's Q_IL term do?
   nice -n 19 $COSIL sweep --methods cosil --seeds $s --out cosil-qrl/seed$s --omega-opt 0 "${COMMON[@]}"
 }
 lane() {
   for s in "$@"; do phase1 "$s"; done
   for s in "$@"; do phase2 "$s"; done
+  for s in "$@"; do phase3 "$s"; done
 }
 lane 0 2 4 > lane-a.log 2>&1 &
 lane 1 3 5 > lane-b.log 2>&1 &
