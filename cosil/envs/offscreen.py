@@ -51,7 +51,7 @@ class OffscreenRenderer:
         self.scene = mujoco.MjvScene(model, maxgeom=max_geom)
         self._option = mujoco.MjvOption()
         self._rect = mujoco.MjrRect(0, 0, width, height)
-        _shared_context()
+        self._context = _shared_context()  # the MjrContext below belongs to this one
         self._mjr: mujoco.MjrContext | None = mujoco.MjrContext(
             model, mujoco.mjtFontScale.mjFONTSCALE_150.value
         )
@@ -88,7 +88,7 @@ class OffscreenRenderer:
     def _draw(self) -> NDArray[np.uint8]:
         if self._mjr is None:
             raise RuntimeError("OffscreenRenderer: render after close")
-        _shared_context()
+        self._context.make_current()  # another renderer (mujoco.Renderer) may have switched
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._mjr)
         mujoco.mjr_render(self._rect, self.scene, self._mjr)
         frame = np.empty((self.height, self.width, 3), dtype=np.uint8)
@@ -98,6 +98,6 @@ class OffscreenRenderer:
     def close(self) -> None:
         """Free the model's ``MjrContext`` (the shared OpenGL context stays)."""
         if self._mjr is not None:
-            _shared_context()
+            self._context.make_current()
             self._mjr.free()
             self._mjr = None

@@ -13,7 +13,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from cosil.agents.transfer import device_copies
+from cosil.agents.transfer import device_copies, to_device
 from cosil.coadapt.loop import CoDesignRun, DesignRecord, Progress
 from cosil.imitation import Demonstrations
 
@@ -68,7 +68,7 @@ def restore_run(
         if state["sail"] is not None:
             run.individual.sail = _restore(run.individual.sail, state["sail"])
     run.individual.since_update, run.individual.updates, run.individual.steps = state["online"]
-    run.key = jax.numpy.asarray(state["key"])
+    run.key = to_device(state["key"])
     run.rng.bit_generator.state = state["rng"]
     run.design = np.asarray(state["design"], np.float64)
     run.env.set_design(run.design)
