@@ -9,7 +9,8 @@ Both methods run in one process, interleaved round by round (each round times Co
 and its two baselines, then Co-Adaptation's), so the machine's drift (this machine's matmul
 peak moves 40-140 GFLOP/s from run to run, and within minutes) cancels in each round's ratios,
 the cost ratio between the methods included. HalfCheetah paper sizes: 23 obs, 6 actions, 8
-marker features, C holding 20 episodes of 1000 steps, P 200k rows, D 10 episodes. Prints one
+marker features, C holding 20 episodes of 1000 steps, P 200k rows, D 10 episodes (``--small``:
+32-unit networks and 50-step episodes, the code paths only). Prints one
 JSON line last: ``{"cosil": {"ratio": ..., "ratio_single": ..., "step_ms": ..., "update_ms":
 ..., "single_update_ms": ...}, "coadapt": {...}, ...}`` with ``cost_ratio`` (CoSIL's step /
 Co-Adaptation's, per round) beside ``update_cost_ratio`` (the same for the updates alone) and
@@ -40,7 +41,15 @@ from cosil.imitation.cosil_update import cosil_update_many
 from cosil.imitation.demos import sample_demos
 from cosil.imitation.sail import SailConfig, init_sail
 
-OBS, ACT, FEAT, T = 23, 6, 8, 1000
+OBS, ACT, FEAT = 23, 6, 8
+#: Episode length (C holds 20 episodes, D 10) and network sizes: the paper's, or ``--small``'s
+#: (the code paths only, for the test suite: tests/test_step_overhead.py).
+SIZES = {
+    "paper": {"T": 1000, "hidden": (256, 256), "batch": 256, "sail_batch": 256},
+    "small": {"T": 50, "hidden": (32, 32), "batch": 32, "sail_batch": 16},
+}
+T = SIZES["paper"]["T"]
+HIDDEN, BATCH, SAIL_BATCH = (SIZES["paper"][k] for k in ("hidden", "batch", "sail_batch"))
 #: wall-clock seconds, or this process's CPU seconds (``--cpu-time``: steadier on a loaded
 #: machine when XLA runs single-threaded)
 clock = time.perf_counter
@@ -69,9 +78,10 @@ class Case:
     def __init__(self, imitate: bool, k: int, seed: int = 0) -> None:
         rng = np.random.default_rng(seed)
         self.rng, self.imitate, self.k = rng, imitate, k
-        sac = SACConfig(omega=0.1 if imitate else 0.0)
-        sail = SailConfig(design_dim=6)
-        self.s = StepSettings(sac, SACConfig(omega=0.0), sail, 1, (sac.batch_size,))
+        net = {"hidden_sizes": HIDDEN, "batch_size": BATCH}
+        sac = SACConfig(omega=0.1 if imitate else 0.0, **net)
+        sail = SailConfig(design_dim=6, hidden_sizes=HIDDEN, batch_size=SAIL_BATCH)
+        self.s = StepSettings(sac, SACConfig(omega=0.0, **net), sail, 1, (sac.batch_size,))
         key = jax.random.PRNGKey(seed)
         self.agent = init_sac(key, OBS, ACT, sac, use_il=imitate)
         self.sail = init_sail(jax.random.PRNGKey(1), FEAT, sail) if imitate else None
@@ -184,9 +194,12 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=15)
     parser.add_argument("--steps", type=int, default=120, help="env steps per round")
     parser.add_argument("--cpu-time", action="store_true", help="time by process CPU time")
+    parser.add_argument("--small", action="store_true", help="tiny sizes (the code paths only)")
     args = parser.parse_args()
+    global T, HIDDEN, BATCH, SAIL_BATCH, clock
+    size = SIZES["small" if args.small else "paper"]
+    T, HIDDEN, BATCH, SAIL_BATCH = size["T"], size["hidden"], size["batch"], size["sail_batch"]
     if args.cpu_time:
-        global clock
         clock = time.process_time
     peak_before = matmul_peak(chain=100, repeats=3)
     cases = {"cosil": Case(True, args.steps), "coadapt": Case(False, args.steps)}
@@ -194,6 +207,7 @@ def main() -> None:
     flops = {name: update_flops(case) for name, case in cases.items()}
     out["flop_ratio"] = round(flops["cosil"] / flops["coadapt"], 3)
     out["clock"] = "cpu" if args.cpu_time else "wall"
+    out["sizes"] = "small" if args.small else "paper"
     out["peak_gflops"] = [round(peak_before, 1), round(matmul_peak(chain=100, repeats=3), 1)]
     print(json.dumps(out | device_info()))
 

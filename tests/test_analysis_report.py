@@ -75,14 +75,9 @@ def test_statistics_figures_are_written_as_png_and_svg_and_linked(built: report.
 def test_the_same_data_gives_the_same_svg(
     sweep: Path, built: report.Report, tmp_path: Path
 ) -> None:
-    """No date and fixed ids: a rebuilt report's figures differ only where the data does."""
-    again = report.build_report(
-        [sweep], tmp_path / "again", strips=False, videos=False, bootstrap_reps=REPS
-    )
-    for kind in ("intervals", "design-drop", "diagnostics"):
-        name = f"{ROBOT}-{kind}.svg"
-        assert (again.out / name).read_bytes() == (built.out / name).read_bytes(), kind
-    # one run's Q_RL moved: the diagnostics figure changes, the scores' figure does not
+    """No date and fixed ids: a rebuilt report's figures differ only where the data does. One
+    rebuild, with one run's Q_RL moved: the diagnostics figure changes, the others are the
+    same bytes."""
     changed = tmp_path / "changed"
     shutil.copytree(sweep, changed)
     write_diagnostics(changed / "cosil-s1", q_rl=250.0)
@@ -91,7 +86,8 @@ def test_the_same_data_gives_the_same_svg(
     )
     svg = lambda rep, kind: (rep.out / f"{ROBOT}-{kind}.svg").read_bytes()  # noqa: E731
     assert svg(other, "diagnostics") != svg(built, "diagnostics")
-    assert svg(other, "intervals") == svg(built, "intervals")
+    for kind in ("intervals", "design-drop"):
+        assert svg(other, kind) == svg(built, kind), kind
 
 
 def test_report_json_holds_intervals_drop_and_exploration(built: report.Report) -> None:

@@ -7,8 +7,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -122,10 +120,9 @@ def test_cli_records_the_sequence_in_config_json(tmp_path):
     source = tmp_path / "designs.jsonl"
     write_designs(source, records())
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "cosil.cli", "train", "walker", "--preset", "smoke"]
-    cmd += ["--designs", "1", "--design-sequence", str(source), "--out", str(out)]
-    cmd += ["--cache-dir", str(tmp_path / "cache")]
-    subprocess.run(cmd, check=True, capture_output=True, timeout=600)
+    argv = ["train", "walker", "--preset", "smoke", "--designs", "1"]
+    argv += ["--design-sequence", str(source), "--out", str(out)]
+    assert main([*argv, "--cache-dir", str(tmp_path / "cache")]) == 0  # in this process
     config = json.loads((out / "config.json").read_text())
     assert config["design_sequence"] == [list(d) for d in WALKER_DESIGNS]
     replayed = [json.loads(line) for line in (out / "designs.jsonl").read_text().splitlines()]

@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 from cosil.agents.networks import ensemble_apply
-from cosil.coadapt.learner import learner_for, make_env
+from cosil.coadapt.learner import individual_step, learner_for, make_env
 from cosil.coadapt.online import TRANSITION_FIELDS, OnlineAgent, train_episode, transition_buffer
 from cosil.coadapt.presets import make_config
 from cosil.coadapt.rollout import Episode, run_episode
@@ -154,10 +154,16 @@ def flipped_il_reward(monkeypatch):
     """The imitation reward of the fused update negated (a broken pipeline)."""
     module = sys.modules["cosil.imitation.cosil_update"]  # the package re-exports a function
     real = module.sail_reward
+    # Only the compiled functions that trace this reward forget their traces (the worker's
+    # other compilations stay): if one kept the real reward, this check would pass and the
+    # test fail.
+    traced = (module.cosil_update, module.cosil_update_many, individual_step)
+    for fn in traced:
+        fn.clear_cache()
     monkeypatch.setattr(module, "sail_reward", lambda *args: -real(*args))
-    jax.clear_caches()  # the compiled steps traced the real reward
     yield
-    jax.clear_caches()
+    for fn in traced:
+        fn.clear_cache()
 
 
 @pytest.mark.slow
@@ -168,7 +174,7 @@ def test_coil_gets_more_expert_like_and_q_il_ranks_expert_transitions_first():
     assert check.auc > MIN_AUC, check
 
 
-@pytest.mark.slow  # recompiles every step (about 30 s): kept, the check's only negative control
+@pytest.mark.slow  # recompiles the update (about 20 s): kept, the check's only negative control
 def test_the_check_fails_when_the_imitation_reward_is_negated(flipped_il_reward):
     check = imitation_check(seed=0)
     assert check.rise < MIN_RISE and check.auc < MIN_AUC, check

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_step_overhead_reports_both_methods_and_the_flop_ratio():
     proc = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "step_overhead.py"), "--rounds", "1",
-         "--steps", "2"],
+         "--steps", "2", "--small"],
         capture_output=True, text=True, timeout=900,  # a guard against a hang
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-4000:]

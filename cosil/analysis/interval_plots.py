@@ -41,6 +41,7 @@ def _save(fig: Figure, path: Path) -> None:
         with matplotlib.rc_context({"svg.hashsalt": "cosil"}):
             fig.savefig(buf, format=fmt, dpi=_DPI, metadata={"Date": None})
         atomic_write(target, lambda f, b=buf: f.write(b.getvalue()))
+        fig.set_layout_engine("none")  # laid out once: the SVG keeps the PNG's positions
 
 
 def _interval_rows(
