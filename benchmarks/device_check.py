@@ -12,9 +12,9 @@ Run it through ``benchmarks/device_check.sh`` (which installs the carried wheels
   warms up, then all start together).
 
 With a GPU the sizes are the paper's and K = 1, 4, 8 (about 6 minutes on an H100); without one
-(or with ``--small``) everything is cut down and K = 1, 2, so CI runs it in ~2-3 minutes on two
-cores. A failing stage is recorded under ``errors`` and the others still run (exit code 1);
-``--stages`` reruns a subset.
+(or with ``--small``) everything is cut down (32-unit networks, 20-step episodes) and K = 1, 2,
+so CI runs it in about a minute on two cores. A failing stage is recorded under ``errors`` and
+the others still run (exit code 1); ``--stages`` reruns a subset.
 """
 
 from __future__ import annotations
@@ -54,6 +54,8 @@ SIZES: dict[str, dict[str, Any]] = {
         "pso": (40, 10, 4),
         "concurrency": (1, 2),
         "worker_episodes": 1,
+        # 32-unit networks: at the paper's 256 an update on CPU costs ~100x a small one
+        "net": {"hidden_sizes": (32, 32), "batch_size": 32},
     },
 }
 WORKER_TIMEOUT_S = 400.0
@@ -80,8 +82,8 @@ def update_rates(size: dict[str, Any]) -> dict[str, float]:
     buf = make_buffer(rng, size["buffer"])
     out = {}
     for name, (step, _flops) in (
-        ("sac", sac_case(buf, rng, key, k)),
-        ("cosil", cosil_case(buf, make_demos(rng), rng, key, k)),
+        ("sac", sac_case(buf, rng, key, k, size.get("net"))),
+        ("cosil", cosil_case(buf, make_demos(rng), rng, key, k, size.get("net"))),
     ):
         jax.block_until_ready(step())  # compile
         rates = []
@@ -100,7 +102,7 @@ def episode_times(size: dict[str, Any]) -> dict[str, float]:
 
     out: dict[str, float] = {}
     for method in ("coadapt", "cosil"):
-        run = setup(method, max_episode_steps=size["episode_steps"])
+        run = setup(method, max_episode_steps=size["episode_steps"], **run_net(size))
         seconds, _parts = episode_seconds(run, repeats=1)
         out[f"{method}_episode_s"] = round(seconds, 3)
     return out
@@ -114,14 +116,23 @@ def pso_time(size: dict[str, Any]) -> dict[str, float]:
     return {"pso_step_s": res["pso_step_s"], "pso_compile_s": res["compile_s"]}
 
 
-def worker(method: str, episode_steps: int, episodes: int) -> None:
+def run_net(size: dict[str, Any]) -> dict[str, Any]:
+    """The size's network fields as a run's config fields (the SAIL critic's too)."""
+    net = size.get("net", {})
+    sail = {"sail_hidden_sizes": net["hidden_sizes"]} if "hidden_sizes" in net else {}
+    return net | sail
+
+
+def worker(method: str, mode: str) -> None:
     """One of the concurrent runs: warm up, say ready, wait for the start, train, report."""
     cpus = os.environ.pop("COSIL_CHECK_CPUS", "")
     if cpus:  # before JAX starts: XLA sizes its CPU thread pool from the affinity mask
         os.sched_setaffinity(0, {int(c) for c in cpus.split(",")})
     from coadapt_episode import setup, train_episode
 
-    run = setup(method, max_episode_steps=episode_steps)
+    size = SIZES[mode]
+    episodes = size["worker_episodes"]
+    run = setup(method, max_episode_steps=size["episode_steps"], **run_net(size))
     train_episode(run)  # compiles (or loads the shared compilation cache)
     print("ready", flush=True)
     sys.stdin.readline()
@@ -132,17 +143,17 @@ def worker(method: str, episode_steps: int, episodes: int) -> None:
     print(json.dumps({"steps": run.individual.steps - steps0, "start": start, "end": end}))
 
 
-def concurrent_rate(k: int, size: dict[str, Any]) -> dict[str, float]:
+def concurrent_rate(k: int, mode: str) -> dict[str, float]:
     """Aggregate env steps/s of ``k`` co-adaptation runs started together."""
     cores = sorted(os.sched_getaffinity(0))
     per = max(1, len(cores) // k)
+    args = ["--worker", "coadapt", mode]
     procs = []
     for i in range(k):
         env = share_gpu(dict(os.environ), k)
         env |= {v: str(per) for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
         if len(cores) >= k:
             env["COSIL_CHECK_CPUS"] = ",".join(map(str, cores[i * per : (i + 1) * per]))
-        args = ["--worker", "coadapt", str(size["episode_steps"]), str(size["worker_episodes"])]
         procs.append(
             subprocess.Popen(
                 [sys.executable, str(HERE / "device_check.py"), *args],
@@ -200,10 +211,10 @@ def main() -> int:
         default=",".join(STAGES),
         help=f"comma-separated subset of {','.join(STAGES)} (to rerun one that failed)",
     )
-    p.add_argument("--worker", nargs=3, metavar=("METHOD", "STEPS", "EPISODES"), help="internal")
+    p.add_argument("--worker", nargs=2, metavar=("METHOD", "MODE"), help="internal")
     args = p.parse_args()
     if args.worker:
-        worker(args.worker[0], int(args.worker[1]), int(args.worker[2]))
+        worker(args.worker[0], args.worker[1])
         return 0
     stages = set(args.stages.split(","))
     if stages - set(STAGES):
@@ -232,13 +243,14 @@ def main() -> int:
             run_stage(name, lambda fn=fn: fn(size), out, errors, stage_s)
     rates: dict[str, dict[str, float]] = {}
     for k in size["concurrency"] if "concurrent" in stages else ():
-        stage = lambda k=k: {str(k): concurrent_rate(k, size)}  # noqa: E731
+        stage = lambda k=k: {str(k): concurrent_rate(k, mode)}  # noqa: E731
         run_stage(f"concurrent_{k}", stage, rates, errors, stage_s)
     out["concurrent"] = rates
     out |= {
         "episode_steps": size["episode_steps"],
         "pso_size": list(size["pso"]),
         "updates_per_call": size["k"],
+        "networks": size.get("net", "paper"),
         "stage_s": stage_s,
         "wall_s": round(time.perf_counter() - t0, 1),
         "load_avg_1min": round(os.getloadavg()[0], 2),

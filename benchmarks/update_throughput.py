@@ -75,10 +75,14 @@ def time_loop(step, repeats: int, calls: int, k: int, flops: float) -> tuple[flo
     return statistics.median(rates), statistics.median(fracs), peaks
 
 
-def sac_case(buf: ReplayBuffer, rng: np.random.Generator, key: jax.Array, k: int):
+def sac_case(
+    buf: ReplayBuffer, rng: np.random.Generator, key: jax.Array, k: int, net: dict | None = None
+):
     """Plain SAC (omega = 0, no il stream): ``(step, flops)``; ``step()`` makes ``k`` updates,
-    ``flops()`` is XLA's count for one update (compiles it, so it is only called when needed)."""
-    cfg = SACConfig()
+    ``flops()`` is XLA's count for one update (compiles it, so it is only called when needed).
+    ``net``: SACConfig and SailConfig fields (``hidden_sizes``, ``batch_size``) other than the
+    paper's."""
+    cfg = SACConfig(**(net or {}))
     fields = ("obs", "action", "reward", "next_obs", "done")
     state = {"s": init_sac(key, OBS, ACT, cfg, use_il=False)}
 
@@ -95,10 +99,15 @@ def sac_case(buf: ReplayBuffer, rng: np.random.Generator, key: jax.Array, k: int
 
 
 def cosil_case(
-    buf: ReplayBuffer, demos: Demonstrations, rng: np.random.Generator, key: jax.Array, k: int
+    buf: ReplayBuffer,
+    demos: Demonstrations,
+    rng: np.random.Generator,
+    key: jax.Array,
+    k: int,
+    net: dict | None = None,
 ):
     """CoSIL: 4 critics + actor + SAIL critic with gradient penalty; as :func:`sac_case`."""
-    cfg, sail_cfg = SACConfig(omega=0.1), SailConfig()
+    cfg, sail_cfg = SACConfig(omega=0.1, **(net or {})), SailConfig(**(net or {}))
     st = {
         "s": init_sac(key, OBS, ACT, cfg, use_il=True),
         "t": init_sail(jax.random.PRNGKey(1), FEAT, sail_cfg),

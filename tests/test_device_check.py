@@ -31,7 +31,7 @@ def test_device_check_runs_on_cpu_and_reports_every_figure(tmp_path):
         env=env,
         capture_output=True,
         text=True,
-        timeout=1800,  # a guard against a hang (~3 minutes alone on 2 cores, more under load)
+        timeout=1800,  # a guard against a hang (about a minute alone on 2 cores)
     )
     assert proc.returncode == 0, proc.stderr[-4000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])

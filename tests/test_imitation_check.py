@@ -45,7 +45,10 @@ GAIT_PHASE = np.array([0.9, 2.7, 3.4, 2.7, 3.8, 3.1])
 # Thresholds from seeds 0-3 over 40 episodes (5 first, 10 last): rise 0.92, 0.68, 1.04, 0.86 and
 # AUC 0.79, 0.71, 0.75, 0.69; with the imitation reward negated: rise -0.10 to -0.28, AUC 0.12
 # to 0.45. At this length (30 episodes, 4 first, 8 last; 2026-12-24, seeds 0-1): rise 0.80,
-# 0.60 and AUC 0.85, 0.74; negated, rise -0.22, -0.31 and AUC 0.37, 0.35.
+# 0.60 and AUC 0.85, 0.74; negated, rise -0.22, -0.31 and AUC 0.37, 0.35. With batches of 32
+# (SAIL 16), not 64 (32), about a third cheaper (seeds 0-2): rise 0.78, 0.67, 0.69 and AUC 0.72,
+# 0.77, 0.79; negated (seeds 0-1) rise -0.18, -0.34 and AUC 0.40, 0.20. (32-unit networks
+# were cheaper still but rose only 0.61, 0.40, 0.32: too close to the threshold.)
 MIN_RISE = 0.3
 MIN_AUC = 0.6
 
@@ -100,7 +103,7 @@ def q_il(state, rows: dict[str, np.ndarray]) -> jax.Array:
 def imitation_check(seed: int) -> Check:
     config = make_config(
         "halfcheetah", "coil", "smoke", seed=seed, max_episode_steps=STEPS, random_steps=0,
-        hidden_sizes=(64, 64), sail_hidden_sizes=(64, 64), batch_size=64, sail_batch_size=32,
+        hidden_sizes=(64, 64), sail_hidden_sizes=(64, 64), batch_size=32, sail_batch_size=16,
         sail_pretrain_updates=500, updates_per_step=4, update_every=STEPS, buffer_capacity=5000,
     )  # fmt: skip
     # update_every = STEPS: one update call at each episode's end (fewer variants to compile).

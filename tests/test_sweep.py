@@ -223,7 +223,10 @@ def test_killed_sweep_rerun_finishes_without_redoing_finished_runs(local_sweep):
 def test_report_reads_a_sweep_directory(local_sweep, tmp_path):
     from cosil.analysis.report import build_report
 
-    report = build_report([local_sweep["out"]], tmp_path / "report", strips=False, videos=False)
+    # 200 resamples per interval (not 2000): what is tested here is which runs it reads.
+    report = build_report(
+        [local_sweep["out"]], tmp_path / "report", strips=False, videos=False, bootstrap_reps=200
+    )
     runs = sorted(Path(p).name for p in report.data["runs"])
     assert runs == sorted(NAMES)  # run directories only: .cache and .sweep are not runs
     assert (tmp_path / "report" / "index.html").is_file()
