@@ -152,3 +152,28 @@ def test_design_json_names_the_run_not_its_path(run, tmp_path, capsys) -> None:
     meta = json.loads((run / "meta.json").read_text())
     assert info["run_provenance"]["start_time"] == meta["start_time"]
     assert set(info["run_provenance"]) <= {"start_time", "cosil_version", "commit"}
+
+
+@pytest.mark.parametrize("swap", ["policies", POLICY])
+def test_a_link_swapped_in_after_the_look_is_refused(run, monkeypatch, swap) -> None:
+    """The folder or the file replaced by a link to a planted copy between the checks and the
+    read: the planted policy is never loaded."""
+    planted = run.parent / "victims" / "policies"
+    shutil.copytree(run / "policies", planted)
+    looks = []
+    real = os.lstat
+
+    def lstat_then_swap(path, *args, **kwargs):
+        info = real(path, *args, **kwargs)
+        looks.append(path)
+        if len(looks) == 2:  # both looks done: swap before the read
+            target = run / swap
+            target.rename(target.with_name(target.name + ".real"))
+            target.symlink_to(planted if swap == "policies" else planted / target.name)
+        return info
+
+    monkeypatch.setattr(policy_io.os, "lstat", lstat_then_swap)
+    with no_hang(30), pytest.raises(ValueError, match="link|ELOOP|symbolic") as caught:
+        policy_io.read_tree(run, 1)
+    assert len(looks) == 2 and (run / swap).is_symlink()
+    assert "\n" not in str(caught.value)

@@ -166,11 +166,13 @@ def _read_header(f: BinaryIO, path: Path) -> tuple[dict[str, Any], int]:
     return header, size
 
 
-def _open(path: Path) -> BinaryIO:
+def _open(path: Path, dir_fd: int | None = None) -> BinaryIO:
     """``path`` opened for reading: a regular file, never through a link, never blocking
-    (a FIFO planted under a checkpoint's name would hang ``open``)."""
+    (a FIFO planted under a checkpoint's name would hang ``open``). With ``dir_fd``, the file
+    named ``path.name`` in that open directory (no path is looked up again)."""
+    flags = os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC
     try:
-        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
+        fd = os.open(path if dir_fd is None else path.name, flags, dir_fd=dir_fd)
     except FileNotFoundError:
         raise
     except OSError as exc:
@@ -219,15 +221,20 @@ def read_meta(path: str | os.PathLike[str]) -> dict[str, Any]:
 
 
 def load_tree(
-    path: str | os.PathLike[str], *, expected_digest: str | None = None, with_meta: bool = False
+    path: str | os.PathLike[str],
+    *,
+    expected_digest: str | None = None,
+    with_meta: bool = False,
+    dir_fd: int | None = None,
 ) -> Any:
     """Read and verify a checkpoint; returns the tree (or ``(tree, meta)`` with ``with_meta``).
 
     The whole file is read into one buffer, hashed, and arrays are writable views into it (no
     second copy). ``expected_digest`` additionally pins the exact file (used for chunks).
+    ``dir_fd``: an open directory holding the file ``path.name`` (``path`` names it in errors).
     """
     path = Path(path)
-    with _open(path) as f:
+    with _open(path, dir_fd) as f:
         header, size = _read_header(f, path)
         if size > _expected_size(header, f.tell(), path) + _ALIGN + _DIGEST_LEN:
             raise CheckpointError(f"{path} is larger than the arrays its header lists")

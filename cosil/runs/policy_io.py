@@ -76,7 +76,8 @@ def _kind(mode: int) -> str:
 
 def read_tree(run_dir: str | Path, design_id: int) -> Any:
     """The stored tree of design ``design_id``'s policy: ``policies/`` a folder of the run's
-    own and the policy a plain file in it, neither a link (``lstat``; ``load_tree`` opens
+    own and the policy a plain file in it, neither a link (``lstat``, for a clear message; then
+    the folder is opened without following a link and the file read through that descriptor,
     without following one or waiting on a FIFO, so a swap after the look is refused too)."""
     path = policy_path(run_dir, design_id)
     for part, is_kind, allowed in (
@@ -93,9 +94,20 @@ def read_tree(run_dir: str | Path, design_id: int) -> Any:
             why = " (cosil never reads a run's files through links)" if stat.S_ISLNK(mode) else ""
             raise ValueError(f"{part} is {_kind(mode)}; allowed: {allowed}{why}")
     try:
-        return load_tree(path)
+        folder = os.open(path.parent, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | os.O_CLOEXEC)
     except FileNotFoundError:  # removed since the look
         raise ValueError(f"no policy for design {design_id}: {path} does not exist") from None
+    except OSError as exc:  # swapped for a link or a file since the look
+        raise ValueError(
+            f"cannot read {path.parent}: {describe_os_error(exc)}; allowed: the run's own "
+            "policies folder (cosil never reads a run's files through links)"
+        ) from None
+    try:
+        return load_tree(path, dir_fd=folder)
+    except FileNotFoundError:  # removed since the look
+        raise ValueError(f"no policy for design {design_id}: {path} does not exist") from None
+    finally:
+        os.close(folder)
 
 
 def layers(tree: Any, path: Path) -> Layers:
