@@ -117,10 +117,11 @@ def pso_time(size: dict[str, Any]) -> dict[str, float]:
 
 
 def run_net(size: dict[str, Any]) -> dict[str, Any]:
-    """The size's network fields as a run's config fields (the SAIL critic's too)."""
+    """The size's network fields as a run's config fields (the SAIL critic's the same, as in
+    the update stage's :func:`update_throughput.cosil_case`)."""
     net = size.get("net", {})
-    sail = {"sail_hidden_sizes": net["hidden_sizes"]} if "hidden_sizes" in net else {}
-    return net | sail
+    names = {"hidden_sizes": "sail_hidden_sizes", "batch_size": "sail_batch_size"}
+    return net | {names[k]: v for k, v in net.items()}
 
 
 def worker(method: str, mode: str) -> None:

@@ -42,14 +42,18 @@ from cosil.imitation.demos import sample_demos
 from cosil.imitation.sail import SailConfig, init_sail
 
 OBS, ACT, FEAT = 23, 6, 8
-#: Episode length (C holds 20 episodes, D 10) and network sizes: the paper's, or ``--small``'s
-#: (the code paths only, for the test suite: tests/test_step_overhead.py).
+#: Episode length (C holds 20 episodes, D 10) and the networks' config fields: the paper's
+#: (the configs' defaults), or ``--small``'s (the code paths only, for the test suite:
+#: tests/test_step_overhead.py).
 SIZES = {
-    "paper": {"T": 1000, "hidden": (256, 256), "batch": 256, "sail_batch": 256},
-    "small": {"T": 50, "hidden": (32, 32), "batch": 32, "sail_batch": 16},
+    "paper": {"T": 1000, "sac": {}, "sail": {}},
+    "small": {
+        "T": 50,
+        "sac": {"hidden_sizes": (32, 32), "batch_size": 32},
+        "sail": {"hidden_sizes": (32, 32), "batch_size": 16},
+    },
 }
-T = SIZES["paper"]["T"]
-HIDDEN, BATCH, SAIL_BATCH = (SIZES["paper"][k] for k in ("hidden", "batch", "sail_batch"))
+T, SAC_NET, SAIL_NET = SIZES["paper"]["T"], SIZES["paper"]["sac"], SIZES["paper"]["sail"]
 #: wall-clock seconds, or this process's CPU seconds (``--cpu-time``: steadier on a loaded
 #: machine when XLA runs single-threaded)
 clock = time.perf_counter
@@ -78,10 +82,9 @@ class Case:
     def __init__(self, imitate: bool, k: int, seed: int = 0) -> None:
         rng = np.random.default_rng(seed)
         self.rng, self.imitate, self.k = rng, imitate, k
-        net = {"hidden_sizes": HIDDEN, "batch_size": BATCH}
-        sac = SACConfig(omega=0.1 if imitate else 0.0, **net)
-        sail = SailConfig(design_dim=6, hidden_sizes=HIDDEN, batch_size=SAIL_BATCH)
-        self.s = StepSettings(sac, SACConfig(omega=0.0, **net), sail, 1, (sac.batch_size,))
+        sac = SACConfig(omega=0.1 if imitate else 0.0, **SAC_NET)
+        sail = SailConfig(design_dim=6, **SAIL_NET)
+        self.s = StepSettings(sac, SACConfig(omega=0.0, **SAC_NET), sail, 1, (sac.batch_size,))
         key = jax.random.PRNGKey(seed)
         self.agent = init_sac(key, OBS, ACT, sac, use_il=imitate)
         self.sail = init_sail(jax.random.PRNGKey(1), FEAT, sail) if imitate else None
@@ -196,9 +199,9 @@ def main() -> None:
     parser.add_argument("--cpu-time", action="store_true", help="time by process CPU time")
     parser.add_argument("--small", action="store_true", help="tiny sizes (the code paths only)")
     args = parser.parse_args()
-    global T, HIDDEN, BATCH, SAIL_BATCH, clock
+    global T, SAC_NET, SAIL_NET, clock
     size = SIZES["small" if args.small else "paper"]
-    T, HIDDEN, BATCH, SAIL_BATCH = size["T"], size["hidden"], size["batch"], size["sail_batch"]
+    T, SAC_NET, SAIL_NET = size["T"], size["sac"], size["sail"]
     if args.cpu_time:
         clock = time.process_time
     peak_before = matmul_peak(chain=100, repeats=3)

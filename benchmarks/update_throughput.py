@@ -80,8 +80,7 @@ def sac_case(
 ):
     """Plain SAC (omega = 0, no il stream): ``(step, flops)``; ``step()`` makes ``k`` updates,
     ``flops()`` is XLA's count for one update (compiles it, so it is only called when needed).
-    ``net``: SACConfig and SailConfig fields (``hidden_sizes``, ``batch_size``) other than the
-    paper's."""
+    ``net``: SACConfig fields (``hidden_sizes``, ``batch_size``) other than the paper's."""
     cfg = SACConfig(**(net or {}))
     fields = ("obs", "action", "reward", "next_obs", "done")
     state = {"s": init_sac(key, OBS, ACT, cfg, use_il=False)}
@@ -106,7 +105,8 @@ def cosil_case(
     k: int,
     net: dict | None = None,
 ):
-    """CoSIL: 4 critics + actor + SAIL critic with gradient penalty; as :func:`sac_case`."""
+    """CoSIL: 4 critics + actor + SAIL critic with gradient penalty; as :func:`sac_case`
+    (``net`` sets the SAIL critic's ``hidden_sizes`` and ``batch_size`` too)."""
     cfg, sail_cfg = SACConfig(omega=0.1, **(net or {})), SailConfig(**(net or {}))
     st = {
         "s": init_sac(key, OBS, ACT, cfg, use_il=True),

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from test_report import EPISODES_PER_DESIGN, ROBOT, fabricate_run
 
-from cosil.analysis import report, results
+from cosil.analysis import interval_plots, report, results
 
 SEEDS = (0, 1, 2)
 N_DESIGNS = 3
@@ -88,6 +88,13 @@ def test_the_same_data_gives_the_same_svg(
     assert svg(other, "diagnostics") != svg(built, "diagnostics")
     for kind in ("intervals", "design-drop"):
         assert svg(other, kind) == svg(built, kind), kind
+    # and the diagnostics figure drawn again from the same runs is the same bytes
+    runs: dict[str, list[results.RunData]] = {}
+    for path in sorted(p for p in sweep.iterdir() if p.name.startswith("cosil")):
+        runs.setdefault("cosil", []).append(results.load_run(path))
+    for name in ("a.png", "b.png"):
+        interval_plots.plot_diagnostics(ROBOT, runs, tmp_path / name)
+    assert (tmp_path / "a.svg").read_bytes() == (tmp_path / "b.svg").read_bytes()
 
 
 def test_report_json_holds_intervals_drop_and_exploration(built: report.Report) -> None:

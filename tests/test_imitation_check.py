@@ -157,9 +157,9 @@ def flipped_il_reward(monkeypatch):
     """The imitation reward of the fused update negated (a broken pipeline)."""
     module = sys.modules["cosil.imitation.cosil_update"]  # the package re-exports a function
     real = module.sail_reward
-    # Only the compiled functions that trace this reward forget their traces (the worker's
-    # other compilations stay): if one kept the real reward, this check would pass and the
-    # test fail.
+    # Only the compiled functions that trace this reward are dropped; the worker's other
+    # functions keep their compiled code (JAX's shared trace-argument cache is emptied too).
+    # Had one kept the real reward, this check would pass and the test fail.
     traced = (module.cosil_update, module.cosil_update_many, individual_step)
     for fn in traced:
         fn.clear_cache()

@@ -173,7 +173,7 @@ def test_a_link_swapped_in_after_the_look_is_refused(run, monkeypatch, swap) -> 
         return info
 
     monkeypatch.setattr(policy_io.os, "lstat", lstat_then_swap)
-    with no_hang(30), pytest.raises(ValueError, match="link|ELOOP|symbolic") as caught:
+    with no_hang(30), pytest.raises(ValueError, match="is a symbolic link") as caught:
         policy_io.read_tree(run, 1)
-    assert len(looks) == 2 and (run / swap).is_symlink()
+    assert len(looks) >= 2 and (run / swap).is_symlink()  # swapped after both looks
     assert "\n" not in str(caught.value)

@@ -27,6 +27,7 @@ files in a run directory.
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
@@ -176,6 +177,10 @@ def _open(path: Path, dir_fd: int | None = None) -> BinaryIO:
     except FileNotFoundError:
         raise
     except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise CheckpointError(
+                f"{path} is a symbolic link (cosil never reads a run's files through links)"
+            ) from exc
         raise CheckpointError(f"cannot read {path}: {describe_os_error(exc)}") from exc
     if not stat.S_ISREG(os.fstat(fd).st_mode):
         os.close(fd)

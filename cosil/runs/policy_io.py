@@ -11,6 +11,7 @@ action sizes), hidden sizes and design as its ``config.json`` says. Each failure
 
 from __future__ import annotations
 
+import errno
 import math
 import os
 import stat
@@ -74,6 +75,13 @@ def _kind(mode: int) -> str:
     return next((what for test, what in kinds.items() if test(mode)), "a device or socket")
 
 
+def _kind_now(path: Path) -> str:
+    try:
+        return _kind(os.lstat(path).st_mode)
+    except OSError:
+        return "gone"
+
+
 def read_tree(run_dir: str | Path, design_id: int) -> Any:
     """The stored tree of design ``design_id``'s policy: ``policies/`` a folder of the run's
     own and the policy a plain file in it, neither a link (``lstat``, for a clear message; then
@@ -97,10 +105,12 @@ def read_tree(run_dir: str | Path, design_id: int) -> Any:
         folder = os.open(path.parent, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | os.O_CLOEXEC)
     except FileNotFoundError:  # removed since the look
         raise ValueError(f"no policy for design {design_id}: {path} does not exist") from None
-    except OSError as exc:  # swapped for a link or a file since the look
-        raise ValueError(
-            f"cannot read {path.parent}: {describe_os_error(exc)}; allowed: the run's own "
-            "policies folder (cosil never reads a run's files through links)"
+    except OSError as exc:
+        if exc.errno not in (errno.ELOOP, errno.ENOTDIR):
+            raise ValueError(f"cannot read {path.parent}: {describe_os_error(exc)}") from None
+        raise ValueError(  # swapped for a link (ELOOP or ENOTDIR) or a file since the look
+            f"{path.parent} is {_kind_now(path.parent)}; allowed: the run's own policies "
+            "folder (cosil never reads a run's files through links)"
         ) from None
     try:
         return load_tree(path, dir_fd=folder)
