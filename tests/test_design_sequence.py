@@ -5,10 +5,12 @@ before any work."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -86,6 +88,33 @@ def test_a_bad_sequence_is_refused_before_any_work(sequence, message):
     assert "((" not in str(error.value)  # one design named, not the whole sequence
     if "is not allowed" in message:  # the bounds as written: 0.08, not 0.08000000000000002
         assert "from [0.08, 0.09, 0.1, 0.04] to [0.8, 0.9, 1, 0.4] for walker" in str(error.value)
+
+
+GOOD = [0.3, 0.6, 0.5, 0.2]
+
+
+@pytest.mark.parametrize(
+    "sequence, message",
+    [
+        (
+            [GOOD] * 5 + [[0.3, 0.6, 0.5, 0.5]] + [GOOD] * 2,
+            "design_sequence[5] = [0.3, 0.6, 0.5, 0.5]",
+        ),
+        ([GOOD] * 3 + [[0.3, math.nan, 0.5, 0.2]], "design_sequence[3] = [0.3, nan, 0.5, 0.2]"),
+        ([GOOD, [0.3, 0.6, -math.inf, 0.2]], "design_sequence[1] = [0.3, 0.6, -inf, 0.2]"),
+        ([GOOD, [0.3, 0.6, 0.5, 10**400]], "design_sequence[1] = [0.3, 0.6, 0.5, 1000"),
+        ([GOOD, GOOD, [0.079, 0.6, 0.5, 0.2]], "design_sequence[2] = [0.079, 0.6, 0.5, 0.2]"),
+        ([GOOD, [0.3, 0.6, 0.5]], "design_sequence[1] = [0.3, 0.6, 0.5] is not allowed"),
+    ],
+)
+def test_the_first_bad_design_of_many_is_named(sequence, message):
+    """Every design the run would train is checked (as one array), the first bad one named."""
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}"):
+        make_config("walker", "cosil", "smoke", design_sequence=sequence, designs=len(sequence))
+    # on the box's edges (its float32 bounds, as the design space holds them) a design is inside
+    space = gym.make("cosil/Walker-v0").unwrapped.design_space
+    edges = [space.low.tolist(), space.high.tolist(), [*space.low[:2], *space.high[2:]]]
+    make_config("walker", "cosil", "smoke", design_sequence=edges, designs=3)
 
 
 def test_random_designs_cannot_be_interleaved_with_a_sequence():

@@ -202,10 +202,23 @@ def _cast(leaf: Leaf, value: Any) -> Any:
 
 
 def _as_tuple(kind: Any, value: Any) -> Any:
-    if typing.get_origin(kind) is not tuple or not isinstance(value, list | tuple):
+    parts = _tuple_parts(kind)
+    if parts is None or not isinstance(value, list | tuple):
         return value
-    item = typing.get_args(kind)[0]
+    item = parts[0][0]
+    if _tuple_parts(item) is None:  # a flat tuple: its values as they are
+        return tuple(value)
     return tuple(_as_tuple(item, v) for v in value)
+
+
+@functools.cache
+def _tuple_parts(kind: Any) -> tuple[tuple[Any, ...], bool] | None:
+    """``(args, nested)`` of a tuple type (``nested``: its items are tuples), None for any
+    other type; cached, as a design sequence asks it once per design."""
+    if typing.get_origin(kind) is not tuple:
+        return None
+    args = typing.get_args(kind)
+    return args, typing.get_origin(args[0]) is tuple
 
 
 def is_nested_tuple(kind: Any) -> bool:
@@ -226,12 +239,13 @@ def type_error(leaf: Leaf, value: Any) -> str | None:
 
 
 def _kind_error(kind: Any, value: Any) -> str | None:
-    if typing.get_origin(kind) is tuple:
-        args = typing.get_args(kind)
+    parts = _tuple_parts(kind)
+    if parts is not None:
+        args, nested = parts
         item = args[0]
         if not isinstance(value, tuple | list):
             return f"it must be a sequence of {_kind_name(item)}"
-        if typing.get_origin(item) is tuple:
+        if nested:
             inner = next((e for e in map(partial(_kind_error, item), value) if e), None)
             return None if inner is None else f"each entry: {inner}"
         if not all(_is(v, item) for v in value):
@@ -247,6 +261,8 @@ def _kind_name(kind: Any) -> str:
 
 
 def _is(value: Any, kind: type) -> bool:
+    if type(value) is kind or (kind is float and type(value) is int):
+        return True  # the common case, without an abstract-class check
     if kind in (int, float):  # numpy scalars too; a bool is no number here
         number = numbers.Integral if kind is int else numbers.Real
         return isinstance(value, number) and not isinstance(value, bool)

@@ -63,15 +63,38 @@ def _design_sequence(v: dict[str, Any], need: Any) -> None:
         )
     need(not v["alternate_random"], "alternate_random", "no random designs with a sequence")
     space = _robot_class(v["robot"])(design_bounds=tuple(v["design_bounds"])).design_space
-    for i, design in enumerate(sequence):
-        ok = len(design) == space.shape[0] and all(map(math.isfinite, design))
-        ok = ok and bool(space.contains(np.asarray(design, space.dtype)))
-        if not ok:
-            low, high = (", ".join(f"{x:.6g}" for x in b) for b in (space.low, space.high))
-            raise ValueError(
-                f"design_sequence[{i}] = {list(design)} is not allowed; it must be "
-                f"{space.shape[0]} finite numbers from [{low}] to [{high}] for {v['robot']}"
-            )
+    bad = _first_outside(sequence, space)
+    if bad is not None:
+        low, high = (", ".join(f"{x:.6g}" for x in b) for b in (space.low, space.high))
+        raise ValueError(
+            f"design_sequence[{bad}] = {list(sequence[bad])} is not allowed; it must be "
+            f"{space.shape[0]} finite numbers from [{low}] to [{high}] for {v['robot']}"
+        )
+
+
+def _first_outside(sequence: Sequence[Sequence[float]], space: Any) -> int | None:
+    """The index of the first design that is not ``space.shape[0]`` finite numbers inside the
+    box (as ``space.contains`` judges them, in its dtype), or None; one array for the lot."""
+    n = space.shape[0]
+    wrong = next((i for i, design in enumerate(sequence) if len(design) != n), None)
+    if wrong is not None:
+        return wrong
+    try:
+        values = np.asarray(sequence, np.float64).reshape(len(sequence), n)
+    except OverflowError:  # an integer beyond float64: the first design holding one
+        return next(i for i, design in enumerate(sequence) if not all(map(_fits, design)))
+    with np.errstate(over="ignore", invalid="ignore"):
+        cast = values.astype(space.dtype)
+        ok = np.isfinite(values).all(axis=1) & ((cast >= space.low) & (cast <= space.high)).all(1)
+    return None if ok.all() else int(np.argmin(ok))
+
+
+def _fits(x: float) -> bool:
+    try:
+        float(x)
+    except OverflowError:
+        return False
+    return True
 
 
 def _is_int(kind: Any) -> bool:
