@@ -135,7 +135,7 @@ def creatable_under(ancestor: Path) -> str | None:
 
 def _link_error(path: Path) -> RunDirError:
     return RunDirError(
-        f"{path} is a symbolic link or not a directory; cosil never writes through links "
+        f"{path} is a symbolic link or not a directory; cosil never reads or writes through links "
         "(remove it, or copy the run without links)",
         path,
     )

@@ -11,7 +11,6 @@ action sizes), hidden sizes and design as its ``config.json`` says. Each failure
 
 from __future__ import annotations
 
-import errno
 import math
 import os
 import stat
@@ -28,9 +27,9 @@ from cosil.agents import SACConfig, act
 from cosil.agents.networks import GaussianPolicy
 from cosil.coadapt.validate import METHODS
 from cosil.envs.base import PAPER_DESIGN_BOUNDS
-from cosil.runs.atomic import describe_os_error
+from cosil.runs.atomic import RunDirError, describe_os_error
 from cosil.runs.checkpoint import load_tree, save_tree
-from cosil.runs.files import HeldDir, read_json
+from cosil.runs.files import HeldDir, open_dir, read_json
 
 _MAX_LAYERS = 16
 _MAX_WIDTH = 1 << 16  # far above any network cosil trains; bounds what a file makes us build
@@ -75,13 +74,6 @@ def _kind(mode: int) -> str:
     return next((what for test, what in kinds.items() if test(mode)), "a device or socket")
 
 
-def _kind_now(path: Path) -> str:
-    try:
-        return _kind(os.lstat(path).st_mode)
-    except OSError:
-        return "gone"
-
-
 def read_tree(run_dir: str | Path, design_id: int) -> Any:
     """The stored tree of design ``design_id``'s policy: ``policies/`` a folder of the run's
     own and the policy a plain file in it, neither a link (``lstat``, for a clear message; then
@@ -102,16 +94,9 @@ def read_tree(run_dir: str | Path, design_id: int) -> Any:
             why = " (cosil never reads a run's files through links)" if stat.S_ISLNK(mode) else ""
             raise ValueError(f"{part} is {_kind(mode)}; allowed: {allowed}{why}")
     try:
-        folder = os.open(path.parent, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | os.O_CLOEXEC)
-    except FileNotFoundError:  # removed since the look
-        raise ValueError(f"no policy for design {design_id}: {path} does not exist") from None
-    except OSError as exc:
-        if exc.errno not in (errno.ELOOP, errno.ENOTDIR):
-            raise ValueError(f"cannot read {path.parent}: {describe_os_error(exc)}") from None
-        raise ValueError(  # swapped for a link (ELOOP or ENOTDIR) or a file since the look
-            f"{path.parent} is {_kind_now(path.parent)}; allowed: the run's own policies "
-            "folder (cosil never reads a run's files through links)"
-        ) from None
+        folder = open_dir(path.parent)  # no link: a swap since the look is refused
+    except RunDirError as exc:
+        raise ValueError(str(exc)) from None
     try:
         return load_tree(path, dir_fd=folder)
     except FileNotFoundError:  # removed since the look
