@@ -27,7 +27,7 @@ def exit_code(argv: list[str]) -> int:
         (["demo", "walker", "--designs", "-1"], "argument --designs: '-1' is not allowed"),
         (["demo", "walker", "--steps", "-5"], "argument --steps: '-5' is not allowed"),
         (["demo", "walker", "--seed", "x"], "argument --seed: 'x' is not allowed"),
-        (["report", ".", "--paired-reference", "cosl"], "invalid choice: 'cosl'"),
+        (["report", ".", "--paired-reference", "cosl"], "'cosl' is no method"),
         (["train", "walker", "--grad-clip-norm", "nonee"], "'nonee'; allowed: a float or none"),
     ],
 )

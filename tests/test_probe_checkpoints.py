@@ -9,6 +9,7 @@ a copy of it."""
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import sys
 from pathlib import Path
@@ -54,6 +55,40 @@ def test_rows_no_checkpoint_covers_are_a_refusal_not_a_silent_restart(run, capsy
     assert "3 designs finished" in err
     assert "--restart" in err
     assert (run / "metrics.csv").read_bytes() == before
+
+
+def _killed_in_its_first_checkpoint(run: Path) -> None:
+    """As a run killed while writing its first checkpoint: design 0's row and episodes are
+    written (the row comes before the checkpoint at the design's end), nothing else."""
+    import json
+
+    for p in checkpoints(run):
+        p.unlink()
+    first = json.loads((run / "designs.jsonl").read_text().splitlines()[0])
+    (run / "designs.jsonl").write_text(json.dumps(first) + "\n")
+    lines = (run / "metrics.csv").read_text().splitlines(keepends=True)
+    (run / "metrics.csv").write_text("".join(lines[: 1 + first["episodes"]]))
+    meta = json.loads((run / "meta.json").read_text())
+    del meta["checkpointed"]
+    (run / "meta.json").write_text(json.dumps(meta))
+
+
+def test_a_run_killed_in_its_first_checkpoint_write_starts_over(run, finished, capsys) -> None:
+    _killed_in_its_first_checkpoint(run)
+    assert cli_main(["resume", str(run)]) == 0
+    assert "no checkpoint was written yet" in (run / "log.txt").read_text()
+    assert RunDir(run).status == "completed"
+    for name in ("metrics.csv", "designs.jsonl"):  # the run it would have been, wall times apart
+        got, want = ((d / name).read_text() for d in (run, finished))
+        strip = re.compile(r'"?wall_time"?: ?[0-9.e+]+|,[0-9.]+$|"seconds": [0-9.e+-]+', re.M)
+        assert strip.sub("", got) == strip.sub("", want), name
+
+
+def test_one_design_row_with_a_checkpoint_on_record_is_still_a_refusal(run, capsys) -> None:
+    _killed_in_its_first_checkpoint(run)
+    RunDir(run).mark_checkpointed()  # then its checkpoints were deleted
+    err = error_of(capsys, ["resume", str(run)])
+    assert "records one was written" in err and "were the checkpoints deleted?" in err
 
 
 def test_a_garbage_row_in_the_middle_of_metrics_is_refused_naming_its_line(run, capsys) -> None:

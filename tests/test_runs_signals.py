@@ -45,8 +45,18 @@ def test_second_sigint_raises_keyboard_interrupt(capfd) -> None:
             pytest.fail("second SIGINT did not interrupt")
         finally:
             stop.disarm()  # this process lives on: no watchdog
-    assert "stopping after this episode" in capfd.readouterr().err
+    err = capfd.readouterr().err
+    assert "stopping after this episode" in err and "Ctrl-C again to abort now" in err
     assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_a_sigterm_notice_offers_no_ctrl_c(capfd) -> None:
+    """A batch job's SIGTERM cannot be followed by a Ctrl-C: its notice does not offer one."""
+    with GracefulStop() as stop:
+        os.kill(os.getpid(), signal.SIGTERM)
+        _wait_for(lambda: stop.stop_requested)
+    err = capfd.readouterr().err
+    assert "SIGTERM received: stopping after this episode" in err and "Ctrl-C" not in err
 
 
 def test_request_and_thread_check() -> None:

@@ -416,6 +416,7 @@ def test_a_second_ctrl_c_aborts_in_one_line_and_the_run_resumes_identically(refe
     rest, _ = proc.communicate(timeout=300)
     out = "".join(seen) + rest
     assert proc.returncode == 128 + signal.SIGINT, out
-    assert "Traceback" not in out and out.rstrip().endswith("cosil: aborted"), out
+    assert "Traceback" not in out, out
+    assert out.rstrip().endswith(f"cosil: aborted; continue with cosil resume {run_dir}"), out
     assert (run_dir / "status").read_text().startswith("stopped\n")  # not failed
     resume_and_compare(reference, run_dir)

@@ -497,6 +497,10 @@ def test_failed_runs_are_retried_up_to_the_limit_across_reruns(tmp_path, monkeyp
     assert older.pop("design_sequence") == []
     config_path.write_text(json.dumps(older))
     run_sweep(spec, console=console, dry_run=True)  # no "differs from this sweep's config"
+    # One older than surrogate_states chose over swapped start states: not today's default.
+    config_path.write_text(json.dumps({k: v for k, v in older.items() if k != "surrogate_states"}))
+    with pytest.raises(ValueError, match="surrogate_states: stored 'swapped', now 'candidate'"):
+        run_sweep(spec, console=console, dry_run=True)
     config_path.write_text(json.dumps(older | {"episodes_per_design": 99}))  # a changed one
     with pytest.raises(ValueError, match="episodes_per_design: stored 99"):
         run_sweep(spec, console=console, dry_run=True)

@@ -8,6 +8,7 @@ returns the data it drew (JSON-able), as :mod:`~cosil.analysis.plots` does.
 from __future__ import annotations
 
 import io
+import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -15,6 +16,8 @@ from typing import Any
 import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.layout_engine import ConstrainedLayoutEngine
+from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
 from cosil.analysis import diagnostics
@@ -36,6 +39,9 @@ _DPI = 110
 def _save(fig: Figure, path: Path) -> None:
     """``path`` as PNG and ``path.with_suffix('.svg')`` as SVG, each written atomically; the
     SVG without a date and with fixed ids, so the same data gives the same file."""
+    engine = fig.get_layout_engine()
+    if isinstance(engine, ConstrainedLayoutEngine):  # inches: a label flush with the edge
+        engine.set(w_pad=0.1)  # loses a pixel at another resolution
     for target, fmt in ((path, "png"), (path.with_suffix(".svg"), "svg")):
         buf = io.BytesIO()
         with matplotlib.rc_context({"svg.hashsalt": "cosil"}):
@@ -44,14 +50,36 @@ def _save(fig: Figure, path: Path) -> None:
         fig.set_layout_engine("none")  # laid out once: the SVG keeps the PNG's positions
 
 
+#: characters per line of a method's label left of a row: a variant's long name wraps
+_WRAP = 30
+
+
+def _row_label(text: str) -> str:
+    return textwrap.fill(text, _WRAP, break_on_hyphens=False, break_long_words=False)
+
+
+def _size(labels: Sequence[str], panels: int, panel_width: float) -> tuple[float, float]:
+    """A figure size that fits ``labels`` (wrapped, left of the first panel) beside ``panels``
+    panels: about 0.08 in a character of the default font, 0.6 in a row."""
+    longest = max((len(line) for t in labels for line in t.splitlines()), default=0)
+    lines = sum(max(1, len(t.splitlines())) for t in labels)
+    return 0.6 + 0.08 * longest + panel_width * panels, 0.35 * lines + 0.3 * len(labels) + 1.9
+
+
+def _hide_row_labels(ax: Any) -> None:
+    """The methods are named once, left of the first panel."""
+    ax.tick_params(axis="y", labelleft=False, length=0)
+
+
 def _interval_rows(
-    ax: Any, rows: Sequence[tuple[str, dict[str, Any]]], xlabel: str, title: str
-) -> None:
+    ax: Any, rows: Sequence[tuple[str, dict[str, Any] | None]], xlabel: str, title: str
+) -> list[str]:
     """One horizontal row per (method, estimate): a bar over the CI, a tick at the point.
-    Methods without an interval (one seed) get the tick only and "n/a" beside it."""
+    Methods without an interval (one seed) get the tick only and "n/a" beside it; a row
+    without an estimate stays empty. Returns the rows' labels."""
     for y, (method, est) in enumerate(rows):
         colour = method_color(method)
-        if est["value"] is None:
+        if est is None or est["value"] is None:
             continue
         if est["low"] is not None:
             ax.barh(
@@ -67,13 +95,15 @@ def _interval_rows(
                 va="center",
             )
         ax.vlines(est["value"], y - 0.3, y + 0.3, color="black", linewidth=2)
-    ax.set_yticks(range(len(rows)), [f"{method_label(m)} (n={e['n']})" for m, e in rows])
-    ax.invert_yaxis()
+    labels = [_row_label(f"{method_label(m)} (n={e['n']})") if e else "" for m, e in rows]
+    ax.set_yticks(range(len(rows)), labels)
+    ax.set_ylim(len(rows) - 0.5, -0.5)  # first row on top
     ax.set_xlabel(xlabel)
     ax.set_title(title)
     ax.grid(True, axis="x", alpha=0.3)
     for side in ("top", "right", "left"):
         ax.spines[side].set_visible(False)
+    return labels
 
 
 def plot_score_intervals(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str, Any]:
@@ -84,20 +114,21 @@ def plot_score_intervals(task: str, data: Mapping[str, Any], out_path: Path) -> 
     kinds = (("best", "best design"), ("mean", "mean over\noptimised designs"),
              ("final", "final design"))  # fmt: skip
     panels = len(kinds) + bool(improvement)
-    fig = Figure(figsize=(2.9 * panels + 1.8, 0.6 * len(methods) + 2.0), layout="constrained")
+    labels = [_row_label(f"{method_label(m)} (n={e['best_iqm']['n']})") for m, e in methods.items()]
+    fig = Figure(figsize=_size(labels, panels, 2.6), layout="constrained")
     axes = fig.subplots(1, panels, squeeze=False)[0]
     for i, (ax, (kind, title)) in enumerate(zip(axes, kinds, strict=False)):
         rows = [(m, e[f"{kind}_iqm"]) for m, e in methods.items()]
         _interval_rows(ax, rows, f"IQM of the\n{kind} design score", title)
-        if i:  # the methods are named once, left of the first panel
-            ax.set_yticklabels([])
-            ax.tick_params(axis="y", length=0)
+        if i:
+            _hide_row_labels(ax)
     if improvement:
-        rows = [(m, e["best"]) for m, e in improvement.items()]
+        # The methods' rows, the baseline's left empty: one set of labels serves every panel.
+        rows = [(m, improvement[m]["best"] if m in improvement else None) for m in methods]
         base = method_label(data["baseline"])
-        # two lines each: a long baseline name must not run past the figure's edge
-        title, xlabel = f"improvement over\n{base}", "P(method > baseline),\nbest design score"
-        _interval_rows(axes[-1], rows, xlabel, title)
+        title = "\n".join(["improvement over", *textwrap.wrap(base, 30)])
+        _interval_rows(axes[-1], rows, "P(method > baseline),\nbest design score", title)
+        _hide_row_labels(axes[-1])
         axes[-1].axvline(0.5, color="grey", linestyle="--", linewidth=1)
         axes[-1].set_xlim(0, 1)
     fig.suptitle(
@@ -109,11 +140,14 @@ def plot_score_intervals(task: str, data: Mapping[str, Any], out_path: Path) -> 
 
 
 def _paired_rows(
-    ax: Any, rows: Sequence[tuple[str, str, Sequence[float], Any]], xlabel: str
+    ax: Any, rows: Sequence[tuple[str, Sequence[float], Any, str]], xlabel: str
 ) -> None:
-    """Per (label, method, differences, mean estimate): each difference as a dot, the mean's
-    CI as a bar, the mean as a tick; "n < 2" where there is no interval."""
-    for y, (_, method, values, est) in enumerate(rows):
+    """Per (method, differences, mean estimate, note): each difference as a dot, the mean's CI
+    as a bar, the mean as a tick, the note above the row; "n < 2" where there is no interval
+    and nothing where there are no differences."""
+    for y, (method, values, est, note) in enumerate(rows):
+        if not len(values):
+            continue
         colour = method_color(method)
         offsets = np.linspace(-0.2, 0.2, len(values)) if len(values) > 1 else [0.0]
         ax.scatter(values, y + np.asarray(offsets), s=14, color=colour, zorder=3)
@@ -122,10 +156,12 @@ def _paired_rows(
                     alpha=0.3)  # fmt: skip
             ax.vlines(est["value"], y - 0.3, y + 0.3, color="black", linewidth=2)
         else:
-            ax.annotate("n < 2: no interval", (0, y), xytext=(6, 8), fontsize="small",
-                        textcoords="offset points")  # fmt: skip
-    ax.set_yticks(range(len(rows)), [label for label, *_ in rows])
-    ax.invert_yaxis()
+            note = "; ".join(filter(None, [note, "n < 2: no interval"]))
+        if note:
+            ax.annotate(note, (0.01, y - 0.32), xycoords=("axes fraction", "data"),
+                        fontsize="x-small", va="bottom")  # fmt: skip
+    ax.set_yticks(range(len(rows)))
+    ax.set_ylim(len(rows) - 0.5, -0.6)  # first row on top, room for its note
     ax.axvline(0.0, color="grey", linestyle="--", linewidth=1)
     ax.set_xlabel(xlabel)
     ax.grid(True, axis="x", alpha=0.3)
@@ -134,32 +170,38 @@ def _paired_rows(
 def plot_paired(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str, Any]:
     """Paired differences (method - reference) of the best, the mean (over the optimised
     designs) and the final design score per seed, with the mean's 95% CI; a fourth panel per
-    design where runs replayed the same designs."""
+    design where runs replayed the same designs. One row per method in every panel, named
+    once on the left."""
     comps = {m: e for m, e in data["comparisons"].items() if e["n"]}
     if not comps:
         raise ValueError("no method has a run paired with the reference")
     replayed = {m: e["per_design"] for m, e in comps.items() if e["per_design"]["n"]}
-    panels = [("best", "best"), ("mean", "mean over optimised designs"), ("final", "final")]
+    panels = [("best", "best"), ("mean", "mean over\noptimised designs"), ("final", "final")]
     panels += [("design", "per design")] * bool(replayed)
-    fig = Figure(figsize=(3.6 * len(panels) + 1.2, 0.7 * len(comps) + 1.8), layout="constrained")
+    labels = [_row_label(f"{method_label(m)} (n={e['n']} pairs)") for m, e in comps.items()]
+    fig = Figure(figsize=_size(labels, len(panels), 3.0), layout="constrained")
     axes = fig.subplots(1, len(panels), squeeze=False)[0]
     ref = method_label(data["reference"])
-    for ax, (kind, title) in zip(axes, panels, strict=True):
+    for i, (ax, (kind, title)) in enumerate(zip(axes, panels, strict=True)):
         if kind == "design":
             rows = [
-                (f"{method_label(m)} (n={pd['n']} seeds, {pd['mean']['n']} designs)", m,
-                 [v for s in pd["per_seed"] for v in s["difference"]], pd["mean"])
-                for m, pd in replayed.items()
+                (m, [v for s in pd["per_seed"] for v in s["difference"]], pd["mean"],
+                 f"{pd['n']} seeds, {pd['mean']['n']} designs")
+                if (pd := replayed.get(m)) else (m, [], None, "")
+                for m in comps
             ]  # fmt: skip
         else:
             rows = [
-                (f"{method_label(m)} (n={e['n']} pairs)", m,
-                 [d for p in e["pairs"] if (d := p[f"{kind}_difference"]) is not None],
-                 e[kind] and e[kind]["mean_difference"])
+                (m, [d for p in e["pairs"] if (d := p[f"{kind}_difference"]) is not None],
+                 e[kind] and e[kind]["mean_difference"], "")
                 for m, e in comps.items()
             ]  # fmt: skip
         _paired_rows(ax, rows, "score difference\n(method - reference)")
         ax.set_title(title + ("\n(CI: seeds resampled)" if kind == "design" else ""))
+        if i:
+            _hide_row_labels(ax)
+        else:
+            ax.set_yticklabels(labels)
     fig.suptitle(
         f"{task}: paired by seed, method - {ref}\n{data['confidence']:.0%} CIs of the mean, "
         f"{data['method']} ({data['reps']} resamples)",
@@ -172,7 +214,9 @@ def plot_paired(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str,
 def plot_design_drop(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str, Any]:
     """Mean return change at a design change (first k on the new design vs last k on the old),
     as a difference and as a ratio, per method with 95% bootstrap CIs."""
-    fig = Figure(figsize=(9.0, 0.6 * len(data["methods"]) + 1.8), layout="constrained")
+    labels = [_row_label(f"{method_label(m)} (n={e['difference']['n']})")
+              for m, e in data["methods"].items()]  # fmt: skip
+    fig = Figure(figsize=_size(labels, 2, 3.4), layout="constrained")
     axes = fig.subplots(1, 2)
     for ax, key, xlabel in (
         (axes[0], "difference", "return change (new - old)"),
@@ -180,6 +224,8 @@ def plot_design_drop(task: str, data: Mapping[str, Any], out_path: Path) -> dict
     ):
         rows = [(m, e[key]) for m, e in data["methods"].items()]
         _interval_rows(ax, rows, xlabel, key)
+        if ax is axes[1]:
+            _hide_row_labels(ax)
         ax.axvline(1.0 if key == "ratio" else 0.0, color="grey", linestyle="--", linewidth=1)
     ks = sorted({p["k"] for e in data["methods"].values() for p in e["per_run"]})
     fig.suptitle(
@@ -207,17 +253,35 @@ def plot_diagnostics(
     rows_n = -(-len(shown) // cols)
     fig = Figure(figsize=(4.4 * cols, 3.0 * rows_n + 0.5), layout="constrained")
     axes = fig.subplots(rows_n, cols, squeeze=False).ravel()
+    seeds: dict[str, int] = {}
     for ax, panel in zip(axes, shown, strict=False):
-        _diagnostic_panel(ax, panel, data["methods"])
+        for method, n in _diagnostic_panel(ax, panel, data["methods"]).items():
+            seeds[method] = max(n, seeds.get(method, 0))
     for ax in axes[len(shown) :]:
         ax.set_visible(False)
+    # The methods' colours once for every panel: in a free panel's place, else below them.
+    handles = [Line2D([], [], color=method_color(m), linewidth=2) for m in seeds]
+    names = [_row_label(f"{method_label(m)} (n={n})") for m, n in seeds.items()]
+    if len(shown) < len(axes):
+        axes[len(shown)].set_visible(True)
+        axes[len(shown)].axis("off")
+        axes[len(shown)].legend(handles, names, loc="center", fontsize="small", title="method")
+    else:
+        fig.legend(handles, names, loc="outside lower center", ncols=min(3, len(names)),
+                   fontsize="small")  # fmt: skip
     fig.suptitle(f"{task}: learner diagnostics, mean (band: +- std) across seeds")
     _save(fig, out_path)
     return data
 
 
-def _diagnostic_panel(ax: Any, panel: diagnostics.Panel, methods: Mapping[str, Any]) -> None:
+def _diagnostic_panel(
+    ax: Any, panel: diagnostics.Panel, methods: Mapping[str, Any]
+) -> dict[str, int]:
+    """Draw ``panel``; returns the seeds per method drawn. Its legend names the columns by
+    line style (where it draws more than one); the figure names the methods."""
     drawn: list[np.ndarray] = []
+    seeds: dict[str, int] = {}
+    styles: dict[str, str] = {}
     for method, entry in methods.items():
         colour = method_color(method)
         for i, (column, style) in enumerate(panel.columns):
@@ -228,9 +292,10 @@ def _diagnostic_panel(ax: Any, panel: diagnostics.Panel, methods: Mapping[str, A
             mean = _floats(series["mean"])
             # An episode without a value (no update ran in it) is skipped, not drawn as a gap.
             ok = np.isfinite(mean)
-            label = f"{method_label(method)} {column} (n={len(series['seeds'])})"
-            ax.plot(x[ok], mean[ok], color=colour, linestyle=style, linewidth=1, label=label)
+            ax.plot(x[ok], mean[ok], color=colour, linestyle=style, linewidth=1)
             drawn.append(mean[ok])
+            seeds[method] = max(len(series["seeds"]), seeds.get(method, 0))
+            styles[column] = style
             if i == 0 and len(series["seeds"]) > 1:
                 std = _floats(series["std"])
                 ok &= np.isfinite(std)
@@ -247,7 +312,10 @@ def _diagnostic_panel(ax: Any, panel: diagnostics.Panel, methods: Mapping[str, A
     ax.set_xlabel("episode")
     ax.set_ylabel(panel.ylabel)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="x-small")
+    if len(styles) > 1:
+        handles = [Line2D([], [], color="black", linestyle=st) for st in styles.values()]
+        ax.legend(handles, list(styles), loc="best", fontsize="x-small")
+    return seeds
 
 
 def _floats(values: Sequence[float | None]) -> np.ndarray:

@@ -15,6 +15,7 @@ import jinja2
 
 from cosil.analysis.results import Task
 from cosil.analysis.style import method_label
+from cosil.analysis.variants import method_slug
 
 __all__ = ["fmt_interval", "fmt_number", "fmt_seconds", "render_page"]
 
@@ -60,6 +61,7 @@ def _environment() -> jinja2.Environment:
         number=fmt_number,
         interval=fmt_interval,
         method_label=method_label,
+        method_slug=method_slug,
         shell=lambda v: shlex.quote(str(v)),  # a command a reader pastes: quoted as the shell needs
     )
     return env

@@ -223,8 +223,10 @@ def paired_differences(
     }
     refs = runs_by_method.get(reference)
     if not refs:
+        here = ", ".join(ordered_methods(list(runs_by_method)))
         out["notes"].append(
-            f"no run of the reference {method_label(reference)} here, so no paired comparison"
+            f"no run of the reference {method_label(reference)} here, so no paired comparison "
+            f"(here: {here})"
         )
         return out
     for method in ordered_methods(list(runs_by_method)):

@@ -1,7 +1,8 @@
 """Where a report's numbers come from: each method's settings and what differs between
 methods, the cosil version and commit that made each run (and the report), and each run's files.
 
-* :func:`group_settings`: every ``config.json`` key of a task's runs, sorted into ``shared``
+* :func:`group_settings`: every ``config.json`` key of a task's runs (completed as each ran:
+  ``CoDesignConfig.as_ran``), sorted into ``shared``
   (one value in every run), ``between`` (one value per method, not the same for all methods:
   what the comparison is about) and ``within`` (several values inside a method, e.g. the seed);
   the method and where the cache lives are left out.
@@ -22,6 +23,7 @@ from typing import Any
 
 from cosil.analysis.results import RunData, Task
 from cosil.analysis.style import ordered_methods
+from cosil.coadapt.config import CoDesignConfig
 from cosil.runs.files import UnreadableFile, read_json
 from cosil.runs.meta import collect_meta
 
@@ -46,7 +48,10 @@ def _canon(value: Any) -> str:
 def group_settings(task: Task) -> dict[str, Any]:
     """The task's settings by method (see the module docstring); values are JSON text."""
     methods = ordered_methods(list(task.runs_by_method))
-    keys = sorted({k for rs in task.runs_by_method.values() for r in rs for k in r.config})
+    # As each run ran: a field an older cosil did not write counts as that cosil ran it.
+    configs = {id(r): CoDesignConfig.as_ran(r.config) for rs in task.runs_by_method.values()
+               for r in rs}  # fmt: skip
+    keys = sorted({k for c in configs.values() for k in c})
     shared: dict[str, str] = {}
     between: dict[str, dict[str, str]] = {}
     within: dict[str, dict[str, list[str]]] = {}
@@ -54,7 +59,8 @@ def group_settings(task: Task) -> dict[str, Any]:
         if key in _LEFT_OUT:
             continue
         per_method = {
-            m: sorted({_canon(r.config.get(key)) for r in task.runs_by_method[m]}) for m in methods
+            m: sorted({_canon(configs[id(r)].get(key)) for r in task.runs_by_method[m]})
+            for m in methods
         }
         values = {v for vs in per_method.values() for v in vs}
         if len(values) == 1:

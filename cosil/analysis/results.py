@@ -29,6 +29,7 @@ from cosil.analysis.runfiles import (
     read_metrics,
     top_fraction,
 )
+from cosil.analysis.variants import by_variant
 from cosil.coadapt.score import design_score
 from cosil.envs.base import PAPER_DESIGN_BOUNDS
 from cosil.runs.atomic import describe_os_error
@@ -87,6 +88,9 @@ class RunData:
     #: ``diagnostics.csv``'s columns (NaN = not available), or ``None`` if the run has none
     diagnostics: dict[str, NDArray[np.float64]] | None = None
     expert: dict[str, Any] | None = None  #: ``expert.json``, if the run has one
+    #: the method as a report names it, set by :func:`group_runs`: a variant of the method
+    #: where runs of it with other settings are reported beside it (``coadapt[omega_opt=0.1]``)
+    variant: str | None = None
 
     @property
     def robot(self) -> str:
@@ -95,6 +99,11 @@ class RunData:
     @property
     def method(self) -> str:
         return str(self.config["method"])
+
+    @property
+    def reported_method(self) -> str:
+        """The method, or its variant (:mod:`cosil.analysis.variants`), as reported."""
+        return self.variant or self.method
 
     @property
     def seed(self) -> int | None:
@@ -292,7 +301,8 @@ class Task:
 
 def group_runs(runs: Sequence[RunData]) -> list[Task]:
     """Group by robot and, where runs of a robot differ, episodes per design, steps and the
-    design box (scores of different boxes are different tasks)."""
+    design box (scores of different boxes are different tasks); within a task by method, and
+    runs of a method with other settings by variant (:mod:`cosil.analysis.variants`)."""
     by_robot: dict[str, list[RunData]] = {}
     for r in runs:
         by_robot.setdefault(r.robot, []).append(r)
@@ -304,10 +314,7 @@ def group_runs(runs: Sequence[RunData]) -> list[Task]:
             if len(schedules) > 1 and sched[2] != str(DEFAULT_BOUNDS):
                 label += "-box" + re.sub(r"[^0-9.]+", "-", sched[2]).strip("-")
             members = [r for r in by_robot[robot] if _schedule(r) == sched]
-            by_method: dict[str, list[RunData]] = {}
-            for r in sorted(members, key=lambda r: (str(r.seed), str(r.path))):
-                by_method.setdefault(r.method, []).append(r)
-            tasks.append(Task(label, robot, by_method))
+            tasks.append(Task(label, robot, by_variant(members)))
     return tasks
 
 

@@ -20,6 +20,7 @@ from cosil.analysis.report_stage import disk_full
 from cosil.analysis.results import DesignRecord, PolicyLoader, RunData, Task, default_policy_loader
 from cosil.analysis.strip import plot_design_strip
 from cosil.analysis.style import method_label
+from cosil.analysis.variants import method_slug
 from cosil.analysis.video import record_video
 from cosil.envs.base import RenderingUnavailable
 
@@ -101,7 +102,7 @@ def add_strip(
         return
     try:
         section.figure(
-            f"{method}-strip", title, plot_design_strip, task.robot, run,
+            f"{method_slug(method)}-strip", title, plot_design_strip, task.robot, run,
             max_designs=opts.max_strip_designs, tile=opts.tile,
         )  # fmt: skip
     except RenderingUnavailable as exc:
@@ -151,7 +152,7 @@ def _record_best(
 ) -> Path:
     """Record ``policy`` on ``best``'s design into ``<task>-<method>-best.mp4`` (or .gif); a
     stale clip of the other format goes when the report is moved into place (report_stage)."""
-    target = out / f"{task.slug}-{method}-best.mp4"
+    target = out / f"{task.slug}-{method_slug(method)}-best.mp4"
     width, height = opts.video_size
     return record_video(
         task.robot, best.design, policy, target, steps=opts.video_steps, width=width, height=height

@@ -281,7 +281,7 @@ def run_row(r: RunData) -> dict[str, Any]:
     """One run's line of the runs table."""
     return {
         "run": str(r.path),
-        "method": r.method,
+        "method": r.reported_method,
         "seed": r.seed,
         "status": r.status,
         "preset": r.config.get("preset"),

@@ -73,7 +73,7 @@ def plot_design_strip(
     labels = [design_label(k + 1, d, names, per_line) for k, d in enumerate(picked)]
     fig = _tiled(frames, labels, columns, len(labels[0].splitlines()))
     fig.suptitle(
-        f"{robot}: designs evolved by {method_label(run.method)} (seed {run.seed}), "
+        f"{robot}: designs evolved by {method_label(run.reported_method)} (seed {run.seed}), "
         "left to right, row by row, at one scale",
         fontsize=10,
     )
@@ -82,7 +82,7 @@ def plot_design_strip(
     atomic_write(out_path, lambda f: f.write(buf.getvalue()))
     return {
         "robot": robot,
-        "method": run.method,
+        "method": run.reported_method,
         "seed": run.seed,
         "run": str(run.path),
         "design_ids": [d.design_id for d in picked],

@@ -1,9 +1,13 @@
-"""How methods look in every figure and table: a fixed colour, label and order per method."""
+"""How methods look in every figure and table: a fixed colour, label and order per method (a
+variant of a method, ``coadapt[optimiser=random]``, is labelled by its method and what it
+changes, and follows its method)."""
 
 from __future__ import annotations
 
 import zlib
 from collections.abc import Sequence
+
+from cosil.analysis.variants import base_method, variant_text
 
 __all__ = ["LABELS", "PALETTE", "method_color", "method_label", "ordered_methods"]
 
@@ -26,17 +30,28 @@ _EXTRA_COLOURS = ("#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd2
 
 
 def method_color(method: str) -> str:
-    """The method's colour: fixed for the paper's four, stable by name for any other."""
+    """The method's colour: fixed for the paper's four, stable by name for any other (a
+    variant's too)."""
     if method in PALETTE:
         return PALETTE[method]
     return _EXTRA_COLOURS[zlib.crc32(method.encode()) % len(_EXTRA_COLOURS)]
 
 
 def method_label(method: str) -> str:
-    return LABELS.get(method, method)
+    """``CoSIL``; a variant ``CoSIL, omega_opt=0.0``."""
+    base, change = base_method(method), variant_text(method)
+    label = LABELS.get(base, base)
+    return f"{label}, {change}" if change else label
 
 
 def ordered_methods(methods: Sequence[str]) -> list[str]:
-    """The paper's methods first in a fixed order, then any others alphabetically."""
-    known = [m for m in PALETTE if m in methods]
-    return known + sorted(set(methods) - set(known))
+    """The paper's methods first in a fixed order, then any others alphabetically; each
+    method's variants right after it."""
+    known = list(PALETTE)
+
+    def key(m: str) -> tuple[int, str, bool, str]:
+        base = base_method(m)
+        rank = known.index(base) if base in known else len(known)
+        return rank, base, m != base, m
+
+    return sorted(dict.fromkeys(methods), key=key)

@@ -79,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, RenderingUnavailable, RunDirError) as err:  # clear message, no trace
         print(f"cosil: error: {err}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # a Ctrl-C no session turned into a checkpoint and a stop
-        print("cosil: aborted", file=sys.stderr)
+    except KeyboardInterrupt as exc:  # a Ctrl-C no session turned into a checkpoint and a stop
+        notes = "".join(f"; {n}" for n in getattr(exc, "__notes__", ()))
+        print(f"cosil: aborted{notes}", file=sys.stderr)
         return 128 + signal.SIGINT

@@ -11,6 +11,7 @@ from typing import Any
 
 from cosil.analysis.intervals import DEFAULT_REPS
 from cosil.analysis.summary import BASELINE, DROP_EPISODES
+from cosil.analysis.variants import base_method
 from cosil.cli.sizes import at_least, check_out_dir, frame_size
 from cosil.coadapt.config import METHODS
 from cosil.runs.atomic import RunDirError
@@ -116,10 +117,22 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--paired-reference",
         default=BASELINE,
-        choices=list(METHODS),
+        type=_reference,
         metavar="METHOD",
-        help=f"method the paired per-seed differences are taken to (default {BASELINE}); "
+        help=f"method the paired per-seed differences are taken to (default {BASELINE}), or a "
+        "variant of one as the report names it (coadapt[optimiser=random,random_samples=1]); "
         "every other method of a robot is paired with its runs of the same seed",
     )
     p.set_defaults(run=run)
     return p
+
+
+def _reference(text: str) -> str:
+    """A method, or a variant of one (``METHOD[field=value,...]``)."""
+    base = base_method(text)
+    if base not in METHODS or (text != base and not text.endswith("]")):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is no method; choose one of {list(METHODS)}, or a variant of one as "
+            "the report names it, e.g. coadapt[optimiser=random,random_samples=1]"
+        )
+    return text

@@ -29,6 +29,9 @@ from cosil.ranges import AT_LEAST_0, AT_LEAST_1, POSITIVE, UNIT, UNIT_OPEN_LOW, 
 
 #: A seed is a 32-bit unsigned integer (numpy's and JAX's seeds).
 SEEDS = Range(0, 2**32, high_open=True, text="it must be in [0, 2**32)")
+#: What a config.json written before a field existed ran with, where that is not the field's
+#: default: ``surrogate_states`` came in cosil 0.6, and before it Eq. 14 ran over swapped states.
+BEFORE_FIELD: dict[str, Any] = {"surrogate_states": "swapped"}
 
 
 def _f(
@@ -315,8 +318,15 @@ class CoDesignConfig:
 
     @classmethod
     def defaults(cls) -> dict[str, Any]:
-        """Every flat field at its default (what a ``config.json`` lacking it means)."""
+        """Every flat field at its default."""
         return {leaf.name: leaf.default for leaf in fields.leaves(cls)}
+
+    @classmethod
+    def as_ran(cls, values: dict[str, Any]) -> dict[str, Any]:
+        """A ``config.json``'s flat ``values`` completed as its run ran: a field it lacks (an
+        older cosil wrote it) at its value before the field existed (:data:`BEFORE_FIELD`),
+        else at its default. Nothing is checked."""
+        return cls.defaults() | BEFORE_FIELD | values
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> CoDesignConfig:

@@ -175,11 +175,11 @@ def rebase(values: dict[str, Any], **layers: str) -> dict[str, Any]:
     new = old | layers
     if new == old:
         return dict(values)
-    before, after = _layered(**old), _layered(**new)
+    before, after = preset_values(**old), preset_values(**new)
     return {name: after[name] if before[name] != after[name] else v for name, v in values.items()}
 
 
-def _layered(robot: str, method: str, preset: str, reward_scale: str) -> dict[str, Any]:
+def preset_values(robot: str, method: str, preset: str, reward_scale: str) -> dict[str, Any]:
     """The flat fields of the presets alone (no overrides) for these layers."""
     return make_config(robot, method, preset, reward_scale=reward_scale).to_dict()
 

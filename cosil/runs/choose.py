@@ -44,17 +44,22 @@ def choose_checkpoint(
                 run_dir.path, config.schedule.buffer_capacity, template
             )
         del template
-    lost = None if checkpoint is not None or rejected else _checkpoint_written(run_dir)
+    lost = None if checkpoint is not None or rejected else _checkpoint_written(run_dir, config)
     if checkpoint is None and (rejected or lost):
         raise NoUsableCheckpoint(_refusal(run_dir, rejected, lost), run_dir.path)
     return checkpoint, rejected
 
 
-def _checkpoint_written(run_dir: RunDir) -> str | None:
+def _checkpoint_written(run_dir: RunDir, config: CoDesignConfig) -> str | None:
     """Why the run must have written a checkpoint (then lost: deleted), or None for a run
-    killed before its first one (which starts over)."""
+    killed before its first one was whole (which starts over). A design's row is appended
+    before the checkpoint at its end, and an adopted bootstrap's rows before the checkpoint
+    that follows them: up to that many rows, a kill inside the first write leaves rows and no
+    checkpoint; one row more, and that checkpoint was written."""
+    s = config.schedule
+    window = s.bootstrap_designs if config.bookkeeping.share_bootstrap else 0
     designs = _lines(run_dir.designs_path)
-    if designs:
+    if designs > max(window, 1):
         return f"although {designs} design{'s' * (designs != 1)} finished (each writes one)"
     try:
         written = run_dir.meta.get(CHECKPOINTED) is True

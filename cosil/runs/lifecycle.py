@@ -23,7 +23,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from cosil.coadapt.config import CoDesignConfig
+from cosil.coadapt.config import BEFORE_FIELD, CoDesignConfig
 from cosil.coadapt.learner import learner_for
 from cosil.coadapt.presets import bootstrap_config
 from cosil.runs.atomic import RunDirError
@@ -81,6 +81,9 @@ def train(
         return session
     except RunDirError as exc:
         raise _disk_full_hint(run_dir, exc) from None
+    except KeyboardInterrupt as exc:  # aborted (a second Ctrl-C): say what continues it
+        exc.add_note(f"continue with cosil resume {run_dir.path}")
+        raise
     finally:
         close_run_logger()  # also when it failed before execute() closed it
         run_dir.release()
@@ -146,6 +149,9 @@ def resume(
         return session
     except RunDirError as exc:
         raise _disk_full_hint(run_dir, exc) from None
+    except KeyboardInterrupt as exc:  # aborted (a second Ctrl-C): say what continues it
+        exc.add_note(f"continue with cosil resume {run_dir.path}")
+        raise
     finally:
         close_run_logger()  # also when it refused or failed before execute() closed it
         run_dir.release()
@@ -181,9 +187,8 @@ def _config_of(run_dir: RunDir, designs: int | None) -> CoDesignConfig:
         raise ValueError(f"{run_dir.config_path} holds {type(values).__name__}; allowed: a dict")
     if designs is not None:
         values = {**values, "designs": designs}
-    # A run made before surrogate_states existed (cosil < 0.6) chose its designs over the
-    # swapped start states: it goes on as it began.
-    values = {"surrogate_states": "swapped", **values}
+    # A run made by an older cosil (e.g. before surrogate_states) goes on as it began.
+    values = BEFORE_FIELD | values
     try:
         return CoDesignConfig.from_dict(values)
     except ValueError as exc:

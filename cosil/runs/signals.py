@@ -55,9 +55,11 @@ class GracefulStop:
         self.stop_requested = True
         self.signal_name = signal.Signals(signum).name
         if self.notify:
+            # Only a second SIGINT aborts: a batch job's SIGTERM is told nothing it cannot do.
+            again = " (Ctrl-C again to abort now)" if signum == signal.SIGINT else ""
             msg = (
-                f"\n{self.signal_name} received: stopping after this episode and writing a "
-                "checkpoint (Ctrl-C again to abort now)\n"
+                f"\n{self.signal_name} received: stopping after this episode (or the design "
+                f"choice or expert under way) and writing a checkpoint{again}\n"
             )
             with contextlib.suppress(OSError):
                 os.write(2, msg.encode())

@@ -251,9 +251,9 @@ def _check_existing(run: SweepRun) -> None:
     if not isinstance(stored, dict):
         raise ValueError(f"run {run.name}: {config_path} holds no JSON object; move it away")
     wanted = jsonable(run.config.to_dict())
-    # A field that an older cosil did not write yet counts at its default, as `cosil resume`
-    # reads that config.json.
-    stored = jsonable(CoDesignConfig.defaults()) | stored
+    # A field that an older cosil did not write yet counts as the run ran (`cosil resume`
+    # continues it so), not at today's default.
+    stored = jsonable(CoDesignConfig.as_ran(stored))
     differ = sorted(
         (
             k

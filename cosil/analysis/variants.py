@@ -1,0 +1,141 @@
+"""Variants of a method: runs of one method whose settings differ (an ablation such as
+``--optimiser random`` or ``--omega-opt 0``, or an older cosil's rule) are reported side by
+side, never pooled.
+
+Within one task (robot and schedule) the runs of a method are split by their settings: every
+``config.json`` field, completed as the run ran (``CoDesignConfig.as_ran``), except those that
+say where or how it ran rather than what it computes (:data:`NOT_SETTINGS`). Where a method's
+runs hold more than one set of settings, each set is a variant named by the fields on which it
+departs from the method's presets (the robot, method, size preset and reward scale it names):
+``coadapt[optimiser=random,random_samples=1]``. A set at its presets keeps the plain name, so
+``--paired-reference coadapt`` still means Co-Adaptation as the paper runs it. Runs whose
+settings all agree are never renamed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from cosil.coadapt.config import CoDesignConfig
+from cosil.coadapt.presets import preset_values
+
+__all__ = [
+    "NOT_SETTINGS",
+    "base_method",
+    "by_variant",
+    "method_slug",
+    "variant_names",
+    "variant_text",
+]
+
+#: Config fields that say where, how or how long a run ran (its seed, files, checkpoints,
+#: bookkeeping, the number of designs it went to: a shorter run is an unfinished one), not
+#: what it computes.
+NOT_SETTINGS = frozenset(
+    {"robot", "method", "seed", "designs", "cache_dir", "checkpoint_minutes", "share_bootstrap",
+     "pso_record_positions"}
+)  # fmt: skip
+#: the layers a variant's departures are measured from, and their values in the paper
+_LAYERS = {"preset": "paper", "reward_scale": "paper"}
+
+
+def _settings(config: Mapping[str, Any]) -> dict[str, str]:
+    """``config``'s settings as canonical JSON text; a design sequence counts as given or not
+    (each seed's replayed sequence differs: the variant is replaying one)."""
+    full = CoDesignConfig.as_ran(dict(config))
+    out = {k: json.dumps(v, sort_keys=True) for k, v in full.items() if k not in NOT_SETTINGS}
+    if "design_sequence" in out:
+        out["design_sequence"] = '"given"' if full["design_sequence"] else '"none"'
+    return out
+
+
+def _preset_text(config: Mapping[str, Any]) -> dict[str, str] | None:
+    """The settings the run's presets alone give (canonical JSON), or None where they cannot
+    be built (a robot not registered in this process, a preset name cosil lacks)."""
+    try:
+        values = preset_values(
+            str(config["robot"]), str(config["method"]),
+            str(config.get("preset", "paper")), str(config.get("reward_scale", "paper")),
+        )  # fmt: skip
+    except (KeyError, ValueError, TypeError):
+        return None
+    return _settings(values | {k: config[k] for k in _LAYERS if k in config})
+
+
+def variant_names(method: str, configs: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The report name of each run of ``method`` (``configs``: one task's runs of it): the
+    method itself where the runs share their settings, else ``method[field=value,...]``."""
+    settings = [_settings(c) for c in configs]
+    distinct = list(dict.fromkeys(json.dumps(s, sort_keys=True) for s in settings))
+    if len(distinct) <= 1:
+        return [method] * len(configs)
+    keys = sorted({k for s in settings for k in s}, key=lambda k: (k not in _LAYERS, k))
+    differ = [k for k in keys if len({s.get(k) for s in settings}) > 1]
+    names: dict[str, str] = {}
+    for text in distinct:
+        s = json.loads(text)
+        first = configs[[json.dumps(x, sort_keys=True) for x in settings].index(text)]
+        ref = _preset_text(first)
+        if ref is None:  # no presets to compare with: the first set is the reference
+            ref = json.loads(distinct[0])
+        layers = {k: json.dumps(v) for k, v in _LAYERS.items()}
+        gone = [k for k in differ if s.get(k) != (layers.get(k) or ref.get(k))]
+        names[text] = _name(method, s, gone)
+    # Two sets with the same departures (possible only without presets): name every field.
+    if len(set(names.values())) < len(names):
+        names = {t: _name(method, json.loads(t), differ) for t in distinct}
+    return [names[json.dumps(s, sort_keys=True)] for s in settings]
+
+
+def by_variant(members: Sequence[Any]) -> dict[str, list[Any]]:
+    """``{method or variant: its runs, by seed}`` of one task's runs (``RunData``: not imported,
+    results imports this module), each run's
+    ``variant`` set."""
+    methods: dict[str, list[Any]] = {}
+    for r in members:
+        methods.setdefault(r.method, []).append(r)
+    named: list[Any] = []
+    for method, rs in methods.items():
+        names = variant_names(method, [r.config for r in rs])
+        named += [
+            dataclasses.replace(r, variant=None if n == method else n)
+            for r, n in zip(rs, names, strict=True)
+        ]
+    by_method: dict[str, list[Any]] = {}
+    for r in sorted(named, key=lambda r: (str(r.seed), str(r.path))):
+        by_method.setdefault(r.reported_method, []).append(r)
+    return by_method
+
+
+def _name(method: str, settings: Mapping[str, str], keys: Sequence[str]) -> str:
+    if not keys:
+        return method
+    parts = [f"{k}={_short(json.loads(settings[k]) if k in settings else None)}" for k in keys]
+    return f"{method}[{','.join(parts)}]"
+
+
+def _short(value: Any) -> str:
+    if isinstance(value, str):
+        return value
+    return json.dumps(value, separators=(",", ":"))
+
+
+def base_method(name: str) -> str:
+    """``coadapt`` of ``coadapt[optimiser=random]``."""
+    return name.split("[", 1)[0]
+
+
+def variant_text(name: str) -> str:
+    """``optimiser=random, random_samples=1`` of ``coadapt[optimiser=random,random_samples=1]``;
+    empty for a plain method."""
+    inside = name[len(base_method(name)) :]
+    return inside[1:-1].replace(",", ", ") if inside.startswith("[") else ""
+
+
+def method_slug(name: str) -> str:
+    """``name`` fit for a file name: ``coadapt-optimiser-random-random_samples-1``."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-") or "method"
