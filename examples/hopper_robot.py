@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from cosil.envs import CoDesignEnv, Marker, register_robot
 from cosil.envs.assets import stock_spec
 from cosil.envs.base import SpecKey
+from cosil.envs.observation import ObsPart
 from cosil.envs.start_states import RootHeightShift, root_height_rule
 
 
@@ -56,11 +57,9 @@ class HopperEnv(CoDesignEnv):
     def _limb_lengths(self, design: NDArray[np.float64]) -> dict[str, float]:
         return {"leg": float(design.sum())}
 
-    def _robot_obs(self) -> NDArray[np.float64]:
-        return np.concatenate([self.data.qpos[1:], np.clip(self.data.qvel, -10, 10)])
-
-    def _obs_structure(self) -> dict[str, int]:
-        return {"qpos": self.model.nq - 1, "qvel": self.model.nv}  # all but the x position
+    # All but the x position, then the velocities clipped at 10: declared as data, so the
+    # environment builds it and `cosil export` writes it into policy.json.
+    obs_parts = (ObsPart("qpos", 1), ObsPart("qvel", clip=10.0))
 
     def _reset_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         n = self._reset_noise_scale

@@ -330,3 +330,38 @@ def test_a_trained_runs_best_design_exports_and_runs(tmp_path: Path) -> None:
     np.testing.assert_allclose(
         cosil.load_policy(run)(obs), cosil_policy(run, best["design_id"])(obs), atol=1e-6
     )
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_the_bundle_alone_drives_the_robot_as_its_environment_does(
+    robot: str, tmp_path: Path
+) -> None:
+    """examples/run_exported_mujoco.py (numpy and MuJoCo only) from robot.xml and policy.json:
+    the observations and actions of 40 steps are the environment's from the same start."""
+    import runpy
+
+    run = fabricate(tmp_path / robot, robot)
+    hopper = ["--robot-module", str(HOPPER)] if robot == "hopper" else []
+    assert cli_main([*hopper, "export", str(run), "--out", str(tmp_path / "x")]) == 0
+    example = runpy.run_path(str(ROOT / "examples" / "run_exported_mujoco.py"))
+    observations, actions, _ = example["rollout"](tmp_path / "x", 40)
+    layout = json.loads((tmp_path / "x" / "policy.json").read_text())["observation"]["layout"]
+    assert all(part["source"] for part in layout)  # every part says where it comes from
+    env = _env(robot)
+    env.set_design(json.loads((tmp_path / "x" / "design.json").read_text())["design"])
+    env.reset(seed=0)
+    env.set_state(env.init_qpos, env.init_qvel)  # the keyframe: no reset noise
+    want = [env._get_obs()]
+    for action in actions:
+        want.append(env.step(action)[0])
+    scale = np.maximum(1.0, np.abs(np.array(want)))
+    np.testing.assert_allclose(observations / scale, np.array(want) / scale, atol=1e-6)
+
+
+@pytest.mark.parametrize("command", ["export", "video"])
+def test_a_missing_run_is_named_as_the_one_run_the_command_takes(command, tmp_path, capsys):
+    missing = tmp_path / "nowhere"
+    extra = ["--out", str(tmp_path / "x")] if command == "export" else []
+    assert cli_main([command, str(missing), *extra]) == 2
+    err = capsys.readouterr().err
+    assert f"{missing} does not exist; expected a run directory\n" in err

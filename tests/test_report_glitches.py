@@ -288,3 +288,38 @@ def test_a_one_run_report_leaves_out_the_paired_and_iqm_sections_saying_why(
     rep = report.build_report([ref, other], tmp_path / "out3", strips=False, videos=False,
                               bootstrap_reps=REPS)  # fmt: skip
     assert "no run of another method has the seed of a Co-Adaptation" in rep.index.read_text()
+
+
+def _rewrite_designs(run: Path, change) -> None:
+    lines = (run / "designs.jsonl").read_text().splitlines()
+    records = [change(i, json.loads(line)) for i, line in enumerate(lines)]
+    (run / "designs.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+
+
+def test_a_best_design_adopted_from_the_bootstrap_has_no_wall_time_of_its_own(
+    tmp_path: Path,
+) -> None:
+    from cosil.analysis.stats import best_table
+
+    run = fabricate_run(tmp_path / "r", "coadapt", 0, N_DESIGNS, share_bootstrap=True)
+    adopt_bootstrap(run)
+    rows = (run / "metrics.csv").read_text().splitlines()
+    high = [",".join([*r.split(",")[:2], "900.0", *r.split(",")[3:]]) for r in rows[1:5]]
+    (run / "metrics.csv").write_text("\n".join([rows[0], *high, *rows[5:]]) + "\n")
+    [task] = results.group_runs([results.load_run(run)])
+    [row] = best_table(task, None)
+    assert row["design_id"] == 0 and row["best_adopted"] and row["wall_time_to_best"] is None
+    page = report.build_report([run], tmp_path / "out", strips=False, videos=False).index
+    assert "<td>adopted / " in page.read_text()
+
+
+def test_no_surrogate_rank_figure_without_a_value_to_draw(tmp_path: Path) -> None:
+    for seed in SEEDS:
+        run = fabricate_run(tmp_path / f"r{seed}", "coadapt", seed, N_DESIGNS)
+        unranked = {"surrogate": {"surrogate_rank_corr": None, "surrogate_rank_n": 2}}
+        _rewrite_designs(run, lambda i, r, u=unranked: r | (u if i else {}))
+    rep = report.build_report([tmp_path], tmp_path / "out", strips=False, videos=False,
+                              bootstrap_reps=REPS)  # fmt: skip
+    data = rep.data["tasks"][ROBOT]
+    assert "surrogate-rank" not in data["figures"]
+    assert any("no design choice had 3 trained designs" in i.get("text", "") for i in data["items"])

@@ -37,7 +37,7 @@ PANELS = (
     Panel(
         "Demonstration set D (after the episode)",
         "demo return",
-        (("demo_return_mean", "-"), ("demo_return_min", ":"), ("demo_return_max", ":")),
+        (("demo_return_mean", "-"), ("demo_return_min", ":"), ("demo_return_max", "-.")),
     ),
     Panel("Entropy temperature alpha", "alpha", (("online_alpha", "-"),)),
     Panel("Policy entropy", "entropy", (("online_entropy", "-"),)),

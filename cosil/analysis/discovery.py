@@ -22,11 +22,11 @@ def is_run_dir(path: Path) -> bool:
     return os.path.lexists(path / "config.json") or os.path.lexists(path / "metrics.csv")
 
 
-def discover_runs(paths: Iterable[str | Path]) -> list[Path]:
+def discover_runs(paths: Iterable[str | Path], *, one: bool = False) -> list[Path]:
     """Run directories named by ``paths``: each a run directory or a directory holding some
     (searched ``_MAX_DEPTH`` levels deep, hidden folders skipped). Raises ``ValueError`` naming
-    a path that is neither."""
-    return [run for run, _ in _named_runs(paths)]
+    a path that is neither (``one``: for a command that takes one run directory)."""
+    return [run for run, _ in _named_runs(paths, one)]
 
 
 def load_runs(paths: Iterable[str | Path]) -> tuple[list[RunData], list[str]]:
@@ -48,16 +48,15 @@ def load_runs(paths: Iterable[str | Path]) -> tuple[list[RunData], list[str]]:
     return runs, skipped
 
 
-def _named_runs(paths: Iterable[str | Path]) -> list[tuple[Path, bool]]:
+def _named_runs(paths: Iterable[str | Path], one: bool = False) -> list[tuple[Path, bool]]:
     """(run directory, named itself rather than found inside a directory), each once."""
     found: list[tuple[Path, bool]] = []
     for raw in paths:
         path = Path(raw)
         if not path.is_dir():
             what = "is not a directory" if os.path.lexists(path) else "does not exist"
-            raise ValueError(
-                f"{path} {what}; expected a run directory or a directory of run directories"
-            )
+            wanted = "a run directory" if one else "a run directory or a directory of them"
+            raise ValueError(f"{path} {what}; expected {wanted}")
         named = is_run_dir(path)
         runs = [path] if named else _search(path, _MAX_DEPTH)
         if not runs:

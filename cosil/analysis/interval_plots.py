@@ -340,8 +340,9 @@ def _constant(values: np.ndarray) -> float | None:
 def plot_surrogate_rank(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str, Any]:
     """``surrogate_rank_corr`` by optimised design: each seed thin, the mean over seeds bold
     (:func:`cosil.analysis.surrogate_rank.rank_correlation`)."""
-    if not data["methods"]:
-        raise ValueError("no run logged surrogate_rank_corr")
+    values = [v for e in data["methods"].values() for s in e["per_seed"] for v in s]
+    if not any(v is not None for v in values):  # an axes with nothing on it says nothing
+        raise ValueError("no design choice had 3 trained designs to rank yet")
     fig = Figure(figsize=(7.5, 4.4), layout="constrained")
     ax = fig.subplots()
     for method, e in data["methods"].items():
@@ -359,7 +360,7 @@ def plot_surrogate_rank(task: str, data: Mapping[str, Any], out_path: Path) -> d
     ax.axhline(0.0, color="grey", linestyle="--", linewidth=1, label="0: no better than chance")
     ax.set_ylim(-1.05, 1.05)
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("optimised design (the choice that picked it), in order")
+    ax.set_xlabel("optimised design: 1st, 2nd, ... after the bootstrap designs (its choice)")
     ax.set_ylabel("Spearman correlation,\nsurrogate value vs realised score")
     ax.set_title(f"{task}: does the surrogate rank the designs trained so far?")
     ax.grid(True, alpha=0.3)

@@ -289,9 +289,12 @@ def _statistics(
         title = f"Paired by seed: differences to {method_label(paired['reference'])}, 95% CIs"
         section.figure("paired", title, interval_plots.plot_paired, label, paired)
     rank = section.data["surrogate_rank"] = rank_correlation(scored)
-    if rank["methods"]:
-        title = "Does the surrogate rank designs as training did? (surrogate_rank_corr)"
+    title = "Does the surrogate rank designs as training did? (surrogate_rank_corr)"
+    valued = any(v is not None for e in rank["methods"].values() for c in e["per_seed"] for v in c)
+    if valued:
         section.figure("surrogate-rank", title, interval_plots.plot_surrogate_rank, label, rank)
+    elif rank["methods"]:
+        section.note(title, "no figure: no design choice had 3 trained designs to rank yet")
     if drop["methods"]:
         title = "Return at a design change (paper Fig. 7b), 95% CIs"
         section.figure("design-drop", title, interval_plots.plot_design_drop, label, drop)

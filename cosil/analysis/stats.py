@@ -255,7 +255,11 @@ def best_table(
                 "design": dict(zip(labels, d.design, strict=True)),
                 "episodes_to_best": d.end_episode,
                 "episodes_total": run.n_episodes,
-                "wall_time_to_best": run.elapsed(d.wall_time) if d.wall_time else None,
+                # An adopted bootstrap design was trained before the run began: no time of its.
+                "best_adopted": (adopted := d.phase == "bootstrap" and run.adopted_episodes > 0),
+                "wall_time_to_best": (
+                    run.elapsed(d.wall_time) if d.wall_time and not adopted else None
+                ),
                 "wall_time_total": run.elapsed(),
                 "surrogate": d.surrogate,
             }

@@ -14,7 +14,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_out(args.out)  # before any work: a link, or a folder with other files, is refused
     check_design(args.design, "--design")
-    dirs = discover_runs([args.run_dir])
+    dirs = discover_runs([args.run_dir], one=True)
     if len(dirs) != 1 or Path(dirs[0]).resolve() != Path(args.run_dir).resolve():
         raise ValueError(
             f"{args.run_dir} is not one run directory (found {len(dirs)} inside); "
@@ -35,7 +35,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "export",
         help="write a run's design and its policy as robot.xml (MJCF), design.json, "
-        "policy.npz and policy.json, usable without cosil",
+        "policy.npz and policy.json (how to build the observation from MuJoCo's data), usable "
+        "without cosil",
         description="Write one design of a run and the policy trained on it to DIR: "
         "robot.xml (the environment's MuJoCo model at that design, its start state as the "
         "keyframe 'start'), design.json, policy.npz (plain arrays) and policy.json (how "

@@ -99,7 +99,8 @@ def cosil_command(robot: str | None) -> str:
 def report_hint(path: Path, robot: str) -> str:
     """Where a finished run's results are and the command that reports them."""
     cosil = cosil_command(robot)
-    return f"results in {path}/ ({cosil} report {shlex.quote(str(path))} --out {path}/report)"
+    # The report's default folder, beside the run: cosil adds no files to a run.
+    return f"results in {path}/ ({cosil} report {shlex.quote(str(path))} writes {path}-report/)"
 
 
 def stopped_exit_code(session: Any) -> int:

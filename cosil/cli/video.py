@@ -18,7 +18,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.out is not None:  # checked before any work; the default needs the design's id
         check_out_file(args.out, "--out", suffixes=(".mp4", ".gif"))
-    dirs = discover_runs([args.dir])
+    dirs = discover_runs([args.dir], one=True)
     if len(dirs) != 1 or Path(dirs[0]).resolve() != Path(args.dir).resolve():
         raise ValueError(
             f"{args.dir} is not one run directory (found {len(dirs)} inside); "

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from cosil.envs.camera import Framing, View, reference
 from cosil.envs.features import Marker, marker_features
+from cosil.envs.observation import ObsPart, observe
 from cosil.envs.simulation import (
     MujocoSimEnv,
     RenderingUnavailable,
@@ -201,13 +202,22 @@ class CoDesignEnv(MujocoSimEnv):
     def _limb_lengths(self, design: NDArray[np.float64]) -> dict[str, float]:
         raise NotImplementedError
 
+    #: The robot's state observation as data (``cosil.envs.observation``), if it declares it:
+    #: ``_robot_obs`` and ``_obs_structure`` follow from it, and an export writes it out.
+    obs_parts: ClassVar[tuple[ObsPart, ...]] = ()
+
     def _robot_obs(self) -> NDArray[np.float64]:
-        """The stock Gymnasium observation (without the design)."""
-        raise NotImplementedError
+        """The stock Gymnasium observation (without the design): :attr:`obs_parts`, or a
+        robot's own override."""
+        if not self.obs_parts:
+            raise NotImplementedError(f"{self.robot}: declare obs_parts or define _robot_obs")
+        return observe(self.data, self.obs_parts)
 
     def _obs_structure(self) -> dict[str, int]:
         """The sizes of ``_robot_obs()``'s parts, in order (e.g. ``{"qpos": 8, "qvel": 9}``)."""
-        raise NotImplementedError
+        if not self.obs_parts:
+            raise NotImplementedError(f"{self.robot}: declare obs_parts or define _obs_structure")
+        return {p.field: p.read(self.data).size for p in self.obs_parts}
 
     def _reset_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Start qpos, qvel: ``init_qpos/init_qvel`` plus the stock reset noise."""

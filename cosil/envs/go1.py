@@ -58,6 +58,7 @@ from numpy.typing import NDArray
 from cosil.envs import go1_model as g1
 from cosil.envs.base import PAPER_DESIGN_BOUNDS, CoDesignEnv, Marker, SpecKey
 from cosil.envs.camera import View
+from cosil.envs.observation import ObsPart
 from cosil.envs.start_states import set_entries
 
 #: The paper's design box (Appendix F): four calf lengths (m), then the abduction range (rad).
@@ -266,11 +267,7 @@ class Go1Env(CoDesignEnv):
         return {leg: g1.THIGH_LENGTH + float(c) for leg, c in zip(g1.LEGS, design[:4], strict=True)}
 
     # ---------------------------------------------------------------------- episode hooks
-    def _robot_obs(self) -> NDArray[np.float64]:
-        return np.concatenate([self.data.qpos[2:], self.data.qvel])
-
-    def _obs_structure(self) -> dict[str, int]:
-        return {"qpos": self.model.nq - 2, "qvel": self.model.nv}
+    obs_parts = (ObsPart("qpos", 2), ObsPart("qvel"))  # all but the trunk's x, y
 
     def _reset_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         noise = self._reset_noise_scale

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from cosil.envs.assets import stock_spec
 from cosil.envs.base import CoDesignEnv, Marker, SpecKey
 from cosil.envs.camera import View
+from cosil.envs.observation import ObsPart
 from cosil.envs.start_states import RootHeightShift, root_height_rule
 
 # (segment geom/body name, child body or None) per leg, proximal to distal.
@@ -147,11 +148,7 @@ class HalfCheetahEnv(CoDesignEnv):
     def _limb_lengths(self, design: NDArray[np.float64]) -> dict[str, float]:
         return {"back": 2 * float(design[:3].sum()), "front": 2 * float(design[3:].sum())}
 
-    def _robot_obs(self) -> NDArray[np.float64]:
-        return np.concatenate([self.data.qpos[1:], self.data.qvel])
-
-    def _obs_structure(self) -> dict[str, int]:
-        return {"qpos": self.model.nq - 1, "qvel": self.model.nv}
+    obs_parts = (ObsPart("qpos", 1), ObsPart("qvel"))  # all but rootx, then every velocity
 
     def _reset_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         noise = self._reset_noise_scale

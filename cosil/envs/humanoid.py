@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from cosil.envs.assets import stock_spec
 from cosil.envs.base import CoDesignEnv, Marker, SpecKey
 from cosil.envs.camera import View
+from cosil.envs.observation import ObsPart
 from cosil.envs.start_states import RootHeightShift, fitted_entries, root_height_rule
 
 # Per design parameter and side: (capsule geom, [(element kind, name) moved with its end]).
@@ -170,29 +171,15 @@ class HumanoidEnv(CoDesignEnv):
         # The arm numbers are per-axis extents of diagonal capsules: sqrt(3) x per limb length.
         return {"leg": float(design[0] + design[1]), "arm": float(np.sqrt(3) * design[2:].sum())}
 
-    def _robot_obs(self) -> NDArray[np.float64]:
-        d = self.data
-        return np.concatenate(
-            [
-                d.qpos[2:],
-                d.qvel,
-                d.cinert[1:].ravel(),
-                d.cvel[1:].ravel(),
-                d.qfrc_actuator[6:],
-                d.cfrc_ext[1:].ravel(),
-            ]
-        )
-
-    def _obs_structure(self) -> dict[str, int]:
-        m, bodies = self.model, self.model.nbody - 1  # the world body's entries are left out
-        return {
-            "qpos": m.nq - 2,
-            "qvel": m.nv,
-            "cinert": 10 * bodies,
-            "cvel": 6 * bodies,
-            "qfrc_actuator": m.nv - 6,
-            "cfrc_ext": 6 * bodies,
-        }
+    # Humanoid-v5's: the world body's entries left out of the per-body rows.
+    obs_parts = (
+        ObsPart("qpos", 2),
+        ObsPart("qvel"),
+        ObsPart("cinert", 1),
+        ObsPart("cvel", 1),
+        ObsPart("qfrc_actuator", 6),
+        ObsPart("cfrc_ext", 1),
+    )
 
     def _x_position(self) -> float:
         mass = np.expand_dims(self.model.body_mass, axis=1)  # as Humanoid-v5's mass_center

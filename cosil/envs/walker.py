@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from cosil.envs.assets import stock_spec
 from cosil.envs.base import CoDesignEnv, Marker, SpecKey
 from cosil.envs.camera import View
+from cosil.envs.observation import ObsPart
 from cosil.envs.start_states import RootHeightShift, root_height_rule
 
 # (thigh body, leg body, foot body) per side; geoms are named "<body>_geom".
@@ -139,11 +140,7 @@ class WalkerEnv(CoDesignEnv):
     def _limb_lengths(self, design: NDArray[np.float64]) -> dict[str, float]:
         return {"leg": float(design[1] + design[2])}  # hip to ankle
 
-    def _robot_obs(self) -> NDArray[np.float64]:
-        return np.concatenate([self.data.qpos[1:], np.clip(self.data.qvel, -10, 10)])
-
-    def _obs_structure(self) -> dict[str, int]:
-        return {"qpos": self.model.nq - 1, "qvel": self.model.nv}
+    obs_parts = (ObsPart("qpos", 1), ObsPart("qvel", clip=10.0))  # Walker2d-v5 clips at 10
 
     def _reset_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         noise = self._reset_noise_scale

@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 
 import cosil.envs
 from cosil.envs.base import PAPER_DESIGN_BOUNDS
+from cosil.envs.observation import AFTER_STEP
 from cosil.runs import outdir
 from cosil.runs.files import read_json
 from cosil.runs.mjcf import START_KEY, exact_mjcf
@@ -208,6 +209,11 @@ def _design_info(
         "design_names": list(env.design_names),
         "design_id": did,
         "score": float(score),
+        "score_is": (
+            f"the mean return of this design's best {config.get('score_top_fraction', 0.2):.0%} "
+            "of training episodes (the paper's score; the stochastic policy while it learned), "
+            "not what the deterministic policy returns"
+        ),
         "run": Path(os.path.abspath(run_dir)).name,  # its name: a path would tell whose disk
         "run_provenance": _provenance(run_dir),
         "method": config.get("method"),
@@ -241,9 +247,13 @@ def _provenance(run_dir: Path) -> dict[str, str]:
 def _policy_info(env: cosil.envs.CoDesignEnv, policy: NumpyPolicy) -> dict[str, Any]:
     n = len(policy.kernels)
     layout, start = [], 0
-    for name, size in env.observation_structure.items():
-        layout.append({"name": name, "start": start, "size": size})
+    sources = [p.recipe() for p in env.obs_parts] + [{"from": "design.json's design"}]
+    declared = len(sources) == len(env.observation_structure)
+    for i, (name, size) in enumerate(env.observation_structure.items()):
+        source = sources[i] if declared else None
+        layout.append({"name": name, "start": start, "size": size, "source": source})
         start += size
+    fields = {p.field for p in env.obs_parts}
     return {
         "format": FORMAT,
         "weights": "policy.npz",
@@ -278,5 +288,19 @@ def _policy_info(env: cosil.envs.CoDesignEnv, policy: NumpyPolicy) -> dict[str, 
             "normaliser": None,
             "note": "the environment's observation, raw (no normaliser): the robot's state "
             "followed by the design vector, as the policy was trained on it",
+            "from_mujoco": (
+                "each part's source: MjData.<field>[rows_from:] flattened row by row, clipped "
+                "to [-clip, clip] where clip is not null, read after the frame_skip mj_step "
+                "calls of an env step (and after mj_forward at a reset)"
+                + (
+                    ", and after mj_rnePostConstraint: mj_step leaves "
+                    f"{', '.join(sorted(fields & AFTER_STEP))} stale"
+                    if fields & AFTER_STEP
+                    else ""
+                )
+                if declared
+                else "not declared by this robot (it overrides _robot_obs): build it with "
+                "the robot's cosil environment"
+            ),  # fmt: skip
         },
     }
