@@ -322,4 +322,6 @@ def test_no_surrogate_rank_figure_without_a_value_to_draw(tmp_path: Path) -> Non
                               bootstrap_reps=REPS)  # fmt: skip
     data = rep.data["tasks"][ROBOT]
     assert "surrogate-rank" not in data["figures"]
-    assert any("no design choice had 3 trained designs" in i.get("text", "") for i in data["items"])
+    assert "no design choice had 3 trained designs" in data["left_out"]["surrogate-rank"]
+    assert "no design choice had 3 trained designs" in rep.index.read_text()
+    assert not rep.notes  # a short run, not a figure that failed

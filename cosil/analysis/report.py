@@ -293,8 +293,8 @@ def _statistics(
     valued = any(v is not None for e in rank["methods"].values() for c in e["per_seed"] for v in c)
     if valued:
         section.figure("surrogate-rank", title, interval_plots.plot_surrogate_rank, label, rank)
-    elif rank["methods"]:
-        section.note(title, "no figure: no design choice had 3 trained designs to rank yet")
+    elif rank["methods"]:  # said beside its table: a short run, not a figure that failed
+        left_out["surrogate-rank"] = "No figure: no design choice had 3 trained designs to rank."
     if drop["methods"]:
         title = "Return at a design change (paper Fig. 7b), 95% CIs"
         section.figure("design-drop", title, interval_plots.plot_design_drop, label, drop)
