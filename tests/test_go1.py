@@ -383,7 +383,10 @@ def test_foot_markers_are_hip_relative_length_normalised_in_heading_frame():
 def test_bad_designs_and_settings_raise(env):
     for bad, match in [
         ([0.2] * 4, "has 5 values"),
-        ([0.2, 0.2, 0.2, np.nan, 0.5], r"design\[3\] \(RL_calf\) is nan"),
+        (
+            [0.2, 0.2, 0.2, np.nan, 0.5],
+            r"design\[3\] \(RL_calf\) is nan; allowed: a number in its bounds \[",
+        ),
         ([0.03, 0.2, 0.2, 0.2, 0.5], r"design\[0\] \(FR_calf\) = 0.03 is outside"),
         ([0.2, 0.41, 0.2, 0.2, 0.5], r"design\[1\] \(FL_calf\) = 0.41 is outside"),
         ([0.2] * 4 + [0.863], r"design\[4\] \(abduction_range\) = 0.863 is outside"),

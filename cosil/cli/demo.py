@@ -61,7 +61,7 @@ def add_parser(subparsers: Any, robots: list[str]) -> None:
         "--steps",
         type=at_least(1),
         default=300,
-        help="random-action steps per design (default 300)",
+        help="random-action steps per design, at most (default 300; a fall ends it sooner)",
     )
     demo.add_argument(
         "--seed", type=at_least(0), default=0, help="seed of the random designs (default 0)"

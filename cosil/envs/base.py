@@ -264,7 +264,10 @@ class CoDesignEnv(MujocoSimEnv):
         slack = self.BOUND_RTOL * np.maximum(np.abs(low), np.abs(high))
         for i, v in enumerate(xi):
             if not np.isfinite(v):
-                raise ValueError(f"{self.robot}: design[{i}] ({self.design_names[i]}) is {v}")
+                raise ValueError(
+                    f"{self.robot}: design[{i}] ({self.design_names[i]}) is {v}; allowed: a "
+                    f"number in its bounds [{low[i]:.6g}, {high[i]:.6g}]"
+                )
             if not low[i] - slack[i] <= v <= high[i] + slack[i]:
                 raise ValueError(
                     f"{self.robot}: design[{i}] ({self.design_names[i]}) = {v:.6g} is outside "
