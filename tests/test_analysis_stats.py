@@ -147,7 +147,8 @@ def test_design_change_drop_by_hand() -> None:
     # design 2's last two (100, 100) -> design 3's first two (-50, -30)
     assert second["difference"] == -140 and second["ratio"] == pytest.approx(-0.4)
     assert drop["mean_difference"] == pytest.approx((-29 - 140) / 2)
-    assert drop["mean_ratio"] == pytest.approx((6 / 35 - 0.4) / 2)
+    # the ratio of the means: (6 - 40) / (35 + 100), not the mean of 6/35 and -0.4
+    assert drop["mean_ratio"] == pytest.approx((6 - 40) / (35 + 100))
     # k larger than the run's designs: lowered to 4 episodes per design
     assert summary.run_design_drop(run, k=10)["changes"][0]["difference"] == pytest.approx(
         np.mean([5, 7, 100, 100]) - 25
@@ -165,6 +166,7 @@ def test_design_change_drop_skips_short_designs_and_non_positive_ratios() -> Non
     drop = summary.run_design_drop(run, k=2)
     assert drop["k"] == 1  # the last design has one episode: k lowered for the whole run
     assert [c["ratio"] for c in drop["changes"]] == [None, pytest.approx(0.2)]
+    assert drop["mean_ratio"] == pytest.approx((5 + 1) / (0 + 5))  # every change counts
     per_method = summary.design_drop(
         {"cosil": [run, make_run([("optimised", (0.0,), [1, 2])], seed=1)]}, k=2, reps=REPS
     )

@@ -141,7 +141,8 @@ def _returns_by_design(run: RunData) -> dict[int, np.ndarray]:
 
 
 def run_design_drop(run: RunData, k: int = DROP_EPISODES) -> dict[str, Any]:
-    """One run's design changes (``changes``) and their means (``None`` without any)."""
+    """One run's design changes (``changes``) and their means (``None`` without any): the mean
+    difference, and ``mean_ratio``, the ratio of the mean returns after and before a change."""
     if k < 1:
         raise ValueError(f"drop_episodes = {k!r}; allowed: >= 1")
     returns = _returns_by_design(run)
@@ -164,14 +165,17 @@ def run_design_drop(run: RunData, k: int = DROP_EPISODES) -> dict[str, Any]:
             }
         )
     diffs = [c["difference"] for c in changes]
-    ratios = [c["ratio"] for c in changes if c["ratio"] is not None]
+    # The run's ratio is of its means (new over old, every change), not a mean of ratios: one
+    # change from a return near 0 would outweigh the rest and contradict the difference.
+    before = sum(c["prev_mean"] for c in changes)
+    ratio = sum(c["new_mean"] for c in changes) / before if changes and before > 0 else None
     return {
         "run": str(run.path),
         "seed": run.seed,
         "k": k_run,
         "changes": changes,
         "mean_difference": float(np.mean(diffs)) if diffs else None,
-        "mean_ratio": float(np.mean(ratios)) if ratios else None,
+        "mean_ratio": ratio,
     }
 
 
