@@ -209,3 +209,13 @@ def test_strip_labels_each_design_with_its_score_and_parameters(
     assert "score 112.3" in titles[1] and "torso 0.8" in titles[1]  # the 2x walker
     env = cosil.envs.make(robot, width=160, height=90).unwrapped
     assert data["camera_distance"] == env.camera().distance
+
+
+def test_a_strip_label_marks_a_bootstrap_design() -> None:
+    def record(phase: str) -> results.DesignRecord:
+        return results.DesignRecord(3, (0.4, 0.5), 12.0, 12.0, 2, 6, phase, None)
+
+    assert strip.design_label(1, record("bootstrap"), ["a", "b"]).splitlines()[0] == (
+        "1. design 3  score 12.0 (bootstrap)"
+    )
+    assert "bootstrap" not in strip.design_label(1, record("optimised"), ["a", "b"])

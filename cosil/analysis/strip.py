@@ -36,12 +36,14 @@ _MIN_ASPECT = 0.75  # a cut tile is at least this wide for its height (room for 
 def design_label(
     k: int, record: DesignRecord, names: Sequence[str] | None, per_line: int = _PER_LINE
 ) -> str:
-    """``"<k>. design <id>  score <s>"`` and the design's ``name value`` pairs, ``per_line``
-    a line."""
+    """``"<k>. design <id>  score <s>"`` (``(bootstrap)`` after a bootstrap design: random,
+    not chosen) and the design's ``name value`` pairs, ``per_line`` a line."""
     names = list(names) if names else [f"x{i}" for i in range(len(record.design))]
     pairs = [f"{n} {v:.3g}" for n, v in zip(names, record.design, strict=False)]
     lines = ["  ".join(pairs[i : i + per_line]) for i in range(0, len(pairs), per_line)]
-    return "\n".join([f"{k}. design {record.design_id}  score {record.score:.1f}", *lines])
+    head = f"{k}. design {record.design_id}  score {record.score:.1f}"
+    head += " (bootstrap)" if record.phase == "bootstrap" else ""
+    return "\n".join([head, *lines])
 
 
 def plot_design_strip(
