@@ -23,6 +23,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+#: the MuJoCo calls policy.json's ``after_step`` may name (nothing else is looked up by name)
+AFTER_STEP = {"mj_rnePostConstraint": mujoco.mj_rnePostConstraint}
+
 
 def load(folder: Path) -> tuple[mujoco.MjModel, dict, dict, list[tuple[np.ndarray, np.ndarray]]]:
     """The model, design.json, policy.json and the layers (kernel, bias) in order."""
@@ -70,14 +73,14 @@ def rollout(folder: Path, steps: int) -> tuple[np.ndarray, np.ndarray, float]:
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key(design["start_keyframe"]).id)
     mujoco.mj_forward(model, data)
-    after = "mj_rnePostConstraint" in spec["observation"]["from_mujoco"]
+    after = [AFTER_STEP[name] for name in spec["observation"]["after_step"]]
     start, observations, actions = float(data.qpos[0]), [observe(data, spec, design["design"])], []
     for _ in range(steps):
         action = act(layers, observations[-1])
         data.ctrl[:] = action
         mujoco.mj_step(model, data, nstep=design["frame_skip"])
-        if after:  # contact forces (cfrc_ext) are stale after mj_step alone
-            mujoco.mj_rnePostConstraint(model, data)
+        for call in after:  # e.g. contact forces (cfrc_ext): stale after mj_step alone
+            call(model, data)
         observations.append(observe(data, spec, design["design"]))
         actions.append(action)
     return np.array(observations), np.array(actions), float(data.qpos[0]) - start

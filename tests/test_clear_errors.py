@@ -277,4 +277,4 @@ def test_the_closing_hint_of_a_run_of_ones_own_robot_names_its_module(monkeypatc
     monkeypatch.setenv(ROBOT_MODULES_ENV, "/somewhere/hopper robot.py")
     hint = report_hint(Path("runs/h"), "hopper")
     assert "cosil --robot-module '/somewhere/hopper robot.py' report runs/h" in hint
-    assert "cosil report runs/h writes runs/h-report/" in report_hint(Path("runs/h"), "halfcheetah")
+    assert "cosil report runs/h writes h-report/ here" in report_hint(Path("runs/h"), "halfcheetah")

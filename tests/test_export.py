@@ -365,3 +365,22 @@ def test_a_missing_run_is_named_as_the_one_run_the_command_takes(command, tmp_pa
     assert cli_main([command, str(missing), *extra]) == 2
     err = capsys.readouterr().err
     assert f"{missing} does not exist; expected a run directory\n" in err
+
+
+def test_policy_json_names_the_calls_after_a_step_and_no_recipe_it_cannot_vouch_for(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from cosil.runs import export
+
+    for robot, after in (("humanoid", ["mj_rnePostConstraint"]), ("walker", [])):
+        run = fabricate(tmp_path / robot, robot)
+        assert cli_main(["export", str(run), "--out", str(tmp_path / f"x-{robot}")]) == 0
+        spec = json.loads((tmp_path / f"x-{robot}" / "policy.json").read_text())
+        assert spec["observation"]["after_step"] == after
+    # A robot that observes otherwise than its declared parts: no source is written.
+    env = _env("walker")
+    monkeypatch.setattr(type(env), "_robot_obs", lambda self: np.zeros(17))
+    config = json.loads((tmp_path / "walker" / "config.json").read_text())
+    info = export._policy_info(env, read_policy(tmp_path / "walker", 0, config))
+    assert all(part["source"] is None for part in info["observation"]["layout"])
+    assert "not declared" in info["observation"]["from_mujoco"]

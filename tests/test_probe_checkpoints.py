@@ -84,6 +84,16 @@ def test_a_run_killed_in_its_first_checkpoint_write_starts_over(run, finished, c
         assert strip.sub("", got) == strip.sub("", want), name
 
 
+def test_episodes_past_the_first_design_without_a_checkpoint_are_a_refusal(run, capsys) -> None:
+    """An older cosil kept no record of its checkpoints: a design under way after the first
+    means a checkpoint was written and lost, not a kill inside the first one."""
+    _killed_in_its_first_checkpoint(run)
+    lines = (run / "metrics.csv").read_text().splitlines(keepends=True)
+    (run / "metrics.csv").write_text("".join(lines) + lines[-1].replace("0,", "1,", 1))
+    err = error_of(capsys, ["resume", str(run)])
+    assert "episodes ran (a checkpoint follows each design)" in err and "--restart" in err
+
+
 def test_one_design_row_with_a_checkpoint_on_record_is_still_a_refusal(run, capsys) -> None:
     _killed_in_its_first_checkpoint(run)
     RunDir(run).mark_checkpointed()  # then its checkpoints were deleted

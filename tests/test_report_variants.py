@@ -5,6 +5,7 @@ statistics figures keep long names inside the picture and off the next panel."""
 from __future__ import annotations
 
 import itertools
+import json
 from pathlib import Path
 
 import pytest
@@ -66,12 +67,27 @@ def test_a_replayed_design_sequence_is_one_variant_whatever_the_seed_replays() -
     assert names == ["cosil", "cosil[design_sequence=given]", "cosil[design_sequence=given]"]
 
 
-def test_a_robot_without_presets_here_still_gets_distinct_names() -> None:
+def test_a_robot_without_presets_here_names_every_set() -> None:
+    """No set is taken for the method as the paper runs it: which came first decides nothing."""
     configs = [
-        {"robot": "nowhere", "method": "cosil", "seed": 0, "lr": 0.001},
         {"robot": "nowhere", "method": "cosil", "seed": 0, "lr": 0.01},
+        {"robot": "nowhere", "method": "cosil", "seed": 0, "lr": 0.001},
     ]
-    assert variant_names("cosil", configs) == ["cosil", "cosil[lr=0.01]"]
+    assert variant_names("cosil", configs) == ["cosil[lr=0.01]", "cosil[lr=0.001]"]
+
+
+def test_a_whole_number_in_a_float_field_is_the_same_setting() -> None:
+    toml, flag = config("cosil", omega_opt=0.0), config("cosil", 1, omega_opt=0.0)
+    toml["omega_opt"] = 0  # as a TOML file writes it
+    assert variant_names("cosil", [config("cosil"), toml, flag]) == [
+        "cosil", "cosil[omega_opt=0.0]", "cosil[omega_opt=0.0]"
+    ]  # fmt: skip
+
+
+def test_variants_that_read_alike_get_file_names_of_their_own() -> None:
+    a, b = 'cosil[markers=["foot","knee"]]', 'cosil[markers=["foot-knee"]]'
+    assert method_slug(a) != method_slug(b)
+    assert len(method_slug("cosil[" + "x=1," * 100 + "]")) < 100
 
 
 def test_a_variant_reads_as_its_method_and_its_change_and_follows_its_method() -> None:
@@ -79,7 +95,8 @@ def test_a_variant_reads_as_its_method_and_its_change_and_follows_its_method() -
     assert method_label("coadapt") == "Co-Adaptation (r_RL only)"
     order = ordered_methods([RANDOM, "mine", SWAPPED, "coadapt", "cosil"])
     assert order == ["cosil", SWAPPED, "coadapt", RANDOM, "mine"]
-    assert method_slug(RANDOM) == "coadapt-optimiser-random-random_samples-1"
+    assert method_slug(RANDOM).startswith("coadapt-optimiser-random-random_samples-1-")
+    assert method_slug("coadapt") == "coadapt"
 
 
 # ------------------------------------------------------------------------------ the report
@@ -107,7 +124,10 @@ def built(
         run(f"coadapt-s{seed}", "coadapt", seed)
         run(f"random-s{seed}", "coadapt", seed, optimiser="random", random_samples=1)
         run(f"cosil-s{seed}", "cosil", seed)
-        run(f"cosil-old-s{seed}", "cosil", seed, surrogate_states="swapped")
+        run(f"cosil-old-s{seed}", "cosil", seed)
+        old = root / f"cosil-old-s{seed}" / "config.json"  # as cosil 0.5 wrote it: no field
+        old.write_text(json.dumps({k: v for k, v in json.loads(old.read_text()).items()
+                                   if k != "surrogate_states"}))  # fmt: skip
     out = tmp_path_factory.mktemp("variants-report")
     Recording.made = []
     with pytest.MonkeyPatch.context() as mp:
@@ -135,7 +155,7 @@ def test_variants_are_reported_beside_their_method_not_pooled(built) -> None:
     assert {m: e["n"] for m, e in comparisons.items()} == {"cosil": 2, SWAPPED: 2, RANDOM: 2}
     page = rep.index.read_text()
     assert "Co-Adaptation (r_RL only), optimiser=random, random_samples=1" in page
-    assert f"--out {ROBOT}-coadapt-optimiser-random-random_samples-1-best" in page
+    assert f"--out {ROBOT}-{method_slug(RANDOM)}-best" in page
 
 
 def _boxes(fig: Figure) -> list:

@@ -73,10 +73,10 @@ def _hide_row_labels(ax: Any) -> None:
 
 def _interval_rows(
     ax: Any, rows: Sequence[tuple[str, dict[str, Any] | None]], xlabel: str, title: str
-) -> list[str]:
+) -> None:
     """One horizontal row per (method, estimate): a bar over the CI, a tick at the point.
     Methods without an interval (one seed) get the tick only and "n/a" beside it; a row
-    without an estimate stays empty. Returns the rows' labels."""
+    without an estimate stays empty."""
     for y, (method, est) in enumerate(rows):
         colour = method_color(method)
         if est is None or est["value"] is None:
@@ -103,7 +103,6 @@ def _interval_rows(
     ax.grid(True, axis="x", alpha=0.3)
     for side in ("top", "right", "left"):
         ax.spines[side].set_visible(False)
-    return labels
 
 
 def plot_score_intervals(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str, Any]:

@@ -26,7 +26,11 @@ LABELS: dict[str, str] = {
     "coil": "COIL (r_IL only)",
 }
 # Other methods get a colour from their name's hash: the same in every figure and report.
-_EXTRA_COLOURS = ("#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
+# (tab20 without the four above: 15 colours, so that variants seldom share one)
+_EXTRA_COLOURS = (
+    "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf", "#aec7e8",
+    "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5", "#c49c94", "#f7b6d2", "#9edae5",
+)  # fmt: skip
 
 
 def method_color(method: str) -> str:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
+import zlib
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -47,10 +48,21 @@ def _settings(config: Mapping[str, Any]) -> dict[str, str]:
     """``config``'s settings as canonical JSON text; a design sequence counts as given or not
     (each seed's replayed sequence differs: the variant is replaying one)."""
     full = CoDesignConfig.as_ran(dict(config))
+    full = {k: _as_default_type(k, v) for k, v in full.items()}
     out = {k: json.dumps(v, sort_keys=True) for k, v in full.items() if k not in NOT_SETTINGS}
     if "design_sequence" in out:
         out["design_sequence"] = '"given"' if full["design_sequence"] else '"none"'
     return out
+
+
+_DEFAULTS = CoDesignConfig.defaults()
+
+
+def _as_default_type(name: str, value: Any) -> Any:
+    """``0`` as ``0.0`` where the field is a float (a TOML file writes ``omega_opt = 0``, the
+    flag ``--omega-opt 0`` gives 0.0): the same setting is one variant."""
+    is_int = isinstance(value, int) and not isinstance(value, bool)
+    return float(value) if is_int and isinstance(_DEFAULTS.get(name), float) else value
 
 
 def _preset_text(config: Mapping[str, Any]) -> dict[str, str] | None:
@@ -80,10 +92,14 @@ def variant_names(method: str, configs: Sequence[Mapping[str, Any]]) -> list[str
         s = json.loads(text)
         first = configs[[json.dumps(x, sort_keys=True) for x in settings].index(text)]
         ref = _preset_text(first)
-        if ref is None:  # no presets to compare with: the first set is the reference
-            ref = json.loads(distinct[0])
         layers = {k: json.dumps(v) for k, v in _LAYERS.items()}
-        gone = [k for k in differ if s.get(k) != (layers.get(k) or ref.get(k))]
+        # No presets to compare with (a robot not registered here): no set is taken for the
+        # method as the paper runs it; each is named by every differing field.
+        gone = (
+            differ
+            if ref is None
+            else [k for k in differ if s.get(k) != (layers.get(k) or ref.get(k))]
+        )
         names[text] = _name(method, s, gone)
     # Two sets with the same departures (possible only without presets): name every field.
     if len(set(names.values())) < len(names):
@@ -137,5 +153,9 @@ def variant_text(name: str) -> str:
 
 
 def method_slug(name: str) -> str:
-    """``name`` fit for a file name: ``coadapt-optimiser-random-random_samples-1``."""
-    return re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-") or "method"
+    """``name`` fit for a file name; a variant's ends in a hash of its whole name, so that two
+    names that read alike stay apart and a long one can be cut."""
+    slug = re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-") or "method"
+    if name == base_method(name):
+        return slug
+    return f"{slug[:80]}-{zlib.crc32(name.encode()):08x}"

@@ -3,9 +3,16 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
-from cosil.cli.sizes import at_least, report_hint, stopped_exit_code, stopped_while_preparing
+from cosil.cli.sizes import (
+    at_least,
+    note_resume,
+    report_hint,
+    stopped_exit_code,
+    stopped_while_preparing,
+)
 
 
 def run_resume(args: argparse.Namespace) -> int:
@@ -17,6 +24,9 @@ def run_resume(args: argparse.Namespace) -> int:
         )
     except StoppedBySignal as exc:
         return stopped_while_preparing(exc, args.dir)
+    except KeyboardInterrupt as exc:
+        note_resume(exc, args.dir, _robot_of(args.dir))
+        raise
     if session is None:
         again = " (--restart does not redo a completed run: train it into a new --out)"
         print(f"{args.dir}: the run is already complete{again if args.restart else ''}")
@@ -59,3 +69,14 @@ def add_parser(subparsers: Any) -> None:
         "changes; config.json keeps its value, meta.json records DIR",
     )
     resume.set_defaults(run=run_resume)
+
+
+def _robot_of(run_dir: str) -> str:
+    """The run's robot (for the hint's --robot-module), or "" where config.json says none."""
+    from cosil.runs.files import read_json
+
+    try:
+        config = read_json(Path(run_dir) / "config.json")
+    except (OSError, ValueError):
+        return ""
+    return str(config.get("robot", "")) if isinstance(config, dict) else ""

@@ -99,8 +99,16 @@ def cosil_command(robot: str | None) -> str:
 def report_hint(path: Path, robot: str) -> str:
     """Where a finished run's results are and the command that reports them."""
     cosil = cosil_command(robot)
-    # The report's default folder, beside the run: cosil adds no files to a run.
-    return f"results in {path}/ ({cosil} report {shlex.quote(str(path))} writes {path}-report/)"
+    # The report's default folder: NAME-report in the current directory.
+    name = f"{Path(path).resolve().name}-report"
+    return f"results in {path}/ ({cosil} report {shlex.quote(str(path))} writes {name}/ here)"
+
+
+def note_resume(exc: BaseException, out: str | Path, robot: str) -> None:
+    """An abort (a second Ctrl-C) of the run in ``out`` says what continues it, once the run
+    exists."""
+    if (Path(out) / "config.json").is_file():
+        exc.add_note(f"continue with {cosil_command(robot)} resume {shlex.quote(str(out))}")
 
 
 def stopped_exit_code(session: Any) -> int:

@@ -9,7 +9,12 @@ import sys
 from typing import Any
 
 from cosil.cli.flags import config_flags, config_overrides
-from cosil.cli.sizes import report_hint, stopped_exit_code, stopped_while_preparing
+from cosil.cli.sizes import (
+    note_resume,
+    report_hint,
+    stopped_exit_code,
+    stopped_while_preparing,
+)
 from cosil.coadapt.config import METHODS
 from cosil.coadapt.presets import SIZE_PRESETS
 
@@ -37,6 +42,9 @@ def run_train(args: argparse.Namespace) -> int:
         session = train(config, out)
     except StoppedBySignal as exc:
         return stopped_while_preparing(exc, out)
+    except KeyboardInterrupt as exc:
+        note_resume(exc, out, config.robot)
+        raise
     code = stopped_exit_code(session)
     if code == 0:
         print(report_hint(session.run_dir.path, config.robot))

@@ -61,6 +61,14 @@ def _checkpoint_written(run_dir: RunDir, config: CoDesignConfig) -> str | None:
     designs = _lines(run_dir.designs_path)
     if designs > max(window, 1):
         return f"although {designs} design{'s' * (designs != 1)} finished (each writes one)"
+    # A kill inside that first write leaves exactly those designs' episodes: more (a design
+    # under way) means a later checkpoint was written, whatever meta.json (older cosil) says.
+    episodes = max(0, _lines(run_dir.metrics_path) - 1)
+    if designs and episodes != designs * s.episodes_per_design:
+        return (
+            f"although {designs} design{'s' * (designs != 1)} finished and {episodes} episodes "
+            "ran (a checkpoint follows each design)"
+        )
     try:
         written = run_dir.meta.get(CHECKPOINTED) is True
     except (OSError, ValueError):

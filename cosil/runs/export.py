@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 import cosil.envs
 from cosil.envs.base import PAPER_DESIGN_BOUNDS
-from cosil.envs.observation import AFTER_STEP
+from cosil.envs.observation import AFTER_STEP, observe
 from cosil.runs import outdir
 from cosil.runs.files import read_json
 from cosil.runs.mjcf import START_KEY, exact_mjcf
@@ -248,12 +248,15 @@ def _policy_info(env: cosil.envs.CoDesignEnv, policy: NumpyPolicy) -> dict[str, 
     n = len(policy.kernels)
     layout, start = [], 0
     sources = [p.recipe() for p in env.obs_parts] + [{"from": "design.json's design"}]
-    declared = len(sources) == len(env.observation_structure)
+    # Declared, and what the robot observes (a subclass may override _robot_obs instead).
+    declared = len(sources) == len(env.observation_structure) and np.array_equal(
+        observe(env.data, env.obs_parts), env._robot_obs()
+    )
     for i, (name, size) in enumerate(env.observation_structure.items()):
         source = sources[i] if declared else None
         layout.append({"name": name, "start": start, "size": size, "source": source})
         start += size
-    fields = {p.field for p in env.obs_parts}
+    stale = sorted({p.field for p in env.obs_parts} & AFTER_STEP) if declared else []
     return {
         "format": FORMAT,
         "weights": "policy.npz",
@@ -291,16 +294,12 @@ def _policy_info(env: cosil.envs.CoDesignEnv, policy: NumpyPolicy) -> dict[str, 
             "from_mujoco": (
                 "each part's source: MjData.<field>[rows_from:] flattened row by row, clipped "
                 "to [-clip, clip] where clip is not null, read after the frame_skip mj_step "
-                "calls of an env step (and after mj_forward at a reset)"
-                + (
-                    ", and after mj_rnePostConstraint: mj_step leaves "
-                    f"{', '.join(sorted(fields & AFTER_STEP))} stale"
-                    if fields & AFTER_STEP
-                    else ""
-                )
+                "calls of an env step (after mj_forward at a reset), then after_step's calls"
                 if declared
                 else "not declared by this robot (it overrides _robot_obs): build it with "
                 "the robot's cosil environment"
-            ),  # fmt: skip
+            ),
+            # mj_step leaves these stale (e.g. Humanoid's contact forces cfrc_ext)
+            "after_step": ["mj_rnePostConstraint"] if stale else [],
         },
     }

@@ -81,9 +81,6 @@ def train(
         return session
     except RunDirError as exc:
         raise _disk_full_hint(run_dir, exc) from None
-    except KeyboardInterrupt as exc:  # aborted (a second Ctrl-C): say what continues it
-        exc.add_note(f"continue with cosil resume {run_dir.path}")
-        raise
     finally:
         close_run_logger()  # also when it failed before execute() closed it
         run_dir.release()
@@ -149,9 +146,6 @@ def resume(
         return session
     except RunDirError as exc:
         raise _disk_full_hint(run_dir, exc) from None
-    except KeyboardInterrupt as exc:  # aborted (a second Ctrl-C): say what continues it
-        exc.add_note(f"continue with cosil resume {run_dir.path}")
-        raise
     finally:
         close_run_logger()  # also when it refused or failed before execute() closed it
         run_dir.release()
