@@ -12,7 +12,7 @@ import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from test_report import ROBOT, fabricate_run
-from test_report_glitches import write_diagnostics
+from test_report_glitches import Recording, write_diagnostics
 
 from cosil.analysis import discovery, interval_plots, report, results
 from cosil.analysis.style import method_label, ordered_methods
@@ -100,14 +100,6 @@ def test_a_variant_reads_as_its_method_and_its_change_and_follows_its_method() -
 
 
 # ------------------------------------------------------------------------------ the report
-class Recording(Figure):
-    made: list[Figure] = []
-
-    def __init__(self, *args: object, **kwargs: object) -> None:
-        super().__init__(*args, **kwargs)
-        Recording.made.append(self)
-
-
 @pytest.fixture(scope="module")
 def built(
     tmp_path_factory: pytest.TempPathFactory,
