@@ -325,3 +325,14 @@ def test_no_surrogate_rank_figure_without_a_value_to_draw(tmp_path: Path) -> Non
     assert "no design choice had 3 trained designs" in data["left_out"]["surrogate-rank"]
     assert "no design choice had 3 trained designs" in rep.index.read_text()
     assert not rep.notes  # a short run, not a figure that failed
+
+
+def test_the_bootstrap_shade_ends_at_the_first_design_change(
+    drawn: tuple[report.Report, list],
+) -> None:
+    fig = _titled(drawn[1], "episode return")
+    ax = fig.axes[0]
+    [shade] = [p for p in ax.patches if p.get_label() == "bootstrap designs"]
+    x0, x1 = shade.get_x(), shade.get_x() + shade.get_width()
+    changes = sorted(float(line.get_xdata()[0]) for line in ax.lines if line.get_linestyle() == ":")
+    assert (x0, x1) == (0.5, changes[0])  # episode 1's start, halfway past the bootstrap's last

@@ -97,9 +97,10 @@ def _shade_bootstrap(ax: Any, runs_by_method: RunsByMethod) -> None:
         if any(d.phase == "bootstrap" for d in r.designs)
     ]
     if ends:
-        ax.axvspan(
-            0, float(np.median(ends)), color=_BOOTSTRAP_SHADE, zorder=0, label="bootstrap designs"
-        )
+        # Episodes are drawn at 1, 2, ...: the shade spans them whole, ending where the
+        # first design-change line stands (halfway to the next episode).
+        end = float(np.median(ends)) + 0.5
+        ax.axvspan(0.5, end, color=_BOOTSTRAP_SHADE, zorder=0, label="bootstrap designs")
 
 
 # ----------------------------------------------------------------------------- Fig. 1
