@@ -20,7 +20,7 @@ from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
-from cosil.analysis import diagnostics
+from cosil.analysis import diagnostics, surrogate_rank
 from cosil.analysis.results import RunData
 from cosil.analysis.style import method_color, method_label
 from cosil.runs.atomic import atomic_write
@@ -76,7 +76,7 @@ def _interval_rows(
 ) -> None:
     """One horizontal row per (method, estimate): a bar over the CI, a tick at the point.
     Methods without an interval (one seed) get the tick only and "n/a" beside it; a row
-    without an estimate stays empty."""
+    without an estimate stays empty. The caller names the rows (left of its first panel)."""
     for y, (method, est) in enumerate(rows):
         colour = method_color(method)
         if est is None or est["value"] is None:
@@ -95,8 +95,7 @@ def _interval_rows(
                 va="center",
             )
         ax.vlines(est["value"], y - 0.3, y + 0.3, color="black", linewidth=2)
-    labels = [_row_label(f"{method_label(m)} (n={e['n']})") if e else "" for m, e in rows]
-    ax.set_yticks(range(len(rows)), labels)
+    ax.set_yticks(range(len(rows)))
     ax.set_ylim(len(rows) - 0.5, -0.5)  # first row on top
     ax.set_xlabel(xlabel)
     ax.set_title(title)
@@ -121,6 +120,8 @@ def plot_score_intervals(task: str, data: Mapping[str, Any], out_path: Path) -> 
         _interval_rows(ax, rows, f"IQM of the\n{kind} design score", title)
         if i:
             _hide_row_labels(ax)
+        else:
+            ax.set_yticklabels(labels)
     if improvement:
         # The methods' rows, the baseline's left empty: one set of labels serves every panel.
         rows = [(m, improvement[m]["best"] if m in improvement else None) for m in methods]
@@ -225,6 +226,8 @@ def plot_design_drop(task: str, data: Mapping[str, Any], out_path: Path) -> dict
         _interval_rows(ax, rows, xlabel, key)
         if ax is axes[1]:
             _hide_row_labels(ax)
+        else:
+            ax.set_yticklabels(labels)
         ax.axvline(1.0 if key == "ratio" else 0.0, color="grey", linestyle="--", linewidth=1)
     ks = sorted({p["k"] for e in data["methods"].values() for p in e["per_run"]})
     fig.suptitle(
@@ -339,8 +342,7 @@ def _constant(values: np.ndarray) -> float | None:
 def plot_surrogate_rank(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str, Any]:
     """``surrogate_rank_corr`` by optimised design: each seed thin, the mean over seeds bold
     (:func:`cosil.analysis.surrogate_rank.rank_correlation`)."""
-    values = [v for e in data["methods"].values() for s in e["per_seed"] for v in s]
-    if not any(v is not None for v in values):  # an axes with nothing on it says nothing
+    if not surrogate_rank.has_values(data):  # an axes with nothing on it says nothing
         raise ValueError("no design choice had 3 trained designs to rank yet")
     fig = Figure(figsize=(7.5, 4.4), layout="constrained")
     ax = fig.subplots()

@@ -93,7 +93,7 @@ from cosil.analysis.stats import (
     unfinished_note,
 )
 from cosil.analysis.style import method_label, ordered_methods
-from cosil.analysis.surrogate_rank import rank_correlation
+from cosil.analysis.surrogate_rank import has_values, rank_correlation
 from cosil.runs.atomic import atomic_write_text
 
 __all__ = ["Report", "build_report"]
@@ -290,8 +290,7 @@ def _statistics(
         section.figure("paired", title, interval_plots.plot_paired, label, paired)
     rank = section.data["surrogate_rank"] = rank_correlation(scored)
     title = "Does the surrogate rank designs as training did? (surrogate_rank_corr)"
-    valued = any(v is not None for e in rank["methods"].values() for c in e["per_seed"] for v in c)
-    if valued:
+    if has_values(rank):
         section.figure("surrogate-rank", title, interval_plots.plot_surrogate_rank, label, rank)
     elif rank["methods"]:  # said beside its table: a short run, not a figure that failed
         left_out["surrogate-rank"] = "No figure: no design choice had 3 trained designs to rank."

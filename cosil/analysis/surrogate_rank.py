@@ -21,7 +21,7 @@ import numpy as np
 from cosil.analysis.results import RunData
 from cosil.analysis.style import method_color, ordered_methods
 
-__all__ = ["KEY", "MEANING", "rank_correlation"]
+__all__ = ["KEY", "MEANING", "has_values", "rank_correlation"]
 
 KEY = "surrogate_rank_corr"
 N_KEY = "surrogate_rank_n"
@@ -73,3 +73,9 @@ def rank_correlation(runs_by_method: Mapping[str, Sequence[RunData]]) -> dict[st
             "n_seeds_with_value": sum(m is not None for m in run_means),
         }
     return out
+
+
+def has_values(data: Mapping[str, Any]) -> bool:
+    """Whether :func:`rank_correlation`'s ``data`` holds a correlation to draw (a short run's
+    choices rest on fewer than 3 designs and have none)."""
+    return any(v is not None for e in data["methods"].values() for s in e["per_seed"] for v in s)

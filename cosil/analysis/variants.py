@@ -82,35 +82,33 @@ def variant_names(method: str, configs: Sequence[Mapping[str, Any]]) -> list[str
     """The report name of each run of ``method`` (``configs``: one task's runs of it): the
     method itself where the runs share their settings, else ``method[field=value,...]``."""
     settings = [_settings(c) for c in configs]
-    distinct = list(dict.fromkeys(json.dumps(s, sort_keys=True) for s in settings))
-    if len(distinct) <= 1:
+    texts = [json.dumps(s, sort_keys=True) for s in settings]
+    first: dict[str, Mapping[str, Any]] = {}  # each set of settings, with its first run
+    for text, config in zip(texts, configs, strict=True):
+        first.setdefault(text, config)
+    if len(first) <= 1:
         return [method] * len(configs)
     keys = sorted({k for s in settings for k in s}, key=lambda k: (k not in _LAYERS, k))
     differ = [k for k in keys if len({s.get(k) for s in settings}) > 1]
+    layers = {k: json.dumps(v) for k, v in _LAYERS.items()}
     names: dict[str, str] = {}
-    for text in distinct:
-        s = json.loads(text)
-        first = configs[[json.dumps(x, sort_keys=True) for x in settings].index(text)]
-        ref = _preset_text(first)
-        layers = {k: json.dumps(v) for k, v in _LAYERS.items()}
+    for text, config in first.items():
+        s, ref = json.loads(text), _preset_text(config)
         # No presets to compare with (a robot not registered here): no set is taken for the
         # method as the paper runs it; each is named by every differing field.
         gone = (
-            differ
-            if ref is None
-            else [k for k in differ if s.get(k) != (layers.get(k) or ref.get(k))]
+            differ if ref is None else [k for k in differ if s.get(k) != layers.get(k, ref.get(k))]
         )
         names[text] = _name(method, s, gone)
-    # Two sets with the same departures (possible only without presets): name every field.
+    # A safety net: sets must never share a name (they would be pooled); name every field.
     if len(set(names.values())) < len(names):
-        names = {t: _name(method, json.loads(t), differ) for t in distinct}
-    return [names[json.dumps(s, sort_keys=True)] for s in settings]
+        names = {t: _name(method, json.loads(t), differ) for t in first}
+    return [names[t] for t in texts]
 
 
 def by_variant(members: Sequence[Any]) -> dict[str, list[Any]]:
-    """``{method or variant: its runs, by seed}`` of one task's runs (``RunData``: not imported,
-    results imports this module), each run's
-    ``variant`` set."""
+    """``{method or variant: its runs, by seed}`` of one task's runs, each run's ``variant``
+    set (``RunData``, not imported here: results imports this module)."""
     methods: dict[str, list[Any]] = {}
     for r in members:
         methods.setdefault(r.method, []).append(r)
