@@ -15,7 +15,7 @@ from test_report import ROBOT, fabricate_run
 from test_report_glitches import Recording, write_diagnostics
 
 from cosil.analysis import discovery, interval_plots, report, results
-from cosil.analysis.style import method_label, ordered_methods
+from cosil.analysis.style import colours_for, method_color, method_label, ordered_methods
 from cosil.analysis.variants import method_slug, variant_names
 from cosil.coadapt.presets import make_config
 from cosil.sweep.plan import jsonable
@@ -99,6 +99,17 @@ def test_a_variant_reads_as_its_method_and_its_change_and_follows_its_method() -
     assert method_slug("coadapt") == "coadapt"
 
 
+def test_inside_a_report_no_two_variants_share_a_colour() -> None:
+    # Fifteen names whose hashes would give some of them one colour.
+    names = [f"cosil[lr={i}]" for i in range(15)]
+    assert len({method_color(n) for n in names}) < 15
+    with colours_for([*names, "coadapt", "cosil"]):
+        inside = {n: method_color(n) for n in names}
+        assert method_color("cosil") == "#ff7f0e"  # the paper's four keep theirs
+    assert len(set(inside.values())) == 15
+    assert "#ff7f0e" not in inside.values() and "#1f77b4" not in inside.values()
+
+
 # ------------------------------------------------------------------------------ the report
 @pytest.fixture(scope="module")
 def built(
@@ -145,6 +156,10 @@ def test_variants_are_reported_beside_their_method_not_pooled(built) -> None:
     # Each variant is paired with Co-Adaptation on its seeds.
     comparisons = data["paired"]["comparisons"]
     assert {m: e["n"] for m, e in comparisons.items()} == {"cosil": 2, SWAPPED: 2, RANDOM: 2}
+    # One colour per variant, the same in each figure's data, none shared.
+    colours = {m: e["color"] for m, e in comparisons.items()}
+    assert len(set(colours.values())) == 3
+    assert all(data["score_intervals"]["methods"][m]["color"] == c for m, c in colours.items())
     page = rep.index.read_text()
     assert "Co-Adaptation (r_RL only), optimiser=random, random_samples=1" in page
     assert f"--out {ROBOT}-{method_slug(RANDOM)}-best" in page

@@ -92,7 +92,7 @@ from cosil.analysis.stats import (
     runs_with_episodes,
     unfinished_note,
 )
-from cosil.analysis.style import method_label, ordered_methods
+from cosil.analysis.style import colours_for, method_label, ordered_methods
 from cosil.analysis.surrogate_rank import has_values, rank_correlation
 from cosil.runs.atomic import atomic_write_text
 
@@ -163,7 +163,7 @@ def build_report(
     tasks = group_runs(runs)
     # Written into a stage inside out, moved into place once whole: a report cut short (a full
     # disk) leaves the one already there as it was (staged refuses a link planted as out).
-    with staged(out) as stage:
+    with staged(out) as stage, colours_for(r.reported_method for r in runs):
         for task in tasks:
             section = _task_section(task, stage, out, opts, media)
             data["tasks"][task.label] = section.data

@@ -4,12 +4,17 @@ changes, and follows its method)."""
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import zlib
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from types import MappingProxyType
 
 from cosil.analysis.variants import base_method, variant_text
 
-__all__ = ["LABELS", "PALETTE", "method_color", "method_label", "ordered_methods"]
+__all__ = [
+    "LABELS", "PALETTE", "colours_for", "method_color", "method_label", "ordered_methods",
+]  # fmt: skip
 
 #: Fixed colour per method, as in the paper's figures (CoSIL orange, Co-Adaptation blue, COIL
 #: black).
@@ -25,8 +30,9 @@ LABELS: dict[str, str] = {
     "coadapt": "Co-Adaptation (r_RL only)",
     "coil": "COIL (r_IL only)",
 }
-# Other methods get a colour from their name's hash: the same in every figure and report.
-# (tab20 without the four above: 15 colours, so that variants seldom share one)
+# Other methods (variants included) take these in order inside a report (colours_for), so no
+# two of its first 15 share one; outside a report, by their name's hash. (tab20 without the
+# four above.)
 _EXTRA_COLOURS = (
     "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf", "#aec7e8",
     "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5", "#c49c94", "#f7b6d2", "#9edae5",
@@ -34,11 +40,33 @@ _EXTRA_COLOURS = (
 
 
 def method_color(method: str) -> str:
-    """The method's colour: fixed for the paper's four, stable by name for any other (a
-    variant's too)."""
+    """The method's colour: fixed for the paper's four; for any other (a variant too) its
+    place among the report's methods (:func:`colours_for`), else stable by name."""
     if method in PALETTE:
         return PALETTE[method]
+    assigned = _ASSIGNED.get()
+    if method in assigned:
+        return assigned[method]
     return _EXTRA_COLOURS[zlib.crc32(method.encode()) % len(_EXTRA_COLOURS)]
+
+
+_ASSIGNED: contextvars.ContextVar[Mapping[str, str]] = contextvars.ContextVar(
+    "cosil_method_colours", default=MappingProxyType({})
+)
+
+
+@contextlib.contextmanager
+def colours_for(methods: Iterable[str]) -> Iterator[None]:
+    """Inside, the methods beyond the paper's four take the extra colours in their report
+    order (``ordered_methods``), so every figure of one report colours a variant alike and no
+    two share a colour (until there are more than 15)."""
+    extra = [m for m in ordered_methods(list(methods)) if m not in PALETTE]
+    colours = {m: _EXTRA_COLOURS[i % len(_EXTRA_COLOURS)] for i, m in enumerate(extra)}
+    token = _ASSIGNED.set(colours)
+    try:
+        yield
+    finally:
+        _ASSIGNED.reset(token)
 
 
 def method_label(method: str) -> str:
