@@ -239,22 +239,7 @@ def sac_step(state: SACState, batch: Batch, config: SACConfig) -> tuple[SACState
 
     critic, critic_opt, c_losses, q_means = _critic_update(state, batch, target, streams, config)
 
-    # Eq. (13) with the freshly updated critics.
-    def actor_loss_fn(policy: Params) -> tuple[jax.Array, jax.Array]:
-        mean, log_std = _policy_dist(config, act_dim, policy, batch["obs"])
-        a, logp = squashed_sample(mean, log_std, k_pi)
-        q = _stream_min(ensemble_apply([critic[s] for s in streams], batch["obs"], a), n_s)
-        loss = policy_loss(q[0], q[1] if n_s > 1 else None, logp, config.omega, alpha)
-        if "prior_action" in batch and config.prior_weight > 0:
-            loss = loss + config.prior_weight * policy_prior_loss(
-                jnp.tanh(mean), batch["prior_action"]
-            )
-        return loss, logp
-
-    (p_loss, logp), p_grads = jax.value_and_grad(actor_loss_fn, has_aux=True)(state.policy)
-    upd, policy_opt = _policy_tx(config).update(p_grads, state.policy_opt, state.policy)
-    policy = optax.apply_updates(state.policy, upd)
-
+    policy, policy_opt, p_loss, logp = _policy_update(state, batch, critic, streams, config, k_pi)
     log_alpha, alpha_opt = _alpha_update(state, logp, config)
     tgt = dict(state.target)
     for s in streams:
@@ -280,6 +265,34 @@ def sac_step(state: SACState, batch: Batch, config: SACConfig) -> tuple[SACState
         metrics[f"reward_{s}"], metrics[f"reward_{s}_std"] = _mean_std(rewards[s])
         metrics[f"raw_reward_{s}"], metrics[f"raw_reward_{s}_std"] = _mean_std(raw[s])
     return new_state, metrics
+
+
+def _policy_update(
+    state: SACState,
+    batch: Batch,
+    critic: dict[str, Params],
+    streams: tuple[str, ...],
+    config: SACConfig,
+    key: jax.Array,
+) -> tuple[Params, optax.OptState, jax.Array, jax.Array]:
+    """One policy step on Eq. (13) with the freshly updated ``critic`` (plus the SAIL prior
+    term when the batch has one): the new policy, its optimiser state, the loss and log pi."""
+    n_s, alpha = len(streams), alpha_value(state, config)
+
+    def actor_loss_fn(policy: Params) -> tuple[jax.Array, jax.Array]:
+        mean, log_std = _policy_dist(config, state.act_dim, policy, batch["obs"])
+        a, logp = squashed_sample(mean, log_std, key)
+        q = _stream_min(ensemble_apply([critic[s] for s in streams], batch["obs"], a), n_s)
+        loss = policy_loss(q[0], q[1] if n_s > 1 else None, logp, config.omega, alpha)
+        if "prior_action" in batch and config.prior_weight > 0:
+            loss = loss + config.prior_weight * policy_prior_loss(
+                jnp.tanh(mean), batch["prior_action"]
+            )
+        return loss, logp
+
+    (p_loss, logp), p_grads = jax.value_and_grad(actor_loss_fn, has_aux=True)(state.policy)
+    upd, policy_opt = _policy_tx(config).update(p_grads, state.policy_opt, state.policy)
+    return optax.apply_updates(state.policy, upd), policy_opt, p_loss, logp
 
 
 def _critic_update(
