@@ -9,8 +9,8 @@ design's best 20% of episodes, the paper's score); the surrogate's rank correlat
 realised scores at each design choice (``surrogate_rank_corr``); the designs' diversity (mean
 pairwise distance, each parameter as a fraction of its box) and the share of their parameters
 within 2% of a bound. Paired differences are within a seed (the variants of a seed share the
-expert and the bootstrap designs), with a 95% percentile-bootstrap interval over seeds
-(``scipy.stats.bootstrap``, 2000 resamples, seed 0). Only seeds every compared variant has
+expert and the bootstrap designs), with the 95% percentile-bootstrap interval over seeds that
+``cosil report`` gives them (rliable, 2000 resamples, seed 0). Only seeds every compared variant has
 finished are paired; a variant not committed yet is said to be missing, not guessed.
 """
 
@@ -21,7 +21,8 @@ from itertools import combinations
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
+
+from cosil.analysis import intervals
 
 HERE = Path(__file__).resolve().parent
 VARIANTS = {
@@ -92,14 +93,13 @@ def rank_corrs(run: dict) -> list[float]:
 
 
 def interval(diffs: list[float], digits: int = 0) -> str:
+    """The mean of ``diffs`` with the report's 95% interval (rliable's percentile bootstrap,
+    2000 resamples, seed 0: :func:`cosil.analysis.intervals.mean_interval`)."""
     mean, f = float(np.mean(diffs)), f"+.{digits}f"
     if len(diffs) < 2 or np.ptp(diffs) == 0:
         return f"{mean:{f}} [no interval] (n={len(diffs)})"
-    ci = stats.bootstrap(
-        (np.asarray(diffs),), np.mean, n_resamples=2000, method="percentile",
-        rng=np.random.default_rng(0),
-    ).confidence_interval  # fmt: skip
-    return f"{mean:{f}} [{ci.low:{f}}, {ci.high:{f}}] (n={len(diffs)})"
+    est = intervals.mean_interval(diffs)
+    return f"{mean:{f}} [{est['low']:{f}}, {est['high']:{f}}] (n={len(diffs)})"
 
 
 def per_variant(all_runs: dict[str, dict[int, dict]], variants=tuple(VARIANTS)) -> None:
