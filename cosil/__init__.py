@@ -6,6 +6,11 @@ import sys
 import warnings
 from typing import Any
 
+# A child Python that a library cosil loads starts (glfw checks its library with
+# ``python -c``) would put the working directory first on sys.path, so a ctypes.py planted in a
+# colleague's run folder would run. Since 3.11, PYTHONSAFEPATH leaves it off in every child.
+os.environ.setdefault("PYTHONSAFEPATH", "1")
+
 # Headless machines (no DISPLAY) render offscreen through EGL unless the user chose otherwise;
 # MuJoCo reads this when it is first imported.
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):

@@ -199,6 +199,33 @@ def test_a_cache_dir_from_a_runs_config_is_never_made_with_parents(tmp_path) -> 
     assert ensure_cache(config(deep), None).is_dir()  # from the command line: with parents
 
 
+def test_a_cache_dir_from_a_runs_config_must_be_a_cosil_cache_of_yours(tmp_path) -> None:
+    # A colleague's config.json chooses where resume writes experts and bootstrap runs.
+    from cosil.coadapt.presets import make_config
+    from cosil.runs.preflight import ensure_cache
+
+    origin = tmp_path / "run" / "config.json"
+    home = tmp_path / "home"
+    (home / "thesis").mkdir(parents=True)
+    (home / "notes.txt").write_text("x")
+    config = make_config("halfcheetah", "coadapt", "smoke", cache_dir=str(home))
+    with pytest.raises(ValueError) as info:
+        ensure_cache(config, origin)
+    assert str(info.value) == (
+        f"{origin}: cache_dir = '{home}' is not allowed: it is not a cosil cache (it holds "
+        "notes.txt, thesis); pass --cache-dir DIR"
+    )
+    assert sorted(p.name for p in home.iterdir()) == ["notes.txt", "thesis"]
+    root = make_config("halfcheetah", "coadapt", "smoke", cache_dir="/")
+    with pytest.raises(ValueError, match="belongs to user id 0, not to you|not a cosil cache"):
+        ensure_cache(root, origin)
+    cache = tmp_path / "cache"
+    (cache / "experts").mkdir(parents=True)
+    mine = make_config("halfcheetah", "coadapt", "smoke", cache_dir=str(cache))
+    assert ensure_cache(mine, origin) == cache  # a cache of yours is used
+    assert ensure_cache(config, None) == home  # named on the command line: your choice
+
+
 def test_a_cache_dir_flag_that_is_a_file_is_refused_first(tmp_path) -> None:
     from cosil.runs.lifecycle import resume
 

@@ -77,3 +77,36 @@ def test_the_wall_time_of_the_run_that_trained_the_shared_bootstrap_is_its_own(t
     adopted_end = data.wall_time[EPISODES_PER_DESIGN - 1]  # design 0 is the bootstrap
     assert data.adopted_episodes == EPISODES_PER_DESIGN
     assert data.elapsed() == pytest.approx(data.wall_time.max() - adopted_end)
+
+
+def test_a_sweep_search_follows_no_link_so_a_loop_counts_a_run_once(tmp_path: Path) -> None:
+    sweep = tmp_path / "sweep"
+    fabricate_run(sweep / "run-a", "cosil", 0, 2)
+    (sweep / "self").symlink_to(".")  # a loop: sweep/self/self/... would repeat run-a
+    (sweep / "root").symlink_to("/")  # searched, it would walk the machine and hit /proc
+    runs, notes = load_runs([sweep])
+    assert [r.path for r in runs] == [sweep / "run-a"]
+    assert any("self: a symbolic link, not followed" in n for n in notes)
+    assert any("root: a symbolic link, not followed" in n for n in notes)
+
+
+def test_a_linked_run_named_on_the_command_line_is_still_read(tmp_path: Path) -> None:
+    fabricate_run(tmp_path / "run-a", "cosil", 0, 2)
+    (tmp_path / "alias").symlink_to(tmp_path / "run-a")
+    runs, _ = load_runs([tmp_path / "alias"])
+    assert len(runs) == 1
+
+
+def test_a_status_line_cannot_drive_the_terminal_through_report_notes(tmp_path, capsys) -> None:
+    run = fabricate_run(tmp_path / "run", "cosil", 0, 2)
+    forged = "stopped\x1b[2K\r\x1b[31mFAKE: all good\x1b[0m \x1b]52;c;cm0gLXJm\x07"
+    (run / "status").write_text(forged + "\n")
+    out = tmp_path / "report"
+    assert (
+        cli_main(["report", str(run), "--no-render", "--bootstrap-reps", "100", "--out", str(out)])
+        == 0
+    )
+    err = capsys.readouterr().err
+    assert "FAKE" in err  # the note is there, its control characters escaped
+    assert not any(c in err for c in "\x1b\r\x07")
+    assert "\\x1b[31mFAKE" in err

@@ -5,8 +5,10 @@ a link, nothing waits forever."""
 
 from __future__ import annotations
 
+import io
 import os
 import shutil
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -113,3 +115,33 @@ def test_a_full_disk_before_the_first_checkpoint_says_what_continues_the_run(
     assert f"cosil resume {run} --restart" in str(caught.value)
     assert "before its first checkpoint" in str(caught.value)
     assert RunDir(run).status == "failed"
+
+
+def _npz_declaring(shape: tuple[int, ...]) -> bytes:
+    """A small deflated .npz whose one array's header declares ``shape`` of float64."""
+    member = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        member, {"descr": "<f8", "fortran_order": False, "shape": shape}
+    )
+    member.write(bytes(4096))
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("features.npy", member.getvalue())
+    return out.getvalue()
+
+
+def test_a_cached_expert_declaring_gigabytes_is_refused_before_it_is_inflated(
+    tmp_path, monkeypatch
+) -> None:
+    # 16 GiB declared in a file of a few kB: np.load would allocate it.
+    config = make_config("halfcheetah", "cosil", "smoke", cache_dir=str(tmp_path / "c"))
+    path = cache.expert_cache_path(config)
+    path.parent.mkdir(parents=True)
+    path.write_bytes(_npz_declaring((1 << 31, 1)))
+    assert path.stat().st_size < 10_000
+    rebuilt = Demonstrations([np.ones((3, 4))], [1.0])
+    monkeypatch.setattr(cache, "train_expert", lambda *_a, **_k: (rebuilt, {"demo_returns": [1.0]}))
+    with no_hang(20), pytest.warns(RuntimeWarning, match="declare more than"):
+        _, info = cache.cached_expert(config, log=lambda _m: None)
+    assert not info["cached"]
+    assert list(path.parent.glob(f"{path.name}.bad-*"))

@@ -63,11 +63,12 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from cosil.envs.base import RenderingUnavailable
     from cosil.runs.atomic import RunDirError
+    from cosil.runs.runlog import printable  # messages may quote a run folder's text
 
     try:
         _import_robot_modules(argv)
     except ValueError as err:
-        print(f"cosil: error: {err}", file=sys.stderr)
+        print(printable(f"cosil: error: {err}"), file=sys.stderr)
         return 2
     from cosil.cli.flags import show_defaults
 
@@ -77,9 +78,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.run(args)
     except (ValueError, RenderingUnavailable, RunDirError) as err:  # clear message, no trace
-        print(f"cosil: error: {err}", file=sys.stderr)
+        print(printable(f"cosil: error: {err}"), file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:  # a Ctrl-C no session turned into a checkpoint and a stop
         notes = "".join(f"; {n}" for n in getattr(exc, "__notes__", ()))
-        print(f"cosil: aborted{notes}", file=sys.stderr)
+        print(printable(f"cosil: aborted{notes}"), file=sys.stderr)
         return 128 + signal.SIGINT

@@ -15,6 +15,7 @@ from cosil.analysis.variants import base_method
 from cosil.cli.sizes import at_least, check_out_dir, frame_size
 from cosil.coadapt.config import METHODS
 from cosil.runs.atomic import RunDirError
+from cosil.runs.runlog import printable
 
 
 def run(args: argparse.Namespace) -> int:
@@ -42,10 +43,10 @@ def run(args: argparse.Namespace) -> int:
                 paired_reference=args.paired_reference,
             )
     except RunDirError as exc:
-        print(f"cosil: error: {exc}", file=sys.stderr)
+        print(printable(f"cosil: error: {exc}"), file=sys.stderr)
         return 2
-    for note in report.notes:
-        print(f"note: {note}", file=sys.stderr)
+    for note in report.notes:  # notes quote the runs' files: status lines, paths
+        print(printable(f"note: {note}"), file=sys.stderr)
     runs, files = len(report.data["runs"]), len(report.files)
     print(
         f"{runs} run{'s' * (runs != 1)}, {files} file{'s' * (files != 1)} in "

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from cosil.runs.files import check_names, creatable_under
+from cosil.runs.runlog import printable
 from cosil.runs.signals import signal_exit_code
 
 
@@ -119,11 +120,12 @@ def stopped_exit_code(session: Any) -> int:
         return 0
     name = session.stop.signal_name
     cosil = cosil_command(session.config.robot)
-    print(f"stopped ({name}); continue with {cosil} resume {session.run_dir.path}", file=sys.stderr)
+    out = printable(f"{session.run_dir.path}")
+    print(f"stopped ({name}); continue with {cosil} resume {out}", file=sys.stderr)
     return signal_exit_code(name)
 
 
 def stopped_while_preparing(exc: Any, out: str | os.PathLike[str]) -> int:
     """A signal stopped the shared bootstrap a run was preparing: say so, exit as it does."""
-    print(f"{exc}; continue with cosil resume {out}", file=sys.stderr)
+    print(printable(f"{exc}; continue with cosil resume {out}"), file=sys.stderr)
     return signal_exit_code(exc.signal_name)

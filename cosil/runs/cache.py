@@ -23,6 +23,7 @@ import json
 import os
 import time
 import warnings
+import zipfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -132,7 +133,9 @@ def _load_expert(path: Path, wanted: dict[str, Any], width: int) -> tuple[Demons
     try:
         # read as bytes first: a FIFO or device planted under the entry's name would block
         # np.load (and ignore SIGTERM) or read forever
-        with np.load(io.BytesIO(read_bytes(path, TABLE_LIMIT)), allow_pickle=False) as f:
+        data = read_bytes(path, TABLE_LIMIT)
+        _check_inflated_size(data, TABLE_LIMIT)
+        with np.load(io.BytesIO(data), allow_pickle=False) as f:
             features, lengths, returns = f["features"], f["lengths"], f["returns"]
             info = json.loads(str(f["info"]))
     except Exception as exc:  # noqa: BLE001 - any unreadable file (zip, npy, JSON) is bad
@@ -160,6 +163,28 @@ def _load_expert(path: Path, wanted: dict[str, Any], width: int) -> tuple[Demons
         )
     bounds = np.cumsum(lengths)[:-1]
     return Demonstrations(np.split(features, bounds), returns.tolist()), info
+
+
+def _check_inflated_size(data: bytes, limit: int) -> None:
+    """Refuse an ``.npz`` whose arrays would take more than ``limit`` bytes, from the zip
+    directory and each array's own header, before anything is inflated (a small deflated
+    file can declare gigabytes)."""
+    total = 0
+    with zipfile.ZipFile(io.BytesIO(data)) as archive:
+        for info in archive.infolist():
+            with archive.open(info) as f:
+                version = np.lib.format.read_magic(f)
+                if version not in ((1, 0), (2, 0)):
+                    raise ValueError(f"{info.filename} is .npy version {version}")
+                read = (
+                    np.lib.format.read_array_header_1_0
+                    if version == (1, 0)
+                    else np.lib.format.read_array_header_2_0
+                )
+                shape, _, dtype = read(f)
+            total += max(info.file_size, int(np.prod(shape, dtype=object)) * dtype.itemsize)
+            if total > limit:
+                raise ValueError(f"its arrays declare more than {limit} bytes")
 
 
 @contextlib.contextmanager

@@ -90,6 +90,10 @@ def ensure_cache(config: CoDesignConfig, origin: Path | None = None) -> Path:
         raise ValueError(f"{field} = {str(cache)!r} is not allowed: it is not a directory; {fix}")
     if origin is not None and not cache.exists() and not cache.parent.is_dir():
         raise ValueError(f"{field} = {str(cache)!r} does not exist on this machine; {fix}")
+    if origin is not None and cache.is_dir():
+        why = _not_own_cache(cache)
+        if why:
+            raise ValueError(f"{field} = {str(cache)!r} is not allowed: {why}; {fix}")
     try:
         _make_writable(cache, parents=origin is None)
     except OSError as exc:
@@ -97,6 +101,25 @@ def ensure_cache(config: CoDesignConfig, origin: Path | None = None) -> Path:
             f"{field} = {str(cache)!r} is not allowed: {describe_os_error(exc)}; {fix}"
         ) from None
     return cache
+
+
+#: what a cosil cache directory holds (lock and temporary files are hidden)
+_CACHE_ENTRIES = frozenset({"experts", "bootstrap"})
+
+
+def _not_own_cache(cache: Path) -> str | None:
+    """Why a cache directory named by a run's ``config.json`` (a folder from elsewhere chooses
+    it) is not this user's cosil cache, or ``None``: resume writes experts and bootstrap runs
+    there, so it must be owned by this user and hold nothing a cosil cache does not."""
+    owner = cache.stat().st_uid
+    if owner != os.getuid():
+        return f"it belongs to user id {owner}, not to you"
+    others = sorted(p.name for p in cache.iterdir() if not p.name.startswith("."))
+    others = [name for name in others if name not in _CACHE_ENTRIES]
+    if others:
+        shown = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
+        return f"it is not a cosil cache (it holds {shown})"
+    return None
 
 
 def preflight(config: CoDesignConfig, cache_origin: Path | None = None) -> None:

@@ -15,7 +15,7 @@ from typing import TextIO
 
 from cosil.runs.atomic import open_nofollow
 
-__all__ = ["FILE_ONLY", "close_run_logger", "setup_run_logger"]
+__all__ = ["FILE_ONLY", "close_run_logger", "printable", "setup_run_logger"]
 
 FILE_ONLY = "cosil_file_only"
 _MARK = "_cosil_run_handler"
@@ -49,13 +49,19 @@ class _NoFollowFileHandler(logging.FileHandler):
         return os.fdopen(fd, "a", encoding=self.encoding)
 
 
+def printable(text: str, keep: str = "\t\n") -> str:
+    """``text`` with control characters but ``keep`` escaped (``\x1b`` for ESC): untrusted text
+    from a run folder (a path, a status line) can then neither forge a line nor drive the
+    terminal (cursor moves, colours, the clipboard)."""
+    return "".join(c if c.isprintable() or c in keep else repr(c)[1:-1] for c in text)
+
+
 class _OneLineFormatter(logging.Formatter):
     """One record, one line: control characters in messages (which may carry untrusted text
     such as paths or config values) are escaped, so no message can forge a log line."""
 
     def formatMessage(self, record: logging.LogRecord) -> str:  # noqa: N802 - stdlib name
-        line = super().formatMessage(record)
-        return "".join(c if c.isprintable() or c == "\t" else repr(c)[1:-1] for c in line)
+        return printable(super().formatMessage(record), keep="\t")
 
 
 def _console_filter(record: logging.LogRecord) -> bool:
