@@ -15,7 +15,10 @@ file: no file is opened through a link or waited on (a FIFO), each has a size ca
 of ``policy.npz`` must be the float32 array ``policy.json`` declares, checked by its declared
 size and header before a byte of it is inflated (no pickle, no zip bomb); ``design.json`` must
 name the robot's own cosil environment (``gymnasium.make("module:Env")`` would import
-``module``) with numbers only.
+``module``) with numbers only; ``robot.xml`` must be self-contained MJCF, as cosil writes it: an
+``<include>`` or any attribute naming a file or folder (a mesh, a texture) is refused, since
+MuJoCo would read that file. A bundle this script accepts is one
+``examples/run_exported_mujoco.py`` may then read.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ import zlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 # isort: off
 import cosil  # first: registers the cosil/* environments (and picks EGL without a display)
@@ -62,6 +66,24 @@ def read_json(path: Path) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise BundleError(f"{path}: not a JSON object")
     return value
+
+
+def check_model(path: Path) -> None:
+    """``robot.xml`` is self-contained MJCF (at most 16 MiB, a regular file, not a link): no
+    element of it names another file for MuJoCo to read."""
+    try:
+        root = ElementTree.fromstring(read_bytes(path, 16 << 20))
+    except FileNotFoundError:
+        raise BundleError(f"{path} does not exist; allowed: a folder cosil export wrote") from None
+    except UnreadableFile as exc:
+        raise BundleError(str(exc)) from None
+    except ElementTree.ParseError as exc:
+        raise BundleError(f"{path}: not valid XML ({exc})") from None
+    for element in root.iter():
+        named = [k for k in element.attrib if k.startswith("file") or k.endswith("dir")]
+        if element.tag == "include" or named:
+            what = f"<{element.tag} {named[0]}=...>" if named else "<include>"
+            raise BundleError(f"{path}: {what} names a file; allowed: self-contained MJCF")
 
 
 def _size(v: Any, high: int) -> bool:
@@ -240,6 +262,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def run(folder: Path, episodes: int, seed: int) -> None:
     info = read_design(folder)
+    check_model(folder / "robot.xml")
     policy, policy_sizes = load_policy(folder)
     try:
         env = gym.make(

@@ -10,8 +10,9 @@ design last). Each step applies ``tanh(mean)`` to ``ctrl`` for ``frame_skip`` ph
 (``design.json``). It prints how far the robot went along x; the reward and the end of an
 episode are the robot's (its environment's docstring), which this script does not need.
 
-Read only bundles you trust or that ``examples/run_exported.py`` has checked: this script keeps
-to the point (``np.load`` without pickle, no other checks).
+Read only bundles you trust or that ``examples/run_exported.py`` has accepted (it checks every
+file, and that ``robot.xml`` names no other file for MuJoCo to read): this script keeps to the
+point (``np.load`` without pickle, no other checks).
 """
 
 from __future__ import annotations

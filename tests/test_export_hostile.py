@@ -498,7 +498,26 @@ BUNDLE_CASES: dict[str, tuple[str, Callable[[Path, Path], object]]] = {
     "design.json FIFO": ("design.json", lambda f, v: _fifo(f / "design.json")),
     "design.json of 1 GiB": ("design.json", lambda f, v: os.truncate(f / "design.json", 1 << 30)),
     "design.json missing": ("design.json", lambda f, v: (f / "design.json").unlink()),
+    "robot.xml including a file": (
+        "robot.xml",
+        lambda f, v: _xml(f, '<include file="/etc/passwd"/>'),
+    ),
+    "robot.xml naming a mesh": (
+        "robot.xml",
+        lambda f, v: _xml(f, f'<asset><mesh name="m" file="{v}/secret.stl"/></asset>'),
+    ),
+    "robot.xml naming a folder": ("robot.xml", lambda f, v: _xml(f, '<compiler meshdir="/"/>')),
+    "robot.xml garbage": ("robot.xml", lambda f, v: rewrite(f / "robot.xml", b"<mujoco")),
+    "robot.xml link": ("robot.xml", lambda f, v: _link(f / "robot.xml", v)),
+    "robot.xml FIFO": ("robot.xml", lambda f, v: _fifo(f / "robot.xml")),
 }
+
+
+def _xml(folder: Path, element: str) -> None:
+    """``element`` added first inside robot.xml's ``<mujoco>``."""
+    text = (folder / "robot.xml").read_text()
+    at = text.index(">", text.index("<mujoco")) + 1
+    rewrite(folder / "robot.xml", (text[:at] + element + text[at:]).encode())
 
 
 def run_example(monkeypatch, folder: Path) -> int:
