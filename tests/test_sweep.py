@@ -7,6 +7,7 @@ import argparse
 import atexit
 import csv
 import json
+import logging
 import os
 import secrets
 import shutil
@@ -24,8 +25,9 @@ from cosil.cli import main as cli_main
 from cosil.cli import sweep as sweep_cli
 from cosil.coadapt.presets import make_config
 from cosil.runs.rundir import RunDir, WriterLock
-from cosil.sweep import SweepSpec, parse_seeds, plan, plan_runs, run_sweep, scheduler
-from cosil.sweep.jobs import Outcome
+from cosil.sweep import SweepSpec, parse_seeds, plan, plan_runs, run_sweep, scheduler, spawn
+from cosil.sweep.jobs import Job, Outcome
+from cosil.sweep.manifest import Manifest
 
 # One robot: 4 runs are enough for 2 workers to overlap and for a kill to catch one in flight;
 # 2 seeds give 2 shared-preparation groups, each with a method that needs its expert and one
@@ -530,3 +532,168 @@ def test_a_run_stopped_by_a_signal_from_outside_is_interrupted_not_failed(tmp_pa
     assert row["state"] == "interrupted", row
     (row,) = run_sweep(spec, console=console, live=False).rows  # the same command continues it
     assert row["state"] == "completed", row
+
+
+# ------------------------------------------------ a colleague's (or a stranger's) sweep folder
+GOOD_ATTEMPT = {"attempt": 1, "action": "train", "start": "2024-05-01T12:00:00+00:00"}
+R = "runs.walker-cosil-seed0"
+
+
+def sweep_json(runs: dict | None = None, prepare: dict | None = None, **fields) -> str:
+    attempts = [{**GOOD_ATTEMPT, **fields}] if fields else [{"outcome": None}]
+    runs = {"walker-cosil-seed0": {"attempts": attempts}} if runs is None else runs
+    return json.dumps({"invocations": [], "runs": runs, "prepare": prepare or {}})
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        (sweep_json(), f"{R}.attempts[0].start is missing; expected an ISO 8601 time stamp"),
+        (sweep_json(start=5), f"{R}.attempts[0].start = 5; expected an ISO 8601"),
+        (sweep_json(start="yesterday"), f'{R}.attempts[0].start = "yesterday"; expected'),
+        (sweep_json(log=7), f"{R}.attempts[0].log = 7; expected a path"),
+        (sweep_json(log="a\0b"), f"{R}.attempts[0].log = "),
+        (sweep_json(outcome="won"), f'{R}.attempts[0].outcome = "won"; expected null'),
+        (sweep_json(outcome=[]), f"{R}.attempts[0].outcome = []; expected null"),
+        (sweep_json(wall_time="9"), f'{R}.attempts[0].wall_time = "9"; expected a number'),
+        (sweep_json(returncode=1.5), f"{R}.attempts[0].returncode = 1.5; expected an integer"),
+        (sweep_json(cpus=["0"]), f'{R}.attempts[0].cpus = ["0"]; expected a list of core'),
+        (sweep_json(attempt=True), f"{R}.attempts[0].attempt = true; expected a positive"),
+        (sweep_json(action="rm -rf"), f"{R}.attempts[0].action = \"rm -rf\"; expected 'train'"),
+        (sweep_json(detail={}), f"{R}.attempts[0].detail = {{}}; expected a string"),
+        (sweep_json(end=None), f"{R}.attempts[0].end = null; expected an ISO 8601"),
+        (sweep_json({"walker-cosil-seed0": {"attempts": [1]}}), f"{R}.attempts[0] = 1"),
+        (sweep_json({"walker-cosil-seed0": []}), f"{R} = []; expected a JSON object"),
+        (sweep_json({"../../etc": {"attempts": []}}), 'runs has a job named "../../etc"'),
+        (sweep_json({"a/b": {"attempts": []}}), 'runs has a job named "a/b"; expected a plain'),
+        (sweep_json({"": {"attempts": []}}), 'runs has a job named ""'),
+        (sweep_json({".": {"attempts": []}}), 'runs has a job named "."'),
+        (sweep_json({"a\0": {"attempts": []}}), 'runs has a job named "a\\u0000"'),
+        (sweep_json({}, {"w": {"attempts": [], "done": 3}}), "prepare.w.done = 3; expected"),
+        (sweep_json({}, {"w": {"attempts": [], "done": {"paths": [1]}}}), "prepare.w.done.paths"),
+        (sweep_json({}, {"..": {"attempts": []}}), 'prepare has a job named ".."'),
+    ],
+)
+def test_a_hostile_manifest_is_refused_naming_the_field_and_value(tmp_path, text, expected):
+    (tmp_path / "sweep.json").write_text(text)
+    with pytest.raises(ValueError) as info:
+        Manifest(tmp_path / "sweep.json")
+    assert str(info.value).startswith(f"{tmp_path / 'sweep.json'}: "), info.value
+    assert expected in str(info.value), info.value
+
+
+def test_a_manifest_as_the_sweep_writes_it_is_read_and_its_orphans_closed(tmp_path):
+    attempts = [
+        {**GOOD_ATTEMPT, "log": str(tmp_path / "l"), "end": "2024-05-01T12:01:00+00:00"}
+        | {"outcome": "failed", "returncode": 1, "wall_time": 60.0, "host": "h", "cpus": [0]}
+        | {"detail": "exit code 1"},
+        {**GOOD_ATTEMPT, "attempt": 2, "action": "resume", "outcome": None},
+    ]
+    prepare = {"walker-seed0": {"attempts": [dict(GOOD_ATTEMPT)], "done": None}}
+    (tmp_path / "sweep.json").write_text(
+        sweep_json({"walker-cosil-seed0": {"attempts": attempts}}, prepare)
+    )
+    m = Manifest(tmp_path / "sweep.json")
+    assert m.close_orphans(tmp_path) == 2  # a preparation with no log recorded: no estimate
+    assert [a["outcome"] for a in m.attempts("run", "walker-cosil-seed0")] == [
+        "failed",
+        "interrupted",
+    ]
+
+
+def test_sweep_on_a_hostile_manifest_is_one_error_line_before_any_directory(tmp_path, capsys):
+    from test_probe_readers import error_of
+
+    out = tmp_path / "sw2"
+    out.mkdir()
+    (out / "sweep.json").write_text(sweep_json())  # an open attempt with no start
+    argv = ["sweep", "--robots", "walker", "--methods", "cosil", "--seeds", "0"]
+    err = error_of(capsys, [*argv, "--preset", "smoke", "--out", str(out)])
+    assert f"sweep.json: {R}.attempts[0].start is missing" in err
+    assert sorted(p.name for p in out.iterdir()) == ["sweep.json"]  # no .sweep, no lock
+
+
+def test_a_worker_never_imports_modules_planted_in_the_working_directory(tmp_path, monkeypatch):
+    """``python -c`` would put the working directory first on sys.path: the worker's boot
+    imports ctypes and signal, which a copied sweep folder could hold."""
+    for module in ("ctypes", "signal"):
+        marker = tmp_path / f"imported-{module}"
+        (tmp_path / f"{module}.py").write_text(f"open({str(marker)!r}, 'w').close()\n")
+    (tmp_path / "tmp").mkdir()
+    (tmp_path / "s").mkdir()
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))  # private core locks
+    real_env = spawn.child_env
+
+    def env(*args, **kwargs):  # the -P flag, not PYTHONSAFEPATH, must keep them out
+        env = {k: v for k, v in real_env(*args, **kwargs).items() if k != "PYTHONSAFEPATH"}
+        return env | {"COSIL_SWEEP_PARENT": "0"}  # the boot exits 75 before importing cosil
+
+    monkeypatch.setattr(spawn, "child_env", env)
+    logs = tmp_path / "s" / ".sweep" / "logs"
+    job = Job("run", "walker-cosil-seed0", 1, {}, str(logs / "x.1.log"), str(logs / "x.json"))
+    running = spawn.spawn(job)
+    try:
+        assert running.proc.wait(timeout=60) == 75, (logs / "x.1.log").read_text()
+    finally:
+        running.log.close()
+    assert not list(tmp_path.glob("imported-*"))
+
+
+@pytest.fixture
+def core_locks(tmp_path, monkeypatch, caplog):
+    """acquire_cores on 4 cores, its lock folder under ``tmp_path``; the warnings in caplog."""
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3})
+    logger = logging.getLogger("cosil.sweep.spawn")
+    logger.addHandler(caplog.handler)
+    yield tmp_path / f"cosil-cores-{os.getuid()}"
+    logger.removeHandler(caplog.handler)
+
+
+def test_core_locks_live_in_a_private_folder(core_locks):
+    cores, fds = spawn.acquire_cores(2)
+    for fd in fds:
+        os.close(fd)
+    assert cores == [0, 1]
+    assert core_locks.stat().st_mode & 0o777 == 0o700
+    assert sorted(p.name for p in core_locks.iterdir()) == ["core-0.lock", "core-1.lock"]
+
+
+def test_our_core_lock_folder_made_under_a_loose_umask_is_made_private(core_locks) -> None:
+    core_locks.mkdir()
+    core_locks.chmod(0o777)
+    cores, fds = spawn.acquire_cores(1)
+    for fd in fds:
+        os.close(fd)
+    assert len(cores) == 1
+    assert core_locks.stat().st_mode & 0o777 == 0o700
+
+
+@pytest.mark.parametrize("planted", ["link", "file"])
+def test_a_core_lock_folder_not_ours_alone_is_not_used(core_locks, tmp_path, caplog, planted):
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir(mode=0o700)
+    if planted == "link":
+        core_locks.symlink_to(elsewhere)
+    else:
+        core_locks.write_text("")
+    assert spawn.acquire_cores(1) == ([], [])  # unpinned, the sweep goes on
+    assert not list(elsewhere.iterdir())
+    if core_locks.is_dir() and not core_locks.is_symlink():
+        assert not list(core_locks.iterdir())
+    why = {
+        "link": "it is a symbolic link",
+        "file": "it is not a directory",
+    }
+    assert f"{core_locks}: not used for core locks ({why[planted]}); jobs run without core" in (
+        caplog.text
+    )
+
+
+def test_a_link_planted_as_a_core_lock_is_not_followed(core_locks, tmp_path, caplog):
+    core_locks.mkdir(mode=0o700)
+    (core_locks / "core-0.lock").symlink_to(tmp_path / "victim")
+    assert spawn.acquire_cores(1) == ([], [])
+    assert not (tmp_path / "victim").exists()
+    assert "core-0.lock cannot be opened" in caplog.text

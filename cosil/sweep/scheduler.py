@@ -338,6 +338,7 @@ def run_sweep(
             console = Console(width=160)
     runs = plan_runs(spec)  # validates everything before any work
     check_summary(spec.out)
+    Manifest(spec.out / MANIFEST)  # a bad record: refused before any directory is made
     if "cache_dir" not in spec.overrides and os.path.lexists(spec.out / ".cache"):
         check_dir(spec.out / ".cache")  # the sweep's own cache: a planted link is refused
     if dry_run:

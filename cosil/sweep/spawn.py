@@ -4,7 +4,9 @@
   anything. XLA sizes its CPU thread pool from the affinity mask and OpenMP/BLAS from
   ``OMP_NUM_THREADS`` and friends, which are set too, so parallel runs never oversubscribe the
   cores. Cores are claimed with one ``flock`` per core (``$TMPDIR/cosil-cores-<uid>/``), handed
-  to the child, so they are free again the moment it exits, however it exits;
+  to the child, so they are free again the moment it exits, however it exits; a lock folder
+  that is not this user's alone (a link, another owner, writable by others) is not used: the
+  jobs then run unpinned;
 - gets SIGTERM if the process that launched it dies (``PR_SET_PDEATHSIG``), so an orphan
   checkpoints and stops instead of racing a resumed copy of itself;
 - shares the GPU: the local engine's K workers each get a bit under 1/K of its memory, allocated
@@ -17,11 +19,14 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import errno
 import fcntl
 import json
+import logging
 import os
 import signal
 import socket
+import stat
 import subprocess
 import sys
 import tempfile
@@ -35,8 +40,13 @@ from cosil.sweep.jobs import STOP_GRACE_S, Job, Outcome
 
 __all__ = ["Running", "acquire_cores", "child_env", "execute_job", "gpu_share", "spawn"]
 
-# Run by the child with ``python -c`` so that it executes before ``import cosil`` pulls in
-# numpy, MuJoCo and JAX (whose thread pools take the affinity mask at creation).
+_log = logging.getLogger(__name__)
+_WARNED: set[tuple[str, str]] = set()  # (folder, reason) already warned of
+
+# Run by the child with ``python -P -c`` so that it executes before ``import cosil`` pulls in
+# numpy, MuJoCo and JAX (whose thread pools take the affinity mask at creation). ``-P``: the
+# working directory is not put first on sys.path, so a ``ctypes.py`` planted where the user
+# runs ``cosil sweep`` is never imported.
 _BOOT = """\
 import os, sys
 cpus = os.environ.pop("COSIL_SWEEP_CPUS", "")
@@ -50,6 +60,9 @@ except Exception:
 parent = os.environ.pop("COSIL_SWEEP_PARENT", "")
 if parent and str(os.getppid()) != parent:
     sys.exit(75)  # the launcher died before prctl took effect
+root = os.environ.pop("COSIL_SWEEP_ROOT", "")
+if root and root not in sys.path:
+    sys.path.append(root)  # the launcher's cosil, even uninstalled; after the standard library
 from cosil.sweep.worker import worker_main
 sys.exit(worker_main(sys.argv[1:]))
 """
@@ -59,27 +72,86 @@ def _core_lock_dir() -> Path:
     return Path(tempfile.gettempdir()) / f"cosil-cores-{os.getuid()}"
 
 
+def _foreign(st: os.stat_result) -> str:
+    """Why a core-lock folder is not safe to use (another user could plant links in it or hold
+    its locks), or ``""``."""
+    if not stat.S_ISDIR(st.st_mode):
+        return "it is not a directory"
+    if st.st_uid != os.getuid():
+        return f"it belongs to uid {st.st_uid}, not to this user (uid {os.getuid()})"
+    if st.st_mode & 0o022:
+        return f"its mode {stat.S_IMODE(st.st_mode):o} lets other users write in it"
+    return ""
+
+
+def _unpinned(path: Path, why: str) -> None:
+    """Warn (once per folder and reason) that jobs run without core pinning."""
+    if (str(path), why) not in _WARNED:
+        _WARNED.add((str(path), why))
+        _log.warning(f"{path}: not used for core locks ({why}); jobs run without core pinning")
+
+
+def _open_lock_dir() -> int | None:
+    """The core-lock folder, made (mode 0700) if missing and opened without following a link:
+    a descriptor, or None (with a warning) where it is not this user's alone."""
+    path = _core_lock_dir()
+    try:
+        with contextlib.suppress(FileExistsError):
+            os.mkdir(path, 0o700)
+        fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | os.O_CLOEXEC)
+    except OSError as exc:
+        if os.path.islink(path):
+            _unpinned(path, "it is a symbolic link")
+        elif exc.errno == errno.ENOTDIR:
+            _unpinned(path, "it is not a directory")
+        else:
+            _unpinned(path, f"it cannot be made or opened: {exc.strerror}")
+        return None
+    st = os.fstat(fd)  # of what was opened: no swap between a check and the use
+    if stat.S_ISDIR(st.st_mode) and st.st_uid == os.getuid() and st.st_mode & 0o022:
+        with contextlib.suppress(OSError):  # ours, made under a umask such as 002: private again
+            os.fchmod(fd, 0o700)
+        st = os.fstat(fd)
+    why = _foreign(st)
+    if why:
+        os.close(fd)
+        _unpinned(path, why)
+        return None
+    return fd
+
+
 def acquire_cores(n: int) -> tuple[list[int], list[int]]:
     """Claim ``n`` of this process's allowed cores: ``(cores, lock fds)``, or ``([], [])``
-    when fewer than ``n`` are free (the job then runs unpinned, threads still limited)."""
+    when fewer than ``n`` are free (the job then runs unpinned, threads still limited), or when
+    the lock folder is not safe to use."""
     allowed = sorted(os.sched_getaffinity(0))
     if n >= len(allowed):
         return [], []  # the whole node: pinning would change nothing
-    lock_dir = _core_lock_dir()
-    lock_dir.mkdir(parents=True, exist_ok=True)
+    dir_fd = _open_lock_dir()
+    if dir_fd is None:
+        return [], []
     cores: list[int] = []
     fds: list[int] = []
-    for core in allowed:
-        fd = os.open(lock_dir / f"core-{core}.lock", os.O_RDWR | os.O_CREAT, 0o600)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(fd)
-            continue
-        cores.append(core)
-        fds.append(fd)
-        if len(cores) == n:
-            return cores, fds
+    try:
+        for core in allowed:
+            name = f"core-{core}.lock"
+            flags = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC
+            try:
+                fd = os.open(name, flags, 0o600, dir_fd=dir_fd)
+            except OSError as exc:  # a link or something else planted under the lock's name
+                _unpinned(_core_lock_dir(), f"{name} cannot be opened: {exc.strerror}")
+                break
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                os.close(fd)
+                continue
+            cores.append(core)
+            fds.append(fd)
+            if len(cores) == n:
+                return cores, fds
+    finally:
+        os.close(dir_fd)
     for fd in fds:
         os.close(fd)
     return [], []
@@ -106,6 +178,7 @@ def child_env(job: Job, cores: list[int], workers: int | None = None) -> dict[st
         env[var] = threads
     env["PYTHONUNBUFFERED"] = "1"
     env["COSIL_SWEEP_PARENT"] = str(os.getpid())
+    env["COSIL_SWEEP_ROOT"] = str(Path(__file__).resolve().parents[2])  # holds cosil/
     if cores:
         env["COSIL_SWEEP_CPUS"] = ",".join(map(str, cores))
     if workers is not None:
@@ -166,7 +239,7 @@ def spawn(job: Job, workers: int | None = None) -> Running:
         log.write(head.encode())
         log.flush()
         proc = subprocess.Popen(
-            [sys.executable, "-c", _BOOT, json.dumps(job.to_dict())],
+            [sys.executable, "-P", "-c", _BOOT, json.dumps(job.to_dict())],
             env=child_env(job, cores, workers),
             stdin=subprocess.DEVNULL,
             stdout=log,
