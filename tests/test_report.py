@@ -492,9 +492,12 @@ def test_a_figure_not_made_is_said_once_by_the_cli_and_warned_in_the_library(
         args = _parser().parse_args(argv)
         assert args.run(args) == 0
     err = capsys.readouterr().err
-    assert err.count("no axes today") == 1 and f"note: {ROBOT}: Fig. 4" in err
+    assert (
+        err.count("no axes today") == 1
+        and f"note: {ROBOT}: Design scores in the order met (paper Fig. 4)" in err
+    )
     assert not [w for w in seen if "no axes today" in str(w.message)]
-    with pytest.warns(RuntimeWarning, match="Fig. 4.*not made.*no axes today"):
+    with pytest.warns(RuntimeWarning, match=r"\(paper Fig\. 4\): not made.*no axes today"):
         report.build_report([sweep], tmp_path / "lib", strips=False, videos=False,
                             bootstrap_reps=50)  # fmt: skip
 

@@ -131,18 +131,19 @@ def test_the_intervals_figure_names_the_baseline_inside_the_picture(
     assert not _outside(fig)
 
 
-def test_a_fixed_alpha_reads_as_a_flat_line_with_its_value(
+def test_a_fixed_alpha_gets_no_panel_but_its_value_in_the_title(
     drawn: tuple[report.Report, list],
 ) -> None:
+    """A constant alpha (auto_entropy off) drawn as a panel plots its float noise (an offset of
+    "1e-6 + 2e-1" and spikes): the figure says its value instead."""
     fig = _titled(drawn[1], "learner diagnostics")
-    [ax] = [a for a in fig.axes if a.get_title().startswith("Entropy temperature alpha")]
-    assert ax.get_title().endswith(f"(constant {ALPHA:g})")
-    low, high = ax.get_ylim()
-    assert low < ALPHA < high and high - low > 0.01  # noise of 1e-7 is no visible slope
-    FigureCanvasAgg(fig).draw()
-    assert ax.yaxis.get_offset_text().get_text() == ""  # no "1e-6 + 2e-1" offset
-    ticks = [t.get_text() for t in ax.get_yticklabels() if t.get_text()]
-    assert any(float(t.replace("\u2212", "-")) == pytest.approx(ALPHA) for t in ticks), ticks
+    titles = [a.get_title() for a in fig.axes if a.get_visible()]
+    assert not [t for t in titles if "alpha" in t], titles
+    assert fig.get_suptitle().endswith(f"; alpha fixed at {ALPHA:g}")
+    data = drawn[0].data["tasks"][ROBOT]["figures"]["diagnostics"]
+    assert data["fixed"] == {"alpha": ALPHA}
+    assert {t.split(" (")[0] for t in titles if t} == {"Q estimates", "Imitation return",
+                                                       "Policy entropy"}  # fmt: skip
 
 
 def test_curves_with_episodes_without_a_value_have_no_gaps(

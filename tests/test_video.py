@@ -215,7 +215,7 @@ def test_a_strip_label_marks_a_bootstrap_design() -> None:
     def record(phase: str) -> results.DesignRecord:
         return results.DesignRecord(3, (0.4, 0.5), 12.0, 12.0, 2, 6, phase, None)
 
-    assert strip.design_label(1, record("bootstrap"), ["a", "b"]).splitlines()[0] == (
-        "1. design 3  score 12.0 (bootstrap)"
+    assert strip.design_label(record("bootstrap"), ["a", "b"]).splitlines()[0] == (
+        "design 3  score 12.0 (bootstrap)"
     )
-    assert "bootstrap" not in strip.design_label(1, record("optimised"), ["a", "b"])
+    assert "bootstrap" not in strip.design_label(record("optimised"), ["a", "b"])

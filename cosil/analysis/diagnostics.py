@@ -3,7 +3,9 @@
 Reads what :mod:`~cosil.analysis.runfiles` loaded from each run's ``diagnostics.csv`` (and
 ``il_return`` from ``metrics.csv``). Series are aligned by episode index and truncated to the
 shortest seed that has the column; means and stds (ddof 0) skip missing cells (NaN), and a
-position no seed has is ``None`` in the output (``report.json`` holds no NaN).
+position no seed has is ``None`` in the output (``report.json`` holds no NaN). A panel whose
+every value is one constant up to float noise (alpha with ``auto_entropy`` off) is
+:func:`fixed_value`: the figure says its value instead of drawing it.
 """
 
 from __future__ import annotations
@@ -19,7 +21,9 @@ from numpy.typing import NDArray
 from cosil.analysis.results import RunData
 from cosil.analysis.style import method_color, ordered_methods
 
-__all__ = ["PANELS", "Panel", "diagnostic_series", "has_diagnostics"]
+__all__ = [
+    "CONSTANT_RTOL", "PANELS", "Panel", "diagnostic_series", "fixed_value", "has_diagnostics",
+]  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -29,6 +33,8 @@ class Panel:
     title: str
     ylabel: str
     columns: tuple[tuple[str, str], ...]  #: (column, line style)
+    #: the columns whose mean lines bound the first column's std band (it cannot go beyond)
+    band_within: tuple[str, str] | None = None
 
 
 PANELS = (
@@ -38,6 +44,7 @@ PANELS = (
         "Demonstration set D (after the episode)",
         "demo return",
         (("demo_return_mean", "-"), ("demo_return_min", ":"), ("demo_return_max", "-.")),
+        band_within=("demo_return_min", "demo_return_max"),
     ),
     Panel("Entropy temperature alpha", "alpha", (("online_alpha", "-"),)),
     Panel("Policy entropy", "entropy", (("online_entropy", "-"),)),
@@ -104,3 +111,28 @@ def diagnostic_series(task: str, runs_by_method: Mapping[str, Sequence[RunData]]
         if columns:
             data["methods"][method] = {"color": method_color(method), "columns": columns}
     return data
+
+
+#: values that differ by less than this, relative to their size, are one constant: episode
+#: means are float32 sums of thousands of updates, so a fixed alpha comes back with noise ~1e-6
+CONSTANT_RTOL = 1e-4
+
+
+def fixed_value(panel: Panel, methods: Mapping[str, Any]) -> float | None:
+    """The value (to 4 digits) every mean and every seed of ``panel``'s columns holds, across
+    all ``methods`` (:func:`diagnostic_series`'s), up to :data:`CONSTANT_RTOL`; else ``None``."""
+    means: list[float] = []
+    spread = 0.0
+    for entry in methods.values():
+        for column, _ in panel.columns:
+            series = entry["columns"].get(column)
+            if series is not None:
+                means += [v for v in series["mean"] if v is not None]
+                spread = max([spread, *(v for v in series["std"] if v is not None)])
+    if not means:
+        return None
+    low, high = min(means), max(means)
+    tol = CONSTANT_RTOL * max(abs(low), abs(high), 1e-12)
+    if high - low > tol or spread > tol:
+        return None
+    return float(f"{(low + high) / 2:.4g}")

@@ -22,7 +22,7 @@ from matplotlib.ticker import MaxNLocator
 
 from cosil.analysis import diagnostics, surrogate_rank
 from cosil.analysis.results import RunData
-from cosil.analysis.style import method_color, method_label
+from cosil.analysis.style import legend_below, mark_colour, method_color, method_label
 from cosil.runs.atomic import atomic_write
 
 __all__ = [
@@ -34,6 +34,9 @@ __all__ = [
 ]
 
 _DPI = 110
+_ALPHA = 0.75  #: an interval bar's opacity
+_PAIRED_ALPHA = 0.3  #: a paired interval bar's (its dots are drawn over it)
+_X_MARGIN = 0.05  #: of the x range, each side: no mark sits on the axes' edge
 
 
 def _save(fig: Figure, path: Path) -> None:
@@ -71,6 +74,13 @@ def _hide_row_labels(ax: Any) -> None:
     ax.tick_params(axis="y", labelleft=False, length=0)
 
 
+def _pad_x(ax: Any) -> None:
+    """A margin each side of the x range: a bar's end (sticky in matplotlib) or a dot at the
+    extreme would otherwise sit on the axes' edge and look cut."""
+    ax.use_sticky_edges = False
+    ax.margins(x=_X_MARGIN)
+
+
 def _interval_rows(
     ax: Any, rows: Sequence[tuple[str, dict[str, Any] | None]], xlabel: str, title: str
 ) -> None:
@@ -81,10 +91,12 @@ def _interval_rows(
         colour = method_color(method)
         if est is None or est["value"] is None:
             continue
+        mark = "#000000"  # on the white axes
         if est["low"] is not None:
             ax.barh(
-                y, est["high"] - est["low"], left=est["low"], height=0.6, color=colour, alpha=0.75
+                y, est["high"] - est["low"], left=est["low"], height=0.6, color=colour, alpha=_ALPHA
             )
+            mark = mark_colour(colour, _ALPHA)
         else:
             ax.annotate(
                 "n/a (1 seed)",
@@ -94,9 +106,10 @@ def _interval_rows(
                 textcoords="offset points",
                 va="center",
             )
-        ax.vlines(est["value"], y - 0.3, y + 0.3, color="black", linewidth=2)
+        ax.vlines(est["value"], y - 0.3, y + 0.3, color=mark, linewidth=2)
     ax.set_yticks(range(len(rows)))
     ax.set_ylim(len(rows) - 0.5, -0.5)  # first row on top
+    _pad_x(ax)
     ax.set_xlabel(xlabel)
     ax.set_title(title)
     ax.grid(True, axis="x", alpha=0.3)
@@ -130,7 +143,7 @@ def plot_score_intervals(task: str, data: Mapping[str, Any], out_path: Path) -> 
         _interval_rows(axes[-1], rows, "P(method > baseline),\nbest design score", title)
         _hide_row_labels(axes[-1])
         axes[-1].axvline(0.5, color="grey", linestyle="--", linewidth=1)
-        axes[-1].set_xlim(0, 1)
+        axes[-1].set_xlim(-_X_MARGIN, 1 + _X_MARGIN)
     fig.suptitle(
         f"{task}: interquartile mean across seeds, {data['confidence']:.0%} "
         f"stratified-bootstrap CIs ({data['reps']} resamples)"
@@ -153,8 +166,9 @@ def _paired_rows(
         ax.scatter(values, y + np.asarray(offsets), s=14, color=colour, zorder=3)
         if est is not None and est["low"] is not None:
             ax.barh(y, est["high"] - est["low"], left=est["low"], height=0.6, color=colour,
-                    alpha=0.3)  # fmt: skip
-            ax.vlines(est["value"], y - 0.3, y + 0.3, color="black", linewidth=2)
+                    alpha=_PAIRED_ALPHA)  # fmt: skip
+            ax.vlines(est["value"], y - 0.3, y + 0.3, color=mark_colour(colour, _PAIRED_ALPHA),
+                      linewidth=2)  # fmt: skip
         else:
             note = "; ".join(filter(None, [note, "n < 2: no interval"]))
         if note:
@@ -162,6 +176,7 @@ def _paired_rows(
                         fontsize="x-small", va="bottom")  # fmt: skip
     ax.set_yticks(range(len(rows)))
     ax.set_ylim(len(rows) - 0.5, -0.6)  # first row on top, room for its note
+    _pad_x(ax)
     ax.axvline(0.0, color="grey", linestyle="--", linewidth=1)
     ax.set_xlabel(xlabel)
     ax.grid(True, axis="x", alpha=0.3)
@@ -242,46 +257,66 @@ def plot_diagnostics(
     task: str, runs_by_method: Mapping[str, Sequence[RunData]], out_path: Path
 ) -> dict[str, Any]:
     """One panel per :data:`~cosil.analysis.diagnostics.PANELS` entry with data: mean across
-    seeds against episodes, a std band for each panel's first column."""
+    seeds against episodes, a std band for each panel's first column (bounded by the lines
+    ``band_within`` names). A panel of one constant value across the runs (alpha with
+    ``auto_entropy`` off) is not drawn: the title says "alpha fixed at 0.2" (``data["fixed"]``).
+    The methods and the line styles are named once, off the curves."""
     data = diagnostics.diagnostic_series(task, runs_by_method)
     if not data["methods"]:
         raise ValueError("no diagnostics.csv column has a value")
-    shown = [
+    present = [
         p
         for p in diagnostics.PANELS
         if any(c in e["columns"] for e in data["methods"].values() for c, _ in p.columns)
     ]
+    fixed = {p.ylabel: v for p in present
+             if (v := diagnostics.fixed_value(p, data["methods"])) is not None}  # fmt: skip
+    shown = [p for p in present if p.ylabel not in fixed]
+    if not shown:  # nothing but constants: draw them rather than an empty figure
+        shown, fixed = present, {}
+    data["fixed"] = fixed
     cols = min(3, len(shown))
     rows_n = -(-len(shown) // cols)
     fig = Figure(figsize=(4.4 * cols, 3.0 * rows_n + 0.5), layout="constrained")
     axes = fig.subplots(rows_n, cols, squeeze=False).ravel()
     seeds: dict[str, int] = {}
+    styles: dict[str, str] = {}
     for ax, panel in zip(axes, shown, strict=False):
-        for method, n in _diagnostic_panel(ax, panel, data["methods"]).items():
+        drawn, panel_styles = _diagnostic_panel(ax, panel, data["methods"])
+        for method, n in drawn.items():
             seeds[method] = max(n, seeds.get(method, 0))
+        styles |= panel_styles
     for ax in axes[len(shown) :]:
         ax.set_visible(False)
-    # The methods' colours once for every panel: in a free panel's place, else below them.
-    handles = [Line2D([], [], color=method_color(m), linewidth=2) for m in seeds]
-    names = [_row_label(f"{method_label(m)} (n={n})") for m, n in seeds.items()]
-    if len(shown) < len(axes):
-        axes[len(shown)].set_visible(True)
-        axes[len(shown)].axis("off")
-        axes[len(shown)].legend(handles, names, loc="center", fontsize="small", title="method")
-    else:
-        fig.legend(handles, names, loc="outside lower center", ncols=min(3, len(names)),
-                   fontsize="small")  # fmt: skip
-    fig.suptitle(f"{task}: learner diagnostics, mean (band: +- std) across seeds")
+    _diagnostic_legend(fig, axes[len(shown) :], seeds, styles)
+    title = f"{task}: learner diagnostics, mean (band: +- std) across seeds"
+    title += "".join(f"; {name} fixed at {v:g}" for name, v in fixed.items())
+    fig.suptitle(title)
     _save(fig, out_path)
     return data
 
 
+def _diagnostic_legend(
+    fig: Figure, free: Sequence[Any], seeds: Mapping[str, int], styles: Mapping[str, str]
+) -> None:
+    """The methods' colours and the columns' line styles once for every panel: in a free
+    panel's place, else below the panels; never over a curve."""
+    handles = [Line2D([], [], color=method_color(m), linewidth=2) for m in seeds]
+    handles += [Line2D([], [], color="grey", linestyle=st) for st in styles.values()]
+    names = [_row_label(f"{method_label(m)} (n={n})") for m, n in seeds.items()] + list(styles)
+    if len(free):
+        free[0].set_visible(True)
+        free[0].axis("off")
+        free[0].legend(handles, names, loc="center", fontsize="small")
+    else:
+        legend_below(fig, handles, names)
+
+
 def _diagnostic_panel(
     ax: Any, panel: diagnostics.Panel, methods: Mapping[str, Any]
-) -> dict[str, int]:
-    """Draw ``panel``; returns the seeds per method drawn. Its legend names the columns by
-    line style (where it draws more than one); the figure names the methods."""
-    drawn: list[np.ndarray] = []
+) -> tuple[dict[str, int], dict[str, str]]:
+    """Draw ``panel``; returns the seeds per method drawn and, where it draws more than one
+    column, each column's line style (for the figure's legend)."""
     seeds: dict[str, int] = {}
     styles: dict[str, str] = {}
     for method, entry in methods.items():
@@ -295,48 +330,34 @@ def _diagnostic_panel(
             # An episode without a value (no update ran in it) is skipped, not drawn as a gap.
             ok = np.isfinite(mean)
             ax.plot(x[ok], mean[ok], color=colour, linestyle=style, linewidth=1)
-            drawn.append(mean[ok])
             seeds[method] = max(len(series["seeds"]), seeds.get(method, 0))
             styles[column] = style
             if i == 0 and len(series["seeds"]) > 1:
-                std = _floats(series["std"])
-                ok &= np.isfinite(std)
-                low, high = mean[ok] - std[ok], mean[ok] + std[ok]
-                ax.fill_between(x[ok], low, high, color=colour, alpha=0.2, linewidth=0)
-    title = panel.title
-    constant = _constant(np.concatenate(drawn) if drawn else np.zeros(0))
-    if constant is not None:  # float noise around a fixed value must not read as a zig-zag
-        pad = max(0.1 * abs(constant), 1e-3)
-        ax.set_ylim(constant - pad, constant + pad)
-        ax.ticklabel_format(axis="y", useOffset=False)
-        title += f" (constant {constant:g})"
-    ax.set_title(title)
+                low, high = _std_band(mean, _floats(series["std"]), panel, entry)
+                ok &= np.isfinite(low) & np.isfinite(high)
+                ax.fill_between(x[ok], low[ok], high[ok], color=colour, alpha=0.2, linewidth=0)
+    ax.set_title(panel.title)
     ax.set_xlabel("episode")
     ax.set_ylabel(panel.ylabel)
     ax.grid(True, alpha=0.3)
-    if len(styles) > 1:
-        handles = [Line2D([], [], color="black", linestyle=st) for st in styles.values()]
-        ax.legend(handles, list(styles), loc="best", fontsize="x-small")
-    return seeds
+    return seeds, styles if len(styles) > 1 else {}
+
+
+def _std_band(
+    mean: np.ndarray, std: np.ndarray, panel: diagnostics.Panel, entry: Mapping[str, Any]
+) -> tuple[np.ndarray, np.ndarray]:
+    """mean +- std, within the mean lines of ``panel.band_within`` where they have a value (a
+    demonstration set's mean return lies between its min and max)."""
+    bounds = []
+    for column in panel.band_within or (None, None):
+        series = entry["columns"].get(column) if column else None
+        line = _floats(series["mean"])[: len(mean)] if series else np.zeros(0)
+        bounds.append(np.concatenate([line, np.full(len(mean) - len(line), np.nan)]))
+    return np.fmax(mean - std, bounds[0]), np.fmin(mean + std, bounds[1])  # NaN: no bound
 
 
 def _floats(values: Sequence[float | None]) -> np.ndarray:
     return np.array([np.nan if v is None else v for v in values], dtype=float)
-
-
-#: values that differ by less than this, relative to their size, are one constant: episode
-#: means are float32 sums of thousands of updates, so a fixed alpha comes back with noise ~1e-6
-CONSTANT_RTOL = 1e-4
-
-
-def _constant(values: np.ndarray) -> float | None:
-    """The value all ``values`` equal up to float noise (rounded to 4 digits), or ``None``."""
-    if values.size == 0:
-        return None
-    low, high = float(values.min()), float(values.max())
-    if high - low > CONSTANT_RTOL * max(abs(low), abs(high), 1e-12):
-        return None
-    return float(f"{(low + high) / 2:.4g}")
 
 
 def plot_surrogate_rank(task: str, data: Mapping[str, Any], out_path: Path) -> dict[str, Any]:
@@ -365,6 +386,6 @@ def plot_surrogate_rank(task: str, data: Mapping[str, Any], out_path: Path) -> d
     ax.set_ylabel("Spearman correlation,\nsurrogate value vs realised score")
     ax.set_title(f"{task}: does the surrogate rank the designs trained so far?")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    legend_below(fig, *ax.get_legend_handles_labels())
     _save(fig, out_path)
     return dict(data)

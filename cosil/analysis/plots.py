@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from cosil.analysis import stats
 from cosil.analysis.stats import RunsByMethod
-from cosil.analysis.style import method_color, method_label
+from cosil.analysis.style import legend_below, method_color, method_label
 from cosil.runs.atomic import atomic_write
 
 __all__ = [
@@ -31,6 +31,9 @@ __all__ = [
 ]
 
 _DPI = 110
+#: the design-parameter axes' label: the robots' design spaces give no units (lengths in m for
+#: HalfCheetah, Walker and Humanoid; Go1's abduction range is an angle)
+PARAMETER_LABEL = "design parameter"
 _BOOTSTRAP_SHADE = "#e6e6e6"
 
 
@@ -40,21 +43,34 @@ def _save(fig: Figure, path: Path) -> None:
     atomic_write(path, lambda f: f.write(buf.getvalue()))
 
 
-def _band(ax: Any, x: NDArray, stack: NDArray, method: str, **line: Any) -> None:
+def _band(
+    ax: Any,
+    x: NDArray,
+    stack: NDArray,
+    method: str,
+    within: tuple[float, float] | None = None,
+    **line: Any,
+) -> None:
+    """The mean over seeds, and +- std as a band (clipped to ``within``, where the values
+    cannot go: a design parameter's box)."""
     mean, std = stack.mean(axis=0), stack.std(axis=0)
     colour = method_color(method)
     label = f"{method_label(method)} (n={stack.shape[0]})"
     ax.plot(x, mean, color=colour, label=label, **line)
     if stack.shape[0] > 1:
-        ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.2, linewidth=0)
+        low, high = mean - std, mean + std
+        if within is not None:
+            low, high = np.clip(low, *within), np.clip(high, *within)
+        ax.fill_between(x, low, high, color=colour, alpha=0.2, linewidth=0)
 
 
 def _finish(fig: Figure, ax: Any, title: str, xlabel: str, ylabel: str) -> None:
+    """Titles, labels, a grid and the legend below the axes, off the curves."""
     ax.set_title(title)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    legend_below(fig, *ax.get_legend_handles_labels())
 
 
 def steps_axis(ax: Any, steps: Sequence[float]) -> None:
@@ -169,8 +185,9 @@ def plot_design_parameters(
     bounds: tuple[Sequence[float], Sequence[float]] | None = None,
     default: Sequence[float] | None = None,
 ) -> dict[str, Any]:
-    """Fig. 5: each design parameter over the run (mean +- std across seeds by design index),
-    with the design box's bounds dashed and the stock design dotted.
+    """Fig. 5: each design parameter over the run (mean +- std across seeds by design index,
+    the band clipped to the design box), with the box's bounds dashed and the stock design
+    dotted.
 
     Returns :func:`cosil.analysis.stats.design_parameters`.
     """
@@ -183,16 +200,14 @@ def plot_design_parameters(
     for method, entry in data["methods"].items():
         x, per_seed = np.array(entry["episodes"]), np.array(entry["per_seed"])
         for i in range(dim):
-            _band(axes[i], x, per_seed[:, :, i], method, marker="o", markersize=2.5)
+            box = None if bounds is None else (bounds[0][i], bounds[1][i])
+            _band(axes[i], x, per_seed[:, :, i], method, box, marker="o", markersize=2.5)
     for i, ax in enumerate(axes):
         if i < dim:
             _parameter_axes(ax, data["names"][i], i, bounds, default)
         else:
             ax.set_visible(False)
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(
-        handles, labels, loc="outside lower center", ncol=min(6, len(labels)), fontsize="small"
-    )
+    legend_below(fig, *axes[0].get_legend_handles_labels())
     fig.suptitle(f"{task}: design parameters over the run")
     _save(fig, out_path)
     return data
@@ -215,7 +230,7 @@ def _parameter_axes(
         ax.axhline(default[i], color="grey", linestyle=":", linewidth=1, label="stock")
     ax.set_title(name)
     ax.set_xlabel("episodes")
-    ax.set_ylabel("value")
+    ax.set_ylabel(PARAMETER_LABEL)
     ax.grid(True, alpha=0.3)
 
 

@@ -4,9 +4,9 @@
 them by robot and method and writes into ``out``:
 
 ==============================  ==================================================================
-``<task>-sorted.png``           Fig. 1: design scores sorted worst to best, mean +- std over seeds
-``<task>-order.png``            Fig. 4: design scores in the order met, against episodes
-``<task>-design-params.png``    Fig. 5: each design parameter over the run, bounds dashed
+``<task>-sorted.png``           paper Fig. 1: design scores sorted worst to best, mean +- std
+``<task>-order.png``            paper Fig. 4: design scores in the order met, against episodes
+``<task>-design-params.png``    paper Fig. 5: each design parameter over the run, bounds dashed
 ``<task>-returns.png``          episode return against episodes, design changes marked
 ``<task>-intervals.png``        IQM of best / mean / final design scores, 95% CIs, P(X > baseline)
 ``<task>-paired.png``           per-seed paired differences to Co-Adaptation (shared bootstrap), CIs
@@ -243,13 +243,13 @@ def _score_figures(
     bounds: tuple | None,
     default: list[float] | None,
 ) -> None:
-    """Figs. 1, 4 and 5 of the runs with finished designs."""
+    """Paper Figs. 1, 4 and 5 of the runs with finished designs."""
     boot = {"include_bootstrap": include_bootstrap}
-    title = "Fig. 1: design scores sorted worst to best"
+    title = "Design scores sorted worst to best (paper Fig. 1)"
     section.figure("sorted", title, plots.plot_sorted_scores, label, scored, **boot)
-    title = "Fig. 4: design scores in the order met"
+    title = "Design scores in the order met (paper Fig. 4)"
     section.figure("order", title, plots.plot_order_scores, label, scored, **boot)
-    title = "Fig. 5: design parameters over the run"
+    title = "Design parameters over the run (paper Fig. 5)"
     section.figure(
         "design-params", title, plots.plot_design_parameters, label, scored,
         names=names, bounds=bounds, default=default,

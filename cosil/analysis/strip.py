@@ -4,7 +4,7 @@ Every tile is rendered from the robot's fixed camera (:mod:`cosil.envs.camera`: 
 fitted once to the default design), so a limb twice as long looks twice as long. A narrow robot
 (Walker) fills little of a wide tile, so every tile is cut, without scaling, to one common width
 around the robot's pixels (MuJoCo's segmentation render): the tiles stay at one scale and the
-robot is seen large on the page. Each tile is labelled with its order, design id, score and
+robot is seen large on the page. Each tile is labelled with its design id, score and
 parameter values (names from :func:`cosil.analysis.results.robot_space`), as many a line as fit.
 """
 
@@ -34,14 +34,15 @@ _MIN_ASPECT = 0.75  # a cut tile is at least this wide for its height (room for 
 
 
 def design_label(
-    k: int, record: DesignRecord, names: Sequence[str] | None, per_line: int = _PER_LINE
+    record: DesignRecord, names: Sequence[str] | None, per_line: int = _PER_LINE
 ) -> str:
-    """``"<k>. design <id>  score <s>"`` (``(bootstrap)`` after a bootstrap design: random,
-    not chosen) and the design's ``name value`` pairs, ``per_line`` a line."""
+    """``"design <id>  score <s>"`` (``(bootstrap)`` after a bootstrap design: random, not
+    chosen) and the design's ``name value`` pairs, ``per_line`` a line. The tiles' order is
+    their place in the strip: no number of its own beside the design id."""
     names = list(names) if names else [f"x{i}" for i in range(len(record.design))]
     pairs = [f"{n} {v:.3g}" for n, v in zip(names, record.design, strict=False)]
     lines = ["  ".join(pairs[i : i + per_line]) for i in range(0, len(pairs), per_line)]
-    head = f"{k}. design {record.design_id}  score {record.score:.1f}"
+    head = f"design {record.design_id}  score {record.score:.1f}"
     head += " (bootstrap)" if record.phase == "bootstrap" else ""
     return "\n".join([head, *lines])
 
@@ -57,7 +58,7 @@ def plot_design_strip(
 ) -> dict[str, Any]:
     """Figs. 8-10: at most ``max_designs`` of ``run``'s designs, evenly picked in the order
     they were evolved, rendered at one camera distance (the robot's, backed off by
-    ``camera_scale`` where the tallest would not fit) and labelled with order, id, score and
+    ``camera_scale`` where the tallest would not fit) and labelled with id, score and
     parameters.
 
     Raises ``RenderingUnavailable`` when no GL backend loads. Returns ``{"design_ids",
@@ -72,7 +73,7 @@ def plot_design_strip(
     frames = _cut([_render(robot, d.design, width, height, scale) for d in picked])
     names, _, _, _ = robot_space(robot)
     per_line = _pairs_per_line(frames[0].shape[1], names, picked[0])
-    labels = [design_label(k + 1, d, names, per_line) for k, d in enumerate(picked)]
+    labels = [design_label(d, names, per_line) for d in picked]
     fig = _tiled(frames, labels, columns, len(labels[0].splitlines()))
     fig.suptitle(
         f"{robot}: designs evolved by {method_label(run.reported_method)} (seed {run.seed}), "
@@ -134,7 +135,7 @@ def _cut(rendered: Sequence[tuple[NDArray[np.uint8], NDArray[np.bool_]]]) -> lis
 def _pairs_per_line(tile_px: int, names: Sequence[str] | None, record: DesignRecord) -> int:
     """How many ``name value`` pairs fit a tile's width at :data:`LABEL_POINTS`."""
     char_px = 0.6 * LABEL_POINTS * _DPI / 72  # a proportional font's mean character width
-    sample = design_label(1, record, names, per_line=1).splitlines()[1:]
+    sample = design_label(record, names, per_line=1).splitlines()[1:]
     pair_chars = max((len(p) for p in sample), default=10) + 2
     return max(1, min(_PER_LINE * 2, int(tile_px / (char_px * pair_chars))))
 

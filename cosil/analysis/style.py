@@ -9,11 +9,15 @@ import contextvars
 import zlib
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from types import MappingProxyType
+from typing import Any
+
+from matplotlib.colors import to_rgb
 
 from cosil.analysis.variants import base_method, variant_text
 
 __all__ = [
-    "LABELS", "PALETTE", "colours_for", "method_color", "method_label", "ordered_methods",
+    "LABELS", "PALETTE", "colours_for", "legend_below", "mark_colour", "method_color",
+    "method_label", "ordered_methods",
 ]  # fmt: skip
 
 #: Fixed colour per method, as in the paper's figures (CoSIL orange, Co-Adaptation blue, COIL
@@ -87,3 +91,23 @@ def ordered_methods(methods: Sequence[str]) -> list[str]:
         return rank, base, m != base, m
 
     return sorted(dict.fromkeys(methods), key=key)
+
+
+def mark_colour(fill: str, alpha: float = 1.0) -> str:
+    """Black or white, whichever stands out more (WCAG contrast) on ``fill`` drawn at ``alpha``
+    over a white axes: a mark on a bar or box stays visible on COIL's black."""
+    rgb = [alpha * c + (1.0 - alpha) for c in to_rgb(fill)]
+    lin = [c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4 for c in rgb]
+    luminance = 0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2]
+    # contrast with white, 1.05 / (L + 0.05), beats contrast with black, (L + 0.05) / 0.05
+    return "#ffffff" if (luminance + 0.05) ** 2 < 1.05 * 0.05 else "#000000"
+
+
+def legend_below(fig: Any, handles: Sequence[Any], labels: Sequence[str], **kw: Any) -> None:
+    """``fig``'s legend below its axes (constrained layout makes room), never over a curve, in
+    as many columns as the figure's width holds (about 0.06 in a character, small font)."""
+    if not labels:
+        return
+    longest = max(len(line) for t in labels for line in t.splitlines())
+    ncols = max(1, min(len(labels), int(fig.get_figwidth() / (0.06 * longest + 0.6))))
+    fig.legend(handles, labels, loc="outside lower center", ncols=ncols, fontsize="small", **kw)
