@@ -42,7 +42,7 @@ import cosil  # first: registers the cosil/* environments (and picks EGL without
 import gymnasium as gym
 import numpy as np
 
-from cosil.runs.files import UnreadableFile, read_bytes  # no link followed, no FIFO waited on
+from cosil.runs.files import UnreadableFile, npy_header, read_bytes  # no link, no FIFO waited on
 
 FORMAT = "cosil-policy-1"
 MAX_LAYERS, MAX_WIDTH, MAX_BYTES = 17, 1 << 16, 1 << 30
@@ -53,14 +53,21 @@ class BundleError(ValueError):
     """What is wrong with an export folder; the message names the file."""
 
 
-def read_json(path: Path) -> dict[str, Any]:
-    """The JSON object in ``path`` (at most 1 MiB, a regular file, not a link)."""
+def read_file(path: Path, limit: int) -> bytes:
+    """The bytes of ``path``, a regular file of at most ``limit`` bytes, not a link."""
     try:
-        value = json.loads(read_bytes(path, 1 << 20))
+        return read_bytes(path, limit)
     except FileNotFoundError:
         raise BundleError(f"{path} does not exist; allowed: a folder cosil export wrote") from None
     except UnreadableFile as exc:
         raise BundleError(str(exc)) from None
+
+
+def read_json(path: Path) -> dict[str, Any]:
+    """The JSON object in ``path`` (at most 1 MiB, a regular file, not a link)."""
+    data = read_file(path, 1 << 20)
+    try:
+        value = json.loads(data)
     except (ValueError, RecursionError) as exc:
         raise BundleError(f"{path}: not valid JSON ({str(exc)[:100]})") from None
     if not isinstance(value, dict):
@@ -71,12 +78,9 @@ def read_json(path: Path) -> dict[str, Any]:
 def check_model(path: Path) -> None:
     """``robot.xml`` is self-contained MJCF (at most 16 MiB, a regular file, not a link): no
     element of it names another file for MuJoCo to read."""
+    data = read_file(path, 16 << 20)
     try:
-        root = ElementTree.fromstring(read_bytes(path, 16 << 20))
-    except FileNotFoundError:
-        raise BundleError(f"{path} does not exist; allowed: a folder cosil export wrote") from None
-    except UnreadableFile as exc:
-        raise BundleError(str(exc)) from None
+        root = ElementTree.fromstring(data)
     except ElementTree.ParseError as exc:
         raise BundleError(f"{path}: not valid XML ({exc})") from None
     for element in root.iter():
@@ -135,13 +139,10 @@ def read_weights(path: Path, shapes: dict[str, tuple[int, ...]]) -> dict[str, np
         raise BundleError(
             f"{path}: policy.json declares {sum(need.values())} bytes; allowed: {MAX_BYTES}"
         )
+    data = read_file(path, sum(need.values()) + (1 << 20))
     try:
-        archive = zipfile.ZipFile(io.BytesIO(read_bytes(path, sum(need.values()) + (1 << 20))))
+        archive = zipfile.ZipFile(io.BytesIO(data))
         return {name: _member(archive, name, shapes[name], need[name], path) for name in shapes}
-    except FileNotFoundError:
-        raise BundleError(f"{path} does not exist; allowed: a folder cosil export wrote") from None
-    except UnreadableFile as exc:
-        raise BundleError(str(exc)) from None
     except BundleError:
         raise
     except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, NotImplementedError) as exc:
@@ -162,15 +163,10 @@ def _member(
             f"{path}: {name} declares {info.file_size} bytes; allowed: {nbytes} and a header"
         )
     with archive.open(info) as f:
-        version = np.lib.format.read_magic(f)
-        if version not in ((1, 0), (2, 0)):
-            raise BundleError(f"{path}: {name} is .npy version {version}; allowed: 1.0 or 2.0")
-        read_header = (
-            np.lib.format.read_array_header_1_0
-            if version == (1, 0)
-            else np.lib.format.read_array_header_2_0
-        )
-        header = read_header(f)
+        try:
+            header = npy_header(f)
+        except ValueError as exc:
+            raise BundleError(f"{path}: {name} is {exc}") from None
         if header != (shape, False, np.dtype("<f4")):
             raise BundleError(
                 f"{path}: {name} is {header[2]} {header[0]}; allowed: float32 {shape}"

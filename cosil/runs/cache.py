@@ -37,7 +37,7 @@ from cosil.coadapt.fields import dependent
 from cosil.coadapt.learner import learner_for, make_env
 from cosil.imitation import Demonstrations
 from cosil.runs.atomic import open_nofollow
-from cosil.runs.files import TABLE_LIMIT, check_dir, read_bytes, write_in_dir
+from cosil.runs.files import TABLE_LIMIT, check_dir, npy_header, read_bytes, write_in_dir
 
 
 def key_fields(kind: str) -> tuple[str, ...]:
@@ -173,15 +173,7 @@ def _check_inflated_size(data: bytes, limit: int) -> None:
     with zipfile.ZipFile(io.BytesIO(data)) as archive:
         for info in archive.infolist():
             with archive.open(info) as f:
-                version = np.lib.format.read_magic(f)
-                if version not in ((1, 0), (2, 0)):
-                    raise ValueError(f"{info.filename} is .npy version {version}")
-                read = (
-                    np.lib.format.read_array_header_1_0
-                    if version == (1, 0)
-                    else np.lib.format.read_array_header_2_0
-                )
-                shape, _, dtype = read(f)
+                shape, _, dtype = npy_header(f)
             total += max(info.file_size, int(np.prod(shape, dtype=object)) * dtype.itemsize)
             if total > limit:
                 raise ValueError(f"its arrays declare more than {limit} bytes")

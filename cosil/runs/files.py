@@ -21,7 +21,9 @@ import os
 import stat
 import weakref
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
+
+import numpy as np
 
 from cosil.runs.atomic import RunDirError, atomic_write, describe_os_error
 
@@ -35,6 +37,7 @@ __all__ = [
     "creatable_under",
     "loads_json",
     "open_dir",
+    "npy_header",
     "read_bytes",
     "read_json",
     "read_text",
@@ -208,3 +211,15 @@ def check_dir(path: str | os.PathLike[str], *, create: bool = False) -> Path:
     """``path`` if it is a directory and not a link (see :func:`open_dir`)."""
     os.close(open_dir(path, create=create))
     return Path(path)
+
+
+def npy_header(f: BinaryIO) -> tuple[tuple[int, ...], bool, np.dtype]:
+    """The ``(shape, fortran_order, dtype)`` an ``.npy`` stream declares, read without its data
+    (so a size can be checked before anything is inflated). Raises ``ValueError`` for a
+    version other than 1.0 or 2.0."""
+    version = np.lib.format.read_magic(f)
+    if version not in ((1, 0), (2, 0)):
+        raise ValueError(f".npy version {version}; allowed: 1.0 or 2.0")
+    if version == (1, 0):
+        return np.lib.format.read_array_header_1_0(f)
+    return np.lib.format.read_array_header_2_0(f)
