@@ -6,10 +6,25 @@ import sys
 import warnings
 from typing import Any
 
-# A child Python that a library cosil loads starts (glfw checks its library with
-# ``python -c``) would put the working directory first on sys.path, so a ctypes.py planted in a
-# colleague's run folder would run. Since 3.11, PYTHONSAFEPATH leaves it off in every child.
-os.environ.setdefault("PYTHONSAFEPATH", "1")
+
+def _import_glfw_off_the_working_folder() -> None:
+    """Import glfw (Gymnasium's MuJoCo renderer does) with PYTHONSAFEPATH set: glfw checks its
+    library by running ``python -c``, which would put the working directory first on its path,
+    so a ctypes.py planted in a colleague's run folder would run. Only for that child: set for
+    good, the variable would also take a script's own folder off the path of every Python that
+    a program importing cosil starts."""
+    before = os.environ.get("PYTHONSAFEPATH")
+    os.environ["PYTHONSAFEPATH"] = "1"
+    try:
+        import glfw  # noqa: F401
+    except Exception:  # noqa: BLE001 - no GLFW here: Gymnasium's import says so, as before
+        pass
+    finally:
+        if before is None:
+            del os.environ["PYTHONSAFEPATH"]
+        else:
+            os.environ["PYTHONSAFEPATH"] = before
+
 
 # Headless machines (no DISPLAY) render offscreen through EGL unless the user chose otherwise;
 # MuJoCo reads this when it is first imported.
@@ -22,6 +37,8 @@ if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
             stacklevel=2,
         )
     os.environ["MUJOCO_GL"] = "egl"
+
+_import_glfw_off_the_working_folder()
 
 from cosil import envs as envs  # noqa: E402  (registers the cosil/* Gymnasium environments)
 

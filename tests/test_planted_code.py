@@ -1,6 +1,7 @@
 """A module planted in the folder where cosil is run (a colleague's run folder) never runs: the
-child Pythons that libraries cosil loads start (glfw checks its library with ``python -c``)
-leave the working directory off their import path."""
+child Python glfw starts when cosil loads it (to check its library, with ``python -c``) leaves
+the working directory off its import path, and nothing else about the children a program
+importing cosil starts changes."""
 
 from __future__ import annotations
 
@@ -44,5 +45,13 @@ def test_cosil_run_in_a_folder_never_runs_a_module_planted_there(tmp_path: Path)
     assert not (tmp_path / "MARKER").exists()
 
 
-def test_importing_cosil_sets_the_safe_path_for_its_children() -> None:
-    assert cosil.__version__ and os.environ.get("PYTHONSAFEPATH")
+def test_importing_cosil_leaves_the_environment_of_other_children_as_it_was(tmp_path) -> None:
+    # Set for good, PYTHONSAFEPATH would take a script's own folder off its path too.
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONSAFEPATH"}
+    probe = "import cosil, os; print(os.environ.get('PYTHONSAFEPATH'))"
+    done = subprocess.run(
+        [sys.executable, "-P", "-c", probe], cwd=tmp_path, env=env, capture_output=True,
+        text=True, timeout=300, check=True,
+    )  # fmt: skip
+    assert done.stdout.strip() == "None"
+    assert cosil.__version__
