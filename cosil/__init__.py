@@ -1,24 +1,25 @@
 """cosil: co-design of robot bodies and behaviour with self-imitation learning (CoSIL)."""
 
+import contextlib
 import importlib
 import os
 import sys
 import warnings
+from collections.abc import Iterator
 from typing import Any
 
 
-def _import_glfw_off_the_working_folder() -> None:
-    """Import glfw (Gymnasium's MuJoCo renderer does) with PYTHONSAFEPATH set: glfw checks its
-    library by running ``python -c``, which would put the working directory first on its path,
-    so a ctypes.py planted in a colleague's run folder would run. Only for that child: set for
-    good, the variable would also take a script's own folder off the path of every Python that
-    a program importing cosil starts."""
+@contextlib.contextmanager
+def _children_off_the_working_folder() -> Iterator[None]:
+    """PYTHONSAFEPATH set while cosil loads glfw (Gymnasium's MuJoCo renderer uses it): glfw
+    checks its library by running ``python -c``, which would put the working directory first
+    on its path, so a ctypes.py planted in a colleague's run folder would run. Only for that:
+    set for good, the variable would also take a script's own folder off the path of every
+    Python that a program importing cosil starts."""
     before = os.environ.get("PYTHONSAFEPATH")
     os.environ["PYTHONSAFEPATH"] = "1"
     try:
-        import glfw  # noqa: F401
-    except Exception:  # noqa: BLE001 - no GLFW here: Gymnasium's import says so, as before
-        pass
+        yield
     finally:
         if before is None:
             del os.environ["PYTHONSAFEPATH"]
@@ -38,9 +39,12 @@ if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
         )
     os.environ["MUJOCO_GL"] = "egl"
 
-_import_glfw_off_the_working_folder()
-
-from cosil import envs as envs  # noqa: E402  (registers the cosil/* Gymnasium environments)
+with _children_off_the_working_folder():
+    # now, not when an environment is first made (Gymnasium imports it then); without GLFW
+    # here, Gymnasium's own import says so, as before
+    with contextlib.suppress(Exception):
+        import glfw  # noqa: F401
+    from cosil import envs as envs  # noqa: E402  (registers the cosil/* Gymnasium environments)
 
 __version__ = "0.6.0"
 

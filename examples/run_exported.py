@@ -49,6 +49,13 @@ MAX_LAYERS, MAX_WIDTH, MAX_BYTES = 17, 1 << 16, 1 << 30
 MAX_STEPS = (1 << 31) - 1
 
 
+#: the MJCF attributes that name a file or folder MuJoCo reads (``<include>`` aside)
+FILE_ATTRIBUTES = frozenset({
+    "file", "fileback", "filedown", "filefront", "fileleft", "fileright", "fileup",
+    "meshdir", "texturedir", "assetdir",
+})  # fmt: skip
+
+
 class BundleError(ValueError):
     """What is wrong with an export folder; the message names the file."""
 
@@ -84,10 +91,17 @@ def check_model(path: Path) -> None:
     except ElementTree.ParseError as exc:
         raise BundleError(f"{path}: not valid XML ({exc})") from None
     for element in root.iter():
-        named = [k for k in element.attrib if k.startswith("file") or k.endswith("dir")]
+        named = [k for k in element.attrib if k in FILE_ATTRIBUTES]
         if element.tag == "include" or named:
-            what = f"<{element.tag} {named[0]}=...>" if named else "<include>"
-            raise BundleError(f"{path}: {what} names a file; allowed: self-contained MJCF")
+            what = (
+                f"<{element.tag} {named[0]}={element.attrib[named[0]]!r:.80}>"
+                if named
+                else (f"<include file={element.attrib.get('file', '')!r:.80}>")
+            )
+            raise BundleError(
+                f"{path}: {what} names a file or folder for MuJoCo to read; allowed: "
+                "self-contained MJCF, as cosil export writes it"
+            )
 
 
 def _size(v: Any, high: int) -> bool:

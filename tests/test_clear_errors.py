@@ -212,12 +212,12 @@ def test_a_cache_dir_from_a_runs_config_must_be_a_cosil_cache_of_yours(tmp_path)
     with pytest.raises(ValueError) as info:
         ensure_cache(config, origin)
     assert str(info.value) == (
-        f"{origin}: cache_dir = '{home}' is not allowed: it is not a cosil cache (it holds "
-        "notes.txt, thesis); pass --cache-dir DIR"
+        f"{origin}: cache_dir = '{home}' is not allowed: it holds notes.txt, thesis; allowed: "
+        "a cosil cache (experts/, bootstrap/) or a new folder; pass --cache-dir DIR"
     )
     assert sorted(p.name for p in home.iterdir()) == ["notes.txt", "thesis"]
     root = make_config("halfcheetah", "coadapt", "smoke", cache_dir="/")
-    with pytest.raises(ValueError, match="belongs to user id 0, not to you|not a cosil cache"):
+    with pytest.raises(ValueError, match="it holds bin"):
         ensure_cache(root, origin)
     cache = tmp_path / "cache"
     (cache / "experts").mkdir(parents=True)

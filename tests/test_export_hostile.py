@@ -568,3 +568,10 @@ def test_the_exported_mjcf_holds_nothing_from_the_runs_text(bundle) -> None:
     assert not [e for e in root.iter() if "file" in e.attrib]
     assert "coadapt" not in text and str(bundle.parent) not in text
     mujoco.MjModel.from_xml_path(str(bundle / "robot.xml"))  # plain MuJoCo loads it
+
+
+def test_robot_xml_may_hold_what_only_looks_like_a_path(bundle, tmp_path) -> None:
+    folder = tmp_path / "b"
+    shutil.copytree(bundle, folder)
+    _xml(folder, '<worldbody><light pos="0 0 2" dir="0 -0.7 -0.7"/></worldbody>')
+    run_exported.check_model(folder / "robot.xml")  # a light's direction names no file

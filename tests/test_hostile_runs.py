@@ -141,7 +141,7 @@ def test_a_cached_expert_declaring_gigabytes_is_refused_before_it_is_inflated(
     assert path.stat().st_size < 10_000
     rebuilt = Demonstrations([np.ones((3, 4))], [1.0])
     monkeypatch.setattr(cache, "train_expert", lambda *_a, **_k: (rebuilt, {"demo_returns": [1.0]}))
-    with no_hang(20), pytest.warns(RuntimeWarning, match="declare more than"):
+    with no_hang(20), pytest.warns(RuntimeWarning, match="declare 17179869184 bytes or more"):
         _, info = cache.cached_expert(config, log=lambda _m: None)
     assert not info["cached"]
     assert list(path.parent.glob(f"{path.name}.bad-*"))

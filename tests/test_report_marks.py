@@ -1,6 +1,7 @@
 """Marks a reader can see: legends beside the curves, never over them; a bar's mean visible on
-COIL's black; no mark on an axes' edge; bands that stay where the values can be; and the page
-naming what it shows (the paper's figures, the parameters, no empty per-design column)."""
+COIL's black; no mark on an axes' edge; bands that stay where the values can be and show the
+spread their title names; and the page naming what it shows (the paper's figures, the
+parameters, no empty per-design column)."""
 
 from __future__ import annotations
 
@@ -161,21 +162,21 @@ def _bands(ax) -> list[np.ndarray]:
             for p in c.get_paths()]  # fmt: skip
 
 
-def test_the_demo_set_band_stays_between_its_min_and_max_lines(
+def test_the_demo_set_band_is_the_spread_across_seeds_as_its_title_says(
     drawn: tuple[report.Report, list],
 ) -> None:
+    # The seeds' mean demo returns are 100, 300 and 200 apart from the episode: std 81.6 around
+    # their mean, far wider than the mean of the mins and maxes; the band shows that spread.
     fig = _titled(drawn[1], "learner diagnostics")
     [ax] = [a for a in fig.axes if a.get_title().startswith("Demonstration set")]
-    lines = {ls: [ln for ln in ax.get_lines() if ln.get_linestyle() == ls] for ls in (":", "-.")}
-    low = np.max([ln.get_ydata() for ln in lines[":"]], axis=0)  # every method's: one data set
-    high = np.min([ln.get_ydata() for ln in lines["-."]], axis=0)
-    x = lines[":"][0].get_xdata()
+    spread = float(np.std([v[0] for v in DEMO.values()]))
+    means = [ln for ln in ax.get_lines() if ln.get_linestyle() == "-"]
+    x, mean = means[0].get_xdata(), means[0].get_ydata()
     bands = _bands(ax)
     assert bands
     for vertices in bands:
-        y = vertices[:, 1]
-        assert np.all(y >= np.interp(vertices[:, 0], x, low) - 1e-9)
-        assert np.all(y <= np.interp(vertices[:, 0], x, high) + 1e-9)
+        off = np.abs(vertices[:, 1] - np.interp(vertices[:, 0], x, mean))
+        assert np.allclose(off, spread, atol=1e-6)
 
 
 def test_a_design_parameter_band_stays_inside_the_design_box(tmp_path: Path) -> None:
@@ -249,3 +250,11 @@ def test_a_strip_tile_is_labelled_by_its_design_id_alone() -> None:
     record = results.DesignRecord(3, (0.4, 0.5), 12.0, 12.0, 2, 6, "bootstrap", None)
     head = strip.design_label(record, ["a", "b"]).splitlines()[0]
     assert head == "design 3  score 12.0 (bootstrap)"  # no "1." beside it
+
+
+def test_one_episode_is_no_fixed_value() -> None:
+    [panel] = [p for p in diagnostics.PANELS if p.ylabel == "alpha"]
+    one = {"m": {"columns": {"online_alpha": {"mean": [0.3], "std": [0.0]}}}}
+    assert diagnostics.fixed_value(panel, one) is None
+    two = {"m": {"columns": {"online_alpha": {"mean": [0.2, 0.2], "std": [0.0, 0.0]}}}}
+    assert diagnostics.fixed_value(panel, two) == 0.2

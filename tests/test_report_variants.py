@@ -15,7 +15,14 @@ from test_report import ROBOT, fabricate_run
 from test_report_glitches import Recording, write_diagnostics
 
 from cosil.analysis import discovery, interval_plots, report, results
-from cosil.analysis.style import colours_for, method_color, method_label, ordered_methods
+from cosil.analysis.style import (
+    _EXTRA_COLOURS,
+    PALETTE,
+    colours_for,
+    method_color,
+    method_label,
+    ordered_methods,
+)
 from cosil.analysis.variants import method_slug, variant_names
 from cosil.coadapt.presets import make_config
 from cosil.sweep.plan import jsonable
@@ -158,7 +165,8 @@ def test_variants_are_reported_beside_their_method_not_pooled(built) -> None:
     assert {m: e["n"] for m, e in comparisons.items()} == {"cosil": 2, SWAPPED: 2, RANDOM: 2}
     # One colour per variant, the same in each figure's data, none shared.
     colours = {m: e["color"] for m, e in comparisons.items()}
-    assert len(set(colours.values())) == 3
+    assert colours["cosil"] == PALETTE["cosil"]  # then the variants, in report order
+    assert [colours[SWAPPED], colours[RANDOM]] == list(_EXTRA_COLOURS[:2])
     assert all(data["score_intervals"]["methods"][m]["color"] == c for m, c in colours.items())
     page = rep.index.read_text()
     assert "Co-Adaptation (r_RL only), optimiser=random, random_samples=1" in page

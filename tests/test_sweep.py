@@ -679,9 +679,8 @@ def test_a_core_lock_folder_not_ours_alone_is_not_used(core_locks, tmp_path, cap
     else:
         core_locks.write_text("")
     assert spawn.acquire_cores(1) == ([], [])  # unpinned, the sweep goes on
-    assert not list(elsewhere.iterdir())
-    if core_locks.is_dir() and not core_locks.is_symlink():
-        assert not list(core_locks.iterdir())
+    assert not list(elsewhere.iterdir())  # nothing made through the link
+    assert core_locks.is_symlink() or core_locks.read_text() == ""  # what was planted, as it was
     why = {
         "link": "it is a symbolic link",
         "file": "it is not a directory",

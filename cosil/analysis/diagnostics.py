@@ -33,8 +33,6 @@ class Panel:
     title: str
     ylabel: str
     columns: tuple[tuple[str, str], ...]  #: (column, line style)
-    #: the columns whose mean lines bound the first column's std band (it cannot go beyond)
-    band_within: tuple[str, str] | None = None
 
 
 PANELS = (
@@ -44,7 +42,6 @@ PANELS = (
         "Demonstration set D (after the episode)",
         "demo return",
         (("demo_return_mean", "-"), ("demo_return_min", ":"), ("demo_return_max", "-.")),
-        band_within=("demo_return_min", "demo_return_max"),
     ),
     Panel("Entropy temperature alpha", "alpha", (("online_alpha", "-"),)),
     Panel("Policy entropy", "entropy", (("online_entropy", "-"),)),
@@ -122,14 +119,15 @@ def fixed_value(panel: Panel, methods: Mapping[str, Any]) -> float | None:
     """The value (to 4 digits) every mean and every seed of ``panel``'s columns holds, across
     all ``methods`` (:func:`diagnostic_series`'s), up to :data:`CONSTANT_RTOL`; else ``None``."""
     means: list[float] = []
-    spread = 0.0
+    spread, longest = 0.0, 0
     for entry in methods.values():
         for column, _ in panel.columns:
             series = entry["columns"].get(column)
             if series is not None:
-                means += [v for v in series["mean"] if v is not None]
+                values = [v for v in series["mean"] if v is not None]
+                means, longest = means + values, max(longest, len(values))
                 spread = max([spread, *(v for v in series["std"] if v is not None)])
-    if not means:
+    if longest < 2:  # one episode's value says nothing of whether it stays fixed
         return None
     low, high = min(means), max(means)
     tol = CONSTANT_RTOL * max(abs(low), abs(high), 1e-12)

@@ -67,9 +67,10 @@ def _named_runs(
         named = is_run_dir(path)
         runs = [path] if named else _search(path, _MAX_DEPTH, notes)
         if not runs:
+            why = f"; {notes[-1]}" if notes else ""  # e.g. its runs are links, not followed
             raise ValueError(
                 f"{path} is not a cosil run directory (no config.json or metrics.csv) and "
-                f"contains none (searched {_MAX_DEPTH} levels deep)"
+                f"contains none (searched {_MAX_DEPTH} levels deep){why}"
             )
         seen = {f.resolve() for f, _ in found}
         found.extend((r, named) for r in runs if r.resolve() not in seen)

@@ -257,10 +257,10 @@ def plot_diagnostics(
     task: str, runs_by_method: Mapping[str, Sequence[RunData]], out_path: Path
 ) -> dict[str, Any]:
     """One panel per :data:`~cosil.analysis.diagnostics.PANELS` entry with data: mean across
-    seeds against episodes, a std band for each panel's first column (bounded by the lines
-    ``band_within`` names). A panel of one constant value across the runs (alpha with
-    ``auto_entropy`` off) is not drawn: the title says "alpha fixed at 0.2" (``data["fixed"]``).
-    The methods and the line styles are named once, off the curves."""
+    seeds against episodes, a std band across seeds for each panel's first column. A panel of
+    one constant value across the runs (alpha with ``auto_entropy`` off) is not drawn: the title
+    says "alpha fixed at 0.2" (``data["fixed"]``). The methods and the line styles are named
+    once, off the curves."""
     data = diagnostics.diagnostic_series(task, runs_by_method)
     if not data["methods"]:
         raise ValueError("no diagnostics.csv column has a value")
@@ -333,7 +333,8 @@ def _diagnostic_panel(
             seeds[method] = max(len(series["seeds"]), seeds.get(method, 0))
             styles[column] = style
             if i == 0 and len(series["seeds"]) > 1:
-                low, high = _std_band(mean, _floats(series["std"]), panel, entry)
+                std = _floats(series["std"])
+                low, high = mean - std, mean + std
                 ok &= np.isfinite(low) & np.isfinite(high)
                 ax.fill_between(x[ok], low[ok], high[ok], color=colour, alpha=0.2, linewidth=0)
     ax.set_title(panel.title)
@@ -341,19 +342,6 @@ def _diagnostic_panel(
     ax.set_ylabel(panel.ylabel)
     ax.grid(True, alpha=0.3)
     return seeds, styles if len(styles) > 1 else {}
-
-
-def _std_band(
-    mean: np.ndarray, std: np.ndarray, panel: diagnostics.Panel, entry: Mapping[str, Any]
-) -> tuple[np.ndarray, np.ndarray]:
-    """mean +- std, within the mean lines of ``panel.band_within`` where they have a value (a
-    demonstration set's mean return lies between its min and max)."""
-    bounds = []
-    for column in panel.band_within or (None, None):
-        series = entry["columns"].get(column) if column else None
-        line = _floats(series["mean"])[: len(mean)] if series else np.zeros(0)
-        bounds.append(np.concatenate([line, np.full(len(mean) - len(line), np.nan)]))
-    return np.fmax(mean - std, bounds[0]), np.fmin(mean + std, bounds[1])  # NaN: no bound
 
 
 def _floats(values: Sequence[float | None]) -> np.ndarray:

@@ -163,7 +163,8 @@ def build_report(
     tasks = group_runs(runs)
     # Written into a stage inside out, moved into place once whole: a report cut short (a full
     # disk) leaves the one already there as it was (staged refuses a link planted as out).
-    with staged(out) as stage, colours_for(r.reported_method for r in runs):
+    reported = [m for task in tasks for m in task.runs_by_method]  # variants by their names
+    with staged(out) as stage, colours_for(reported):
         for task in tasks:
             section = _task_section(task, stage, out, opts, media)
             data["tasks"][task.label] = section.data

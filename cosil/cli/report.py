@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         print(printable(f"cosil: error: {exc}"), file=sys.stderr)
         return 2
     for note in report.notes:  # notes quote the runs' files: status lines, paths
-        print(printable(f"note: {note}"), file=sys.stderr)
+        print(printable(f"note: {note}", keep="\t"), file=sys.stderr)
     runs, files = len(report.data["runs"]), len(report.files)
     print(
         f"{runs} run{'s' * (runs != 1)}, {files} file{'s' * (files != 1)} in "

@@ -120,7 +120,7 @@ def stopped_exit_code(session: Any) -> int:
         return 0
     name = session.stop.signal_name
     cosil = cosil_command(session.config.robot)
-    out = printable(f"{session.run_dir.path}")
+    out = printable(f"{session.run_dir.path}", keep="")
     print(f"stopped ({name}); continue with {cosil} resume {out}", file=sys.stderr)
     return signal_exit_code(name)
 

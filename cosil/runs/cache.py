@@ -176,7 +176,10 @@ def _check_inflated_size(data: bytes, limit: int) -> None:
                 shape, _, dtype = npy_header(f)
             total += max(info.file_size, int(np.prod(shape, dtype=object)) * dtype.itemsize)
             if total > limit:
-                raise ValueError(f"its arrays declare more than {limit} bytes")
+                raise ValueError(
+                    f"its arrays declare {total} bytes or more ({info.filename}: {dtype} "
+                    f"{shape}); allowed: at most {limit}"
+                )
 
 
 @contextlib.contextmanager

@@ -109,16 +109,20 @@ _CACHE_ENTRIES = frozenset({"experts", "bootstrap"})
 
 def _not_own_cache(cache: Path) -> str | None:
     """Why a cache directory named by a run's ``config.json`` (a folder from elsewhere chooses
-    it) is not this user's cosil cache, or ``None``: resume writes experts and bootstrap runs
-    there, so it must be owned by this user and hold nothing a cosil cache does not."""
-    owner = cache.stat().st_uid
-    if owner != os.getuid():
-        return f"it belongs to user id {owner}, not to you"
-    others = sorted(p.name for p in cache.iterdir() if not p.name.startswith("."))
-    others = [name for name in others if name not in _CACHE_ENTRIES]
+    it) is not one to write experts and bootstrap runs into, or ``None``: it must hold what a
+    cosil cache holds and nothing else (a lab's shared cache is fine), and an empty one must be
+    this user's."""
+    entries = sorted(p.name for p in cache.iterdir() if not p.name.startswith("."))
+    others = [name for name in entries if name not in _CACHE_ENTRIES]
     if others:
         shown = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
-        return f"it is not a cosil cache (it holds {shown})"
+        return f"it holds {shown}; allowed: a cosil cache (experts/, bootstrap/) or a new folder"
+    owner = cache.stat().st_uid
+    if not entries and owner != os.getuid():
+        return (
+            f"it is an empty folder of user id {owner}, not yours; allowed: a cosil cache "
+            "(experts/, bootstrap/) or a folder of yours"
+        )
     return None
 
 

@@ -62,7 +62,7 @@ if parent and str(os.getppid()) != parent:
     sys.exit(75)  # the launcher died before prctl took effect
 root = os.environ.pop("COSIL_SWEEP_ROOT", "")
 if root and root not in sys.path:
-    sys.path.append(root)  # the launcher's cosil, even uninstalled; after the standard library
+    sys.path.insert(0, root)  # the launcher's own cosil (an uninstalled checkout), none other
 from cosil.sweep.worker import worker_main
 sys.exit(worker_main(sys.argv[1:]))
 """
