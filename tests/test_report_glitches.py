@@ -337,3 +337,24 @@ def test_the_bootstrap_shade_ends_at_the_first_design_change(
     x0, x1 = shade.get_x(), shade.get_x() + shade.get_width()
     changes = sorted(float(line.get_xdata()[0]) for line in ax.lines if line.get_linestyle() == ":")
     assert (x0, x1) == (0.5, changes[0])  # episode 1's start, halfway past the bootstrap's last
+
+
+def test_a_figure_of_constants_only_draws_each_around_its_value(tmp_path: Path) -> None:
+    run = fabricate_run(tmp_path / "run", "coadapt", 0, N_DESIGNS)
+    rows = ["design_id,episode,online_alpha"]
+    rng = np.random.default_rng(0)
+    for e in range(N_DESIGNS * EPISODES_PER_DESIGN):
+        alpha = np.float32(ALPHA) + np.float32(rng.normal(0, 3e-7))
+        rows.append(f"{e // EPISODES_PER_DESIGN},{e},{float(alpha)!r}")
+    (run / "diagnostics.csv").write_text("\n".join(rows) + "\n")
+    loaded = results.load_run(run)
+    Recording.made = []
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(interval_plots, "Figure", Recording)
+        data = interval_plots.plot_diagnostics(ROBOT, {"coadapt": [loaded]}, tmp_path / "d.png")
+    assert data["fixed"] == {}  # alpha is all there is: drawn, not said
+    [fig] = Recording.made
+    [ax] = [a for a in fig.axes if a.get_visible() and "alpha" in a.get_title()]
+    low, high = ax.get_ylim()
+    assert low < ALPHA < high and high - low == pytest.approx(0.04)
+    assert ax.yaxis.get_major_formatter().get_offset() == ""

@@ -271,9 +271,9 @@ def plot_diagnostics(
     ]
     fixed = {p.ylabel: v for p in present
              if (v := diagnostics.fixed_value(p, data["methods"])) is not None}  # fmt: skip
-    shown = [p for p in present if p.ylabel not in fixed]
-    if not shown:  # nothing but constants: draw them rather than an empty figure
-        shown, fixed = present, {}
+    shown, flat = [p for p in present if p.ylabel not in fixed], {}
+    if not shown:  # nothing but constants: draw them, each around its value, no float noise
+        shown, fixed, flat = present, {}, fixed
     data["fixed"] = fixed
     cols = min(3, len(shown))
     rows_n = -(-len(shown) // cols)
@@ -283,6 +283,11 @@ def plot_diagnostics(
     styles: dict[str, str] = {}
     for ax, panel in zip(axes, shown, strict=False):
         drawn, panel_styles = _diagnostic_panel(ax, panel, data["methods"])
+        if panel.ylabel in flat:
+            value = flat[panel.ylabel]
+            span = max(abs(value) * 0.1, 1e-6)
+            ax.set_ylim(value - span, value + span)
+            ax.ticklabel_format(axis="y", useOffset=False)
         for method, n in drawn.items():
             seeds[method] = max(n, seeds.get(method, 0))
         styles |= panel_styles
