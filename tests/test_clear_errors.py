@@ -217,7 +217,7 @@ def test_a_cache_dir_from_a_runs_config_must_be_a_cosil_cache_of_yours(tmp_path)
     )
     assert sorted(p.name for p in home.iterdir()) == ["notes.txt", "thesis"]
     root = make_config("halfcheetah", "coadapt", "smoke", cache_dir="/")
-    with pytest.raises(ValueError, match="it holds bin"):
+    with pytest.raises(ValueError, match=r"it holds \S+.*allowed: a cosil cache"):
         ensure_cache(root, origin)
     cache = tmp_path / "cache"
     (cache / "experts").mkdir(parents=True)
