@@ -239,7 +239,9 @@ def sac_step(state: SACState, batch: Batch, config: SACConfig) -> tuple[SACState
 
     critic, critic_opt, c_losses, q_means = _critic_update(state, batch, target, streams, config)
 
-    policy, policy_opt, p_loss, logp = _policy_update(state, batch, critic, streams, config, k_pi)
+    policy, policy_opt, p_loss, logp = _policy_update(
+        state, batch, critic, streams, config, k_pi, alpha
+    )
     log_alpha, alpha_opt = _alpha_update(state, logp, config)
     tgt = dict(state.target)
     for s in streams:
@@ -274,10 +276,12 @@ def _policy_update(
     streams: tuple[str, ...],
     config: SACConfig,
     key: jax.Array,
+    alpha: jax.Array,
 ) -> tuple[Params, optax.OptState, jax.Array, jax.Array]:
     """One policy step on Eq. (13) with the freshly updated ``critic`` (plus the SAIL prior
-    term when the batch has one): the new policy, its optimiser state, the loss and log pi."""
-    n_s, alpha = len(streams), alpha_value(state, config)
+    term when the batch has one) at temperature ``alpha``: the new policy, its optimiser state,
+    the loss and log pi."""
+    n_s = len(streams)
 
     def actor_loss_fn(policy: Params) -> tuple[jax.Array, jax.Array]:
         mean, log_std = _policy_dist(config, state.act_dim, policy, batch["obs"])
