@@ -10,18 +10,15 @@ import pytest
 
 from cosil.agents.networks import CriticEnsemble, GaussianPolicy, ensemble_apply, squashed_sample
 from cosil.agents.normalizer import NormalizerConfig
+from cosil.agents.losses import alpha_loss, critic_td_loss, policy_loss, soft_td_target
 from cosil.agents.sac import (
     SACConfig,
     _critic_tx,
     act,
-    alpha_loss,
-    critic_td_loss,
     init_sac,
-    policy_loss,
     policy_mean_q,
     sac_update,
     sac_update_many,
-    soft_td_target,
 )
 
 OBS, ACT, B = 5, 2, 16

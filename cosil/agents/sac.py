@@ -1,8 +1,9 @@
 """SAC with reward-specific twin critics (paper Sec. 3.4, Eqs. 12-13, Table 2).
 
-Pure jitted updates over an explicit :class:`SACState`. Reward streams: ``rl`` (environment
-reward) and, when the state was built with ``use_il=True``, ``il`` (imitation reward). The
-critics of all active streams run fused as one stacked ensemble (4 members for CoSIL).
+Pure jitted updates over an explicit :class:`SACState`; the losses themselves are in
+:mod:`cosil.agents.losses`. Reward streams: ``rl`` (environment reward) and, when the state was
+built with ``use_il=True``, ``il`` (imitation reward). The critics of all active streams run
+fused as one stacked ensemble (4 members for CoSIL).
 
 omega = 0 never touches the ``il`` stream (no il forward, no il optimiser step), so the
 Co-Adaptation baseline costs what plain SAC costs. omega = 1 is pure imitation for the policy;
@@ -20,6 +21,14 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from cosil.agents.losses import (
+    alpha_loss,
+    critic_td_loss,
+    policy_loss,
+    policy_prior_loss,
+    polyak,
+    soft_td_target,
+)
 from cosil.agents.networks import CriticEnsemble, GaussianPolicy, ensemble_apply, squashed_sample
 from cosil.agents.normalizer import NormalizerState, init_normalizer, normalize
 from cosil.agents.sac_config import SACConfig
@@ -121,48 +130,6 @@ def _build_sac(
         act_dim=act_dim,
     )
     return state
-
-
-# ---------------------------------------------------------------- losses
-
-
-def soft_td_target(
-    reward: jax.Array,
-    done: jax.Array,
-    next_q_min: jax.Array,
-    next_logp: jax.Array,
-    gamma: float,
-    alpha: jax.Array,
-) -> jax.Array:
-    """Eq. (12) target: r + gamma (1 - done) (min_k Q_k(s', a') - alpha log pi(a' | s'))."""
-    return reward + gamma * (1.0 - done) * (next_q_min - alpha * next_logp)
-
-
-def critic_td_loss(q: jax.Array, target: jax.Array) -> jax.Array:
-    """Eq. (12): 1/2 (Q_k - y)^2, summed over the twins k (axis 0), mean over the batch."""
-    return jnp.mean(jnp.sum(0.5 * (q - jax.lax.stop_gradient(target)) ** 2, axis=0))
-
-
-def policy_loss(
-    min_q_rl: jax.Array,
-    min_q_il: jax.Array | None,
-    logp: jax.Array,
-    omega: float,
-    alpha: jax.Array,
-) -> jax.Array:
-    """Eq. (13), as a loss to minimise: alpha log pi - [(1 - w) min Q_RL + w min Q_IL]."""
-    q = min_q_rl if min_q_il is None or omega == 0 else (1 - omega) * min_q_rl + omega * min_q_il
-    return jnp.mean(alpha * logp - q)
-
-
-def alpha_loss(log_alpha: jax.Array, logp: jax.Array, target_entropy: float) -> jax.Array:
-    """Automatic entropy tuning (Haarnoja et al. 2018b): -log_alpha (log pi + H_target)."""
-    return -jnp.mean(log_alpha * jax.lax.stop_gradient(logp + target_entropy))
-
-
-def polyak(target: Params, online: Params, tau: float) -> Params:
-    """target <- tau * online + (1 - tau) * target."""
-    return jax.tree_util.tree_map(lambda t, o: t + tau * (o - t), target, online)
 
 
 # ---------------------------------------------------------------- helpers
@@ -334,11 +301,6 @@ def _alpha_update(state: SACState, logp: jax.Array, config: SACConfig) -> tuple[
 
 def _mean_std(x: jax.Array) -> tuple[jax.Array, jax.Array]:
     return jnp.mean(x), jnp.std(x)
-
-
-def policy_prior_loss(policy_action: jax.Array, prior_action: jax.Array) -> jax.Array:
-    """SAIL policy prior: squared distance of the policy mean action to the prior's action."""
-    return jnp.mean(jnp.sum((policy_action - jax.lax.stop_gradient(prior_action)) ** 2, -1))
 
 
 @partial(jax.jit, static_argnames="config", donate_argnums=0)

@@ -29,6 +29,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from cosil.envs.camera import Framing, View, reference
+from cosil.envs.design_checks import BOUND_RTOL, check_options, checked_design
 from cosil.envs.features import Marker, marker_features
 from cosil.envs.observation import ObsPart, observe
 from cosil.envs.simulation import (
@@ -120,7 +121,7 @@ class CoDesignEnv(MujocoSimEnv):
         width: int = 480,
         height: int = 480,
     ) -> None:
-        self._check_options(markers, design_bounds)
+        check_options(self.robot, self.marker_kinds, markers, design_bounds)
         lo, hi = design_bounds
         super().__init__(
             frame_skip=self.frame_skip_default, render_mode=render_mode, width=width, height=height
@@ -168,20 +169,6 @@ class CoDesignEnv(MujocoSimEnv):
             )
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float64)
         self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt))}
-
-    def _check_options(self, markers: tuple[str, ...], bounds: tuple[float, float]) -> None:
-        unknown = [m for m in markers if m not in self.marker_kinds]
-        if not markers or unknown:
-            raise ValueError(
-                f"{self.robot}: markers={markers!r} is not allowed; choose a non-empty subset "
-                f"of {self.marker_kinds}"
-            )
-        lo, hi = bounds
-        if not (0 < lo < 1 <= hi):
-            raise ValueError(
-                f"{self.robot}: design_bounds={bounds!r} must satisfy 0 < low < 1 <= high "
-                "(multiples of the stock design)"
-            )
 
     # ----------------------------------------------------------------- robot-specific hooks
     def _design_box(self, stock: NDArray[np.float64], low: float, high: float) -> spaces.Box:
@@ -247,33 +234,17 @@ class CoDesignEnv(MujocoSimEnv):
         )
 
     # ----------------------------------------------------------------------- design handling
-    #: Relative tolerance at the design bounds: a bound such as 0.2 x 0.2 = 0.04000000000000001
-    #: must accept the 0.04 a user reads off a report, and is then clipped onto the bound.
-    BOUND_RTOL = 1e-9
+    #: Relative tolerance at the design bounds (:data:`cosil.envs.design_checks.BOUND_RTOL`).
+    BOUND_RTOL = BOUND_RTOL
 
     def validate_design(self, design: Any) -> NDArray[np.float64]:
         """The design as a float64 vector, or ValueError naming robot, index, value and bound.
         Values within ``BOUND_RTOL`` (relative) of a bound count as on it."""
-        xi = np.asarray(design, dtype=np.float64)
-        d = len(self.design_names)
-        if xi.ndim != 1 or xi.size != d:
-            raise ValueError(
-                f"{self.robot}: a design has {d} values {self.design_names}, got shape {xi.shape}"
-            )
-        low, high = self.design_space.low, self.design_space.high
-        slack = self.BOUND_RTOL * np.maximum(np.abs(low), np.abs(high))
-        for i, v in enumerate(xi):
-            if not np.isfinite(v):
-                raise ValueError(
-                    f"{self.robot}: design[{i}] ({self.design_names[i]}) is {v}; allowed: a "
-                    f"number in its bounds [{low[i]:.6g}, {high[i]:.6g}]"
-                )
-            if not low[i] - slack[i] <= v <= high[i] + slack[i]:
-                raise ValueError(
-                    f"{self.robot}: design[{i}] ({self.design_names[i]}) = {v:.6g} is outside "
-                    f"its bounds [{low[i]:.6g}, {high[i]:.6g}]"
-                )
-        return np.clip(xi, low, high)
+        box = self.design_space
+        return checked_design(
+            design, robot=self.robot, names=self.design_names, low=box.low, high=box.high,
+            rtol=self.BOUND_RTOL,
+        )  # fmt: skip
 
     def set_design(self, design: Any) -> None:
         """Rebuild the model for ``design``; call ``reset()`` before the next step."""
