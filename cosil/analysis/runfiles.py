@@ -18,6 +18,8 @@ import csv
 import functools
 import math
 import os
+from array import array
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -44,21 +46,20 @@ __all__ = [
 DIAGNOSTIC_COLUMNS = DIAGNOSTIC_FIELDS
 
 
-def whole_lines(path: Path) -> list[str]:
-    """The file's complete lines: a last line without newline is being written (the run is
-    live) or was torn by a crash, and is left out."""
-    text = read_text(path, TABLE_LIMIT)  # a FIFO or device is an error, never a hang
-    return text.split("\n")[:-1]  # the piece after the last newline is empty or torn
+def whole_lines(path: Path) -> Iterator[str]:
+    """The file's complete lines, one at a time (a long run's table is never held as a list of
+    lines): a last line without newline is being written (the run is live) or was torn by a
+    crash, and is left out. The file is read whole first, so a FIFO or device is an error (never
+    a hang) before the first line."""
+    text = read_text(path, TABLE_LIMIT)
 
+    def lines() -> Iterator[str]:
+        start = 0
+        while (end := text.find("\n", start)) != -1:
+            yield text[start:end]
+            start = end + 1
 
-def _cell(value: str | None, bad: list[str]) -> float:
-    if value is None or value.strip() == "":
-        return math.nan
-    try:
-        return float(value)
-    except ValueError:
-        bad.append(value)
-        return math.nan
+    return lines()
 
 
 def read_diagnostics(path: Path, notes: list[str]) -> dict[str, NDArray[np.float64]] | None:
@@ -67,27 +68,41 @@ def read_diagnostics(path: Path, notes: list[str]) -> dict[str, NDArray[np.float
     if not os.path.lexists(path):
         return None
     try:
-        reader = csv.DictReader(whole_lines(path))
-        fields = [f for f in (reader.fieldnames or []) if f]
-        rows = list(reader)
+        reader = csv.reader(whole_lines(path))
+        # A repeated name keeps its last column, as csv.DictReader does.
+        where = {f: i for i, f in enumerate(next(reader, [])) if f}
+        columns = {f: array("d") for f in where}
+        bad = dict.fromkeys(where, 0)
+        for cells in reader:
+            if cells:  # csv.DictReader skips blank lines
+                for f, i in where.items():
+                    columns[f].append(_cell(cells[i] if i < len(cells) else None, bad, f))
     except (OSError, UnreadableFile, csv.Error) as exc:
         notes.append(f"diagnostics.csv unreadable ({exc}); left out")
         return None
-    if not fields:
+    if not where:
         return None
     table: dict[str, NDArray[np.float64]] = {}
-    for f in fields:
-        bad: list[str] = []
-        column = np.array([_cell(row.get(f), bad) for row in rows], dtype=np.float64)
-        if bad and f not in DIAGNOSTIC_COLUMNS:
+    for f, column in columns.items():
+        if bad[f] and f not in DIAGNOSTIC_COLUMNS:
             continue  # a newer column that is not numeric: nothing the report can draw
-        if bad:
-            notes.append(f"diagnostics.csv: {f}: {len(bad)} cells not numbers (read as missing)")
-        table[f] = column
+        if bad[f]:
+            notes.append(f"diagnostics.csv: {f}: {bad[f]} cells not numbers (read as missing)")
+        table[f] = np.array(column, dtype=np.float64)
     if "episode" in table:
         order = np.argsort(table["episode"], kind="stable")
         table = {f: v[order] for f, v in table.items()}
     return table
+
+
+def _cell(value: str | None, bad: dict[str, int], field: str) -> float:
+    if value is None or value.strip() == "":
+        return math.nan
+    try:
+        return float(value)
+    except ValueError:
+        bad[field] += 1
+        return math.nan
 
 
 def read_expert(path: Path, notes: list[str]) -> dict[str, Any] | None:
@@ -167,7 +182,7 @@ _NEEDED = EPISODE_FIELDS  #: the columns metrics.csv must have
 def read_metrics(path: Path) -> dict[str, NDArray]:
     """``metrics.csv``'s columns as arrays (none if it is missing); a row that is not an
     episode row is a ``ValueError`` naming its line."""
-    columns: dict[str, list[float]] = {k: [] for k in _NEEDED}
+    columns = {k: array("d") for k in _NEEDED}  # 8 bytes a value, not a float object
     if os.path.lexists(path):
         reader = csv.reader(whole_lines(path))
         header = next(reader, [])
@@ -177,11 +192,11 @@ def read_metrics(path: Path) -> dict[str, NDArray]:
         where = [header.index(k) for k in _NEEDED]
         for cells in reader:
             row = _metrics_row(cells, len(header), where, f"{path} line {reader.line_num}")
-            for k, v in zip(_NEEDED, row, strict=True):
-                columns[k].append(v)
+            for column, v in zip(columns.values(), row, strict=True):
+                column.append(v)
 
     def num(k: str, dtype: Any) -> NDArray:
-        return np.array(columns[k], dtype=float).astype(dtype)
+        return np.frombuffer(columns[k], dtype=np.float64).astype(dtype)
 
     return {
         "design_id": num("design_id", np.int64),

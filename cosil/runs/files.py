@@ -73,7 +73,9 @@ def read_bytes(path: str | os.PathLike[str], limit: int = JSON_LIMIT) -> bytes:
                 f"cannot read {path}: {info.st_size} bytes, more than the {limit} allowed", path
             )
         os.set_blocking(fd, True)
-        data = os.pread(fd, limit + 1, 0)
+        # One byte past the size seen (capped): a buffer of `limit` bytes for every small file
+        # would be allocated, however briefly, on each read.
+        data = os.pread(fd, min(info.st_size, limit) + 1, 0)
     except OSError as exc:
         raise UnreadableFile(f"cannot read {path}: {describe_os_error(exc)}", path) from None
     finally:
