@@ -141,11 +141,7 @@ def build_report(
         bootstrap_reps=bootstrap_reps,
         drop_episodes=drop_episodes,
     )
-    out = Path(out)
-    if out.is_symlink():
-        raise ValueError(f"--out {out} is a symbolic link; cosil never writes through links")
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out} exists and is not a directory")
+    out = _checked_out(out)
     runs, skipped = load_runs(dirs)
     out.parent.mkdir(parents=True, exist_ok=True)
     opts = Options(
@@ -153,11 +149,7 @@ def build_report(
         bootstrap_reps, drop_episodes, stats_seed, paired_reference,
     )  # fmt: skip
     media = Media(policy_loader)
-    stamp = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-    data: dict[str, Any] = {"generated": stamp, "runs": [str(r.path) for r in runs], "tasks": {}}
-    data["cosil"] = report_version()
-    data["include_bootstrap"] = include_bootstrap
-    data["score_top_fractions"] = sorted({r.top_fraction for r in runs})
+    data = _report_data(runs, include_bootstrap)
     notes = skipped + [f"{r.path}: {n}" for r in runs for n in r.notes]
     names: list[str] = []
     tasks = group_runs(runs)
@@ -177,6 +169,28 @@ def build_report(
         atomic_write_text(stage / "index.html", render_page(data, tasks))
     files = [out / name for name in [*names, "report.json", "index.html"]]
     return Report(out=out, index=out / "index.html", files=files, data=data, notes=notes)
+
+
+def _checked_out(out: str | Path) -> Path:
+    out = Path(out)
+    if out.is_symlink():
+        raise ValueError(f"--out {out} is a symbolic link; cosil never writes through links")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} exists and is not a directory")
+    return out
+
+
+def _report_data(runs: Sequence[RunData], include_bootstrap: bool) -> dict[str, Any]:
+    """report.json's header: when and by which cosil, of which runs; the tasks go in later."""
+    stamp = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    return {
+        "generated": stamp,
+        "runs": [str(r.path) for r in runs],
+        "tasks": {},
+        "cosil": report_version(),
+        "include_bootstrap": include_bootstrap,
+        "score_top_fractions": sorted({r.top_fraction for r in runs}),
+    }
 
 
 def _check_counts(**counts: int) -> None:

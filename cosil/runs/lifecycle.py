@@ -113,18 +113,7 @@ def resume(
         if run_dir.status == "completed" and designs is None:
             logging.getLogger("cosil").info(f"{out}: the run is already complete")
             return None
-        if cache_dir is not None:
-            make_cache_flag(Path(cache_dir))  # once the run is known to exist
-        recorded = _config_of(run_dir, designs)
-        config = recorded if cache_dir is None else recorded.replace(cache_dir=cache_dir)
-        _check_designs(run_dir, designs)
-        check_memory(config)
-        checkpoint, rejected = choose_checkpoint(run_dir, config, restart)
-        if checkpoint is not None:
-            check_config(run_dir, checkpoint)
-        if _needs_cache(config, checkpoint):
-            from_file = cache_dir is None and recorded.bookkeeping.cache_dir
-            ensure_cache(config, run_dir.config_path if from_file else None)
+        recorded, config, checkpoint, rejected = _decide(run_dir, designs, cache_dir, restart)
         run_dir.start_writing()
         session = Session(run_dir, config, interactive)
         for path, why in rejected:
@@ -149,6 +138,27 @@ def resume(
     finally:
         close_run_logger()  # also when it refused or failed before execute() closed it
         run_dir.release()
+
+
+def _decide(
+    run_dir: RunDir, designs: int | None, cache_dir: str | None, restart: bool
+) -> tuple[CoDesignConfig, CoDesignConfig, Checkpoint | None, list[tuple[Path, str]]]:
+    """What ``resume`` continues from: the recorded config, the config to run (another cache
+    folder), the checkpoint (None: start over) and the checkpoints passed over, with why.
+    Every check that can refuse is here, before the run is touched."""
+    if cache_dir is not None:
+        make_cache_flag(Path(cache_dir))  # once the run is known to exist
+    recorded = _config_of(run_dir, designs)
+    config = recorded if cache_dir is None else recorded.replace(cache_dir=cache_dir)
+    _check_designs(run_dir, designs)
+    check_memory(config)
+    checkpoint, rejected = choose_checkpoint(run_dir, config, restart)
+    if checkpoint is not None:
+        check_config(run_dir, checkpoint)
+    if _needs_cache(config, checkpoint):
+        from_file = cache_dir is None and recorded.bookkeeping.cache_dir
+        ensure_cache(config, run_dir.config_path if from_file else None)
+    return recorded, config, checkpoint, rejected
 
 
 def _disk_full_hint(run_dir: RunDir, exc: RunDirError) -> RunDirError:
