@@ -160,3 +160,22 @@ def test_a_refusal_is_read_from_its_log_never_through_a_link(tmp_path) -> None:
     (tmp_path / "planted.log").symlink_to(secret)
     assert refusal(str(tmp_path / "planted.log")) is None
     assert refusal(str(tmp_path / "missing.log")) is None
+
+
+def test_a_robot_module_the_jobs_cannot_import_is_refused_before_the_sweep(tmp_path) -> None:
+    (tmp_path / "myhopper.py").write_text(EXAMPLE.read_text())
+    args = ["--robot-module", "myhopper", "sweep", "--robots", "hopper", "--methods", "coadapt",
+            "--seeds", "0", "--preset", "smoke", "--out", "sw", "--dry-run"]  # fmt: skip
+    # python -m puts the working folder on the path; a job's python -P does not
+    refused = cosil_cli(*args, cwd=tmp_path)
+    assert refused.returncode == 2 and "Traceback" not in refused.stderr
+    assert "--robot-module myhopper: found at" in refused.stderr
+    assert f"--robot-module {tmp_path / 'myhopper.py'}" in refused.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["myhopper.py"]
+    # on the jobs' path too (PYTHONPATH is theirs as well), it is accepted
+    env = {k: v for k, v in os.environ.items() if k != "COSIL_ROBOT_MODULES"}
+    accepted = subprocess.run(
+        [sys.executable, "-m", "cosil", *args], capture_output=True, text=True, cwd=tmp_path,
+        env={**env, "CI": "true", "PYTHONPATH": str(tmp_path)}, timeout=600,
+    )  # fmt: skip
+    assert accepted.returncode == 0, accepted.stderr[-2000:]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 from typing import Any
 
@@ -11,7 +12,7 @@ from cosil.cli.flags import config_flags, config_overrides
 from cosil.cli.sizes import check_out_dir, signal_exit_code
 from cosil.coadapt.config import METHODS
 from cosil.coadapt.presets import SIZE_PRESETS
-from cosil.envs import ROBOTS
+from cosil.envs import ROBOT_MODULES_ENV, ROBOTS
 from cosil.sweep import ENGINES, SweepSpec, run_sweep
 
 
@@ -133,8 +134,24 @@ def spec_from_args(args: argparse.Namespace) -> SweepSpec:
     )
 
 
+def _check_robot_modules() -> None:
+    """A robot module named by module name must be importable by the sweep's jobs."""
+    from cosil.sweep.spawn import unreachable_robot_modules
+
+    listed = os.environ.get(ROBOT_MODULES_ENV, "").split(os.pathsep)
+    for name, found in unreachable_robot_modules(
+        [m for m in listed if m and not m.endswith(".py")]
+    ):
+        raise ValueError(
+            f"--robot-module {name}: found at {found} through the working folder, which a "
+            "sweep's jobs do not search (they start with python -P, so that a file planted "
+            f"where cosil runs is never imported); name its file instead: --robot-module {found}"
+        )
+
+
 def run(args: argparse.Namespace) -> int:
     check_out_dir(args.out, "--out")
+    _check_robot_modules()
     if is_run_dir(Path(args.out)):
         raise ValueError(
             f"--out {args.out} is a cosil run directory; a sweep needs a directory of its own"

@@ -21,6 +21,7 @@ import contextlib
 import dataclasses
 import errno
 import fcntl
+import importlib.machinery
 import json
 import logging
 import os
@@ -38,7 +39,15 @@ from cosil.runs.atomic import open_nofollow
 from cosil.runs.files import check_dir
 from cosil.sweep.jobs import STOP_GRACE_S, Job, Outcome
 
-__all__ = ["Running", "acquire_cores", "child_env", "execute_job", "gpu_share", "spawn"]
+__all__ = [
+    "Running",
+    "acquire_cores",
+    "child_env",
+    "execute_job",
+    "gpu_share",
+    "spawn",
+    "unreachable_robot_modules",
+]
 
 _log = logging.getLogger(__name__)
 _WARNED: set[tuple[str, str]] = set()  # (folder, reason) already warned of
@@ -164,6 +173,27 @@ def gpu_share(env: dict[str, str], fraction: float) -> None:
     env.setdefault("XLA_PYTHON_CLIENT_MEM_FRACTION", f"{fraction:.3f}")
 
 
+def _cosil_root() -> str:
+    return str(Path(__file__).resolve().parents[2])  # holds cosil/
+
+
+def unreachable_robot_modules(names: list[str]) -> list[tuple[str, str]]:
+    """The robot modules given by name that a job's process cannot import, each with where this
+    process found it: through its first path entry only (the working folder, for ``python -m
+    cosil``), which a job's ``python -P`` leaves out. A job's path is this one's without that
+    entry, with the launcher's cosil root first."""
+    job_path = [_cosil_root(), *(sys.path if sys.flags.safe_path else sys.path[1:])]
+    unreachable = []
+    for name in names:
+        top = name.partition(".")[0]
+        if top in sys.builtin_module_names:
+            continue
+        if importlib.machinery.PathFinder.find_spec(top, job_path) is None:
+            module = sys.modules.get(top)
+            unreachable.append((name, str(getattr(module, "__file__", None) or sys.path[0])))
+    return unreachable
+
+
 def child_env(job: Job, cores: list[int], workers: int | None = None) -> dict[str, str]:
     """The environment of a job's process: thread limits, pinning, platform.
 
@@ -178,7 +208,7 @@ def child_env(job: Job, cores: list[int], workers: int | None = None) -> dict[st
         env[var] = threads
     env["PYTHONUNBUFFERED"] = "1"
     env["COSIL_SWEEP_PARENT"] = str(os.getpid())
-    env["COSIL_SWEEP_ROOT"] = str(Path(__file__).resolve().parents[2])  # holds cosil/
+    env["COSIL_SWEEP_ROOT"] = _cosil_root()
     if cores:
         env["COSIL_SWEEP_CPUS"] = ",".join(map(str, cores))
     if workers is not None:
