@@ -10,14 +10,17 @@
 
 Each entry's name holds a digest of the code's version and of the config fields it depends on,
 as each field declares in its metadata (``expert``, ``bootstrap``; see
-:mod:`cosil.coadapt.config`).
+:mod:`cosil.coadapt.config`), and for a robot of the user's own (``--robot-module``) a digest of
+its code and stock model (:func:`robot_digest`), which cosil's version cannot cover.
 """
 
 from __future__ import annotations
 
 import contextlib
 import fcntl
+import functools
 import hashlib
+import inspect
 import io
 import json
 import os
@@ -31,13 +34,16 @@ from typing import Any
 import numpy as np
 
 import cosil
+import cosil.envs
 from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.expert import train_expert
 from cosil.coadapt.fields import dependent
 from cosil.coadapt.learner import learner_for, make_env
+from cosil.envs import ROBOTS
 from cosil.imitation import Demonstrations
 from cosil.runs.atomic import open_nofollow
 from cosil.runs.files import TABLE_LIMIT, check_dir, npy_header, read_bytes, write_in_dir
+from cosil.runs.mjcf import exact_mjcf
 
 
 def key_fields(kind: str) -> tuple[str, ...]:
@@ -55,8 +61,38 @@ def cache_dir(config: CoDesignConfig) -> Path:
 
 def _key(config: CoDesignConfig, kind: str) -> str:
     values = key_values(config, kind) | {"version": cosil.__version__}
+    if (robot_code := robot_digest(config.robot)) is not None:
+        values["robot_code"] = robot_code
     digest = hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()[:16]
     return f"{config.robot}-seed{config.seed}-{digest}"
+
+
+#: Modules whose classes a robot inherits that cosil's version (or an installed package's)
+#: already accounts for; the rest of a robot's class hierarchy is the user's code.
+_NOT_THE_USERS = ("cosil", "gymnasium", "builtins", "typing", "abc")
+
+
+@functools.cache
+def robot_digest(robot: str) -> str | None:
+    """A digest of a robot of the user's own (one not in cosil): the source files of its
+    classes outside cosil and its stock model as exact MJCF (assets included), so that editing
+    its module (reward, model, box; a comment too) makes new cache entries instead of reusing
+    ones computed with the old code. None for cosil's robots, which ``cosil.__version__``
+    covers."""
+    entry = ROBOTS.get(robot)
+    if entry is None or entry.entry_point.startswith("cosil."):
+        return None
+    env = cosil.envs.make(robot).unwrapped  # default options: the config covers the rest
+    digest = hashlib.sha256()
+    for cls in type(env).__mro__:
+        if cls.__module__.partition(".")[0] not in _NOT_THE_USERS:
+            source = inspect.getsourcefile(cls)
+            digest.update(Path(source).read_bytes() if source else cls.__qualname__.encode())
+    digest.update(exact_mjcf(env).encode())
+    box = env.design_space
+    digest.update(json.dumps([env.design_names, box.low.tolist(), box.high.tolist()]).encode())
+    env.close()
+    return digest.hexdigest()[:16]
 
 
 def expert_cache_path(config: CoDesignConfig) -> Path:
