@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import shlex
 import signal
 import sys
 
@@ -48,10 +49,31 @@ def _import_robot_modules(argv: list[str]) -> None:
     imported so that their robots are registered before the parser lists the robots."""
     import cosil
 
+    _check_robot_module_place(argv)
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--robot-module", action="append", default=[])
     known, _ = pre.parse_known_args(argv)
     cosil.envs.import_robot_modules(known.robot_module)
+
+
+def _check_robot_module_place(argv: list[str]) -> None:
+    """ValueError for a ``--robot-module`` after the command: a flag of ``cosil`` itself, which
+    the command's own parser would call an unrecognized argument."""
+    i = 0
+    while i < len(argv) and argv[i].startswith("-"):  # cosil's own flags, then the command
+        i += 2 if argv[i] == "--robot-module" else 1
+    before, rest = argv[: i + 1], argv[i + 1 :]
+    for j, arg in enumerate(rest):
+        if arg == "--robot-module" or arg.startswith("--robot-module="):
+            value = arg.partition("=")[2] or (rest[j + 1] if j + 1 < len(rest) else "FILE")
+            moved = [*before[:-1], "--robot-module", value, *before[-1:]]
+            moved += [
+                a for k, a in enumerate(rest) if k != j and not (k == j + 1 and "=" not in arg)
+            ]
+            raise ValueError(
+                f"--robot-module {value} comes after the command {before[-1]!r}; it is cosil's "
+                f"own flag and goes before the command: {shlex.join(['cosil', *moved])}"
+            )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -79,11 +79,16 @@ def unknown_robot(robot: str) -> str:
 def import_robot_modules(specs: Sequence[str] = ()) -> list[str]:
     """Import the robot modules ``specs`` and those in ``$COSIL_ROBOT_MODULES`` (each a path
     to a ``.py`` file or a module name), so that they register their robots; record them all
-    in the variable for the processes this one starts. Returns what it imported."""
+    in the variable for the processes this one starts. Returns what it imported. ValueError,
+    naming the flag and the module, for one that cannot be imported or registers no robot."""
     listed = [m for m in os.environ.get(ROBOT_MODULES_ENV, "").split(os.pathsep) if m]
-    wanted = list(dict.fromkeys([*listed, *(_absolute(s) for s in specs)]))
+    flags = {**{m: f"${ROBOT_MODULES_ENV} {m}" for m in listed},
+             **{_absolute(s): f"--robot-module {s}" for s in specs}}  # fmt: skip
+    wanted = list(flags)
     for spec in wanted:
-        _import_one(spec)
+        before = dict(ROBOTS)
+        if _import_one(spec, flags[spec]):
+            _check_registered(flags[spec], before, spec)
     if wanted:
         os.environ[ROBOT_MODULES_ENV] = os.pathsep.join(wanted)
     return wanted
@@ -93,19 +98,16 @@ def _absolute(spec: str) -> str:
     return os.path.abspath(spec) if spec.endswith(".py") else spec
 
 
-def _import_one(spec: str) -> None:
+def _import_one(spec: str, flag: str) -> bool:
+    """Import one robot module; False if it was imported before (it registers nothing now)."""
     if not spec.endswith(".py"):
-        try:
-            importlib.import_module(spec)
-        except ImportError as exc:
-            raise ValueError(f"robot module {spec!r} cannot be imported: {exc}") from None
-        return
+        return _import_name(spec, flag)
     path = Path(spec)
     if not path.is_file():
-        raise ValueError(f"robot module {spec}: no such file")
+        raise ValueError(f"{flag}: no such file; allowed: a .py file or a module name")
     name = f"cosil_robot_{path.stem}"
     if name in sys.modules:
-        return
+        return False
     module_spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(module_spec)
     sys.modules[name] = module  # the entry point "cosil_robot_STEM:Class" resolves to it
@@ -114,6 +116,55 @@ def _import_one(spec: str) -> None:
     except BaseException:
         del sys.modules[name]
         raise
+    return True
+
+
+def _import_name(spec: str, flag: str) -> bool:
+    """Import a robot module by its name, or ValueError saying what to name instead."""
+    file = Path(f"{spec}.py")
+    if not all(part.isidentifier() for part in spec.split(".")):
+        hint = f" (--robot-module {spec}.py)" if file.is_file() else ""
+        raise ValueError(
+            f"{flag} is neither a .py file nor a module name; to import a file, name the .py "
+            f"file{hint}; allowed: a path ending in .py or a dotted module name"
+        )
+    if spec in sys.modules:
+        return False
+    try:
+        importlib.import_module(spec)
+    except ImportError as exc:
+        hint = ""
+        if getattr(exc, "name", None) == spec and file.is_file():  # the console script's case
+            hint = (
+                f"; {file} is in the working folder, which is not on Python's path: "
+                f"--robot-module ./{file}"
+            )
+        raise ValueError(f"{flag}: the robot module cannot be imported: {exc}{hint}") from None
+    return True
+
+
+def _check_registered(flag: str, before: dict[str, RobotEntry], module: str) -> None:
+    """ValueError unless the module just imported registered a robot whose entry point this
+    process (and gym.make in it) can import."""
+    new = [e for n, e in ROBOTS.items() if before.get(n) is not e]
+    if not new:
+        raise ValueError(
+            f"{flag}: the module registered no robot; it must call cosil.envs.register_robot("
+            f'NAME, ENV_ID, f"{{__name__}}:YourEnv", MAX_EPISODE_STEPS) (robots registered: '
+            f"{sorted(ROBOTS)})"
+        )
+    for entry in new:
+        target = entry.entry_point.partition(":")[0]
+        try:
+            found = importlib.util.find_spec(target) is not None
+        except (ImportError, ValueError):  # a missing parent package; a module without a spec
+            found = False
+        if not found:
+            raise ValueError(
+                f"{flag}: robot {entry.name!r} has entry point {entry.entry_point!r}, whose "
+                f"module {target!r} cannot be imported; register it with "
+                f'f"{{__name__}}:CLASS" (a module loaded from a file is named cosil_robot_STEM)'
+            )
 
 
 # Episode lengths of Appendix C and F (Go1: 600 steps).

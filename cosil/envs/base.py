@@ -4,7 +4,10 @@ A robot is one small module that subclasses :class:`CoDesignEnv` and supplies
 
 * ``robot``, ``design_names``, ``stock_design``, ``frame_skip_default`` and ``root_z_qpos``;
 * ``_load_spec()``: the stock model as a :class:`mujoco.MjSpec`, with its marker sites added;
-* ``_geometry(design)``: every spec attribute the design touches, as a formula of the design;
+* ``_geometry(design)``: every spec attribute the design touches, as a formula of the design
+  (at ``stock_design`` exactly the model's numbers: checked);
+* optionally ``_design_box(stock, low, high)``: an absolute design box instead of
+  ``design_bounds`` times the stock design (Go1's; other ``design_bounds`` are then refused);
 * ``_markers()`` and ``_limb_lengths(design)``: the marker sites of phi(s) (Sec. 3.2);
 * ``_robot_obs()`` and ``_obs_structure()`` (its parts' sizes, as Gymnasium v5 names them);
 * ``_reset_state()``, ``_x_position()`` and ``_reward(...)``.
@@ -28,8 +31,8 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from cosil.envs import design_checks as checks
 from cosil.envs.camera import Framing, View, reference
-from cosil.envs.design_checks import BOUND_RTOL, check_options, checked_design
 from cosil.envs.features import Marker, marker_features
 from cosil.envs.observation import ObsPart, observe
 from cosil.envs.simulation import (
@@ -72,7 +75,8 @@ class CoDesignEnv(MujocoSimEnv):
     ====================  ==============  ==================================================
     ``design``            stock design    the initial design xi
     ``markers``           ``("foot",)``   marker sets of phi(s) (Sec. 3.2, Appendix D)
-    ``design_bounds``     ``(0.2, 2.0)``  box of xi as multiples of the stock design (App. C)
+    ``design_bounds``     ``(0.2, 2.0)``  box of xi as multiples of the stock design (App. C),
+                                          unless the robot's ``_design_box`` is absolute
     ``reset_noise_scale`` robot's stock   the stock Gymnasium reset noise
     ``render_mode``       ``None``        ``"rgb_array"`` renders offscreen (EGL/OSMesa)
     ``width, height``     480, 480        rendered frame size
@@ -121,34 +125,33 @@ class CoDesignEnv(MujocoSimEnv):
         width: int = 480,
         height: int = 480,
     ) -> None:
-        check_options(self.robot, self.marker_kinds, markers, design_bounds)
-        lo, hi = design_bounds
+        checks.check_options(self.robot, self.marker_kinds, markers, design_bounds)
         super().__init__(
             frame_skip=self.frame_skip_default, render_mode=render_mode, width=width, height=height
         )
         stock = np.asarray(self.stock_design, dtype=np.float64)
         self.default_design = stock.copy()
-        self.design_space = self._design_box(stock, lo, hi)
+        # Its length, its box (low <= high, holding it) and bounds an absolute box ignores.
+        self.design_space = checks.design_space(self, stock, design_bounds, PAPER_DESIGN_BOUNDS)
         self.marker_set = tuple(markers)
         self._reset_noise_scale = reset_noise_scale
 
         self._spec = self._load_spec()
         self._default_geometry = self._geometry(stock)
         self._stock_values = {k: self._read(k) for k in self._default_geometry}
+        # Designs are written as model + (f(design) - f(stock)): f(stock) must be the model.
+        checks.check_stock_geometry(type(self).__name__, self._stock_values, self._default_geometry)
         self._stock_sizes = {
             k: self._spec.geom(k[1]).size.copy() for k in self._default_geometry if k[2] == "fromto"
         }
-        self._markers_used = [m for m in self._markers() if m.kind in self.marker_set]
+        checks.check_marker_sites(type(self).__name__, ms := self._markers(), self._spec.sites)
+        self._markers_used = [m for m in ms if m.kind in self.marker_set]
 
         self.design = stock.copy()
         if not hasattr(self, "root_z_qpos"):
             raise ValueError(f"{type(self).__name__}: set root_z_qpos (the root height's qpos)")
         self._compile(stock)
-        if unknown := sorted({m.limb for m in self._markers_used} - set(self._limbs)):
-            raise ValueError(
-                f"{type(self).__name__}: markers normalise by limbs {unknown} that "
-                f"_limb_lengths does not return (it returns {sorted(self._limbs)})"
-            )
+        checks.check_limbs(type(self).__name__, self._markers_used, self._limbs)
         self._stock_clearance = self._lowest_point()
         self._stock_height = self._standing_height()
         # The camera is fitted to the default design (on first use: most envs never render).
@@ -162,18 +165,16 @@ class CoDesignEnv(MujocoSimEnv):
         #: Sizes of the observation's parts, in order (as Gymnasium v5's, without skipped qpos).
         self.observation_structure = {**self._obs_structure(), "design": stock.size}
         n_obs = self._robot_obs().size + stock.size
-        if sum(self.observation_structure.values()) != n_obs:
-            raise ValueError(
-                f"{self.robot}: observation_structure {self.observation_structure} does not add "
-                f"up to the observation size {n_obs}"
-            )
+        checks.check_obs_size(self.robot, self.observation_structure, n_obs)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float64)
         self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt))}
 
     # ----------------------------------------------------------------- robot-specific hooks
-    def _design_box(self, stock: NDArray[np.float64], low: float, high: float) -> spaces.Box:
-        """The design space: by default multiples of the stock design (Appendix C)."""
-        return spaces.Box(low * stock, high * stock, dtype=np.float64)
+    def _design_box(self, stock: NDArray[np.float64], low: float, high: float) -> Any:
+        """The design space as ``(low, high)`` vectors (or a Box): ``design_bounds`` times the
+        stock design (Appendix C). An override with an absolute box (Go1's) is refused other
+        ``design_bounds``, unless its box depends on them."""
+        return low * stock, high * stock
 
     def _load_spec(self) -> mujoco.MjSpec:
         """The stock model, with marker sites added at their stock positions."""
@@ -235,13 +236,13 @@ class CoDesignEnv(MujocoSimEnv):
 
     # ----------------------------------------------------------------------- design handling
     #: Relative tolerance at the design bounds (:data:`cosil.envs.design_checks.BOUND_RTOL`).
-    BOUND_RTOL = BOUND_RTOL
+    BOUND_RTOL = checks.BOUND_RTOL
 
     def validate_design(self, design: Any) -> NDArray[np.float64]:
         """The design as a float64 vector, or ValueError naming robot, index, value and bound.
         Values within ``BOUND_RTOL`` (relative) of a bound count as on it."""
         box = self.design_space
-        return checked_design(
+        return checks.checked_design(
             design, robot=self.robot, names=self.design_names, low=box.low, high=box.high,
             rtol=self.BOUND_RTOL,
         )  # fmt: skip
