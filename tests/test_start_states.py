@@ -98,7 +98,7 @@ class BentHopper(hopper_robot.HopperEnv):
     def _geometry(self, design):
         out = super()._geometry(design)
         thigh, leg = design
-        out["body", "leg", "pos"] = np.array([0, 0, -(thigh + 2 * leg**2)])
+        out["body", "leg", "pos"] = np.array([0, 0, -(thigh + leg**2)])
         return out
 
 
