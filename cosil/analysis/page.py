@@ -16,6 +16,7 @@ import jinja2
 from cosil.analysis.results import Task
 from cosil.analysis.style import method_label
 from cosil.analysis.variants import method_slug
+from cosil.runs.rundir import cosil_command
 
 __all__ = ["fmt_interval", "fmt_number", "fmt_seconds", "render_page"]
 
@@ -69,7 +70,13 @@ def _environment() -> jinja2.Environment:
 
 def render_page(data: Mapping[str, Any], tasks: Sequence[Task]) -> str:
     """The page for ``data`` (report.json's content), one section per task in ``tasks``."""
-    sections = [{"slug": t.slug, "label": t.label, **data["tasks"][t.label]} for t in tasks]
+    # ``cosil`` as the task's commands spell it (a robot of the user's own: with its modules);
+    # this process's, not report.json's: another machine has its modules elsewhere.
+    sections = [
+        {"slug": t.slug, "label": t.label, "cosil_command": cosil_command(t.robot)}
+        | data["tasks"][t.label]
+        for t in tasks
+    ]
     template = _environment().get_template("report.html")
     return template.render(
         generated=data["generated"],

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import os
+import shlex
 from pathlib import Path
 from typing import Any
 
@@ -20,14 +22,30 @@ def run(args: argparse.Namespace) -> int:
             f"{args.run_dir} is not one run directory (found {len(dirs)} inside); "
             "cosil export takes one run directory"
         )
-    record = resolve_design(load_run(dirs[0]), args.design)
+    run_data = load_run(dirs[0])
+    record = resolve_design(run_data, args.design)
     out = export_design(dirs[0], record.design_id, record.design, record.score, args.out)
     print(
         f"wrote {out}/ (robot.xml, design.json, policy.npz, policy.json): design "
         f"{record.design_id}, score {record.score:.1f}; run it with "
-        f"python examples/run_exported.py {out}"
+        f"{run_exported_command(out, run_data.robot)}"
     )
     return 0
+
+
+def run_exported_command(out: str | Path, robot: str) -> str:
+    """The example's command for the bundle ``out``: a robot of the user's own needs its
+    module, which the script takes once as a flag (several: through the variable it reads)."""
+    from cosil.envs import ROBOT_MODULES_ENV
+    from cosil.runs.rundir import robot_modules
+
+    modules = robot_modules(robot)
+    command = f"python examples/run_exported.py {shlex.quote(str(out))}"
+    if len(modules) == 1:
+        return f"{command} --robot-module {shlex.quote(modules[0])}"
+    if modules:
+        return f"{ROBOT_MODULES_ENV}={shlex.quote(os.pathsep.join(modules))} {command}"
+    return command
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:

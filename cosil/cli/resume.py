@@ -23,7 +23,7 @@ def run_resume(args: argparse.Namespace) -> int:
             args.dir, restart=args.restart, designs=args.designs, cache_dir=args.cache_dir
         )
     except StoppedBySignal as exc:
-        return stopped_while_preparing(exc, args.dir)
+        return stopped_while_preparing(exc, args.dir, _robot_of(args.dir))
     except KeyboardInterrupt as exc:
         note_resume(exc, args.dir, _robot_of(args.dir))
         raise

@@ -11,6 +11,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from cosil.runs import rundir
 from cosil.runs.files import check_names, creatable_under
 from cosil.runs.runlog import printable
 from cosil.runs.signals import signal_exit_code
@@ -88,13 +89,7 @@ def check_out_file(out: str | os.PathLike[str], flag: str, suffixes: Sequence[st
 def cosil_command(robot: str | None) -> str:
     """``cosil`` as a closing hint should spell it: with the ``--robot-module`` flags a robot of
     the user's own needs (``report``, ``video`` and ``resume`` must import it again)."""
-    import cosil.envs
-
-    entry = cosil.envs.ROBOTS.get(robot or "")
-    if entry is None or entry.entry_point.startswith("cosil."):
-        return "cosil"
-    modules = [m for m in os.environ.get(cosil.envs.ROBOT_MODULES_ENV, "").split(os.pathsep) if m]
-    return " ".join(["cosil", *(f"--robot-module {shlex.quote(m)}" for m in modules)])
+    return rundir.cosil_command(robot)
 
 
 def report_hint(path: Path, robot: str) -> str:
@@ -125,7 +120,8 @@ def stopped_exit_code(session: Any) -> int:
     return signal_exit_code(name)
 
 
-def stopped_while_preparing(exc: Any, out: str | os.PathLike[str]) -> int:
+def stopped_while_preparing(exc: Any, out: str | os.PathLike[str], robot: str | None) -> int:
     """A signal stopped the shared bootstrap a run was preparing: say so, exit as it does."""
-    print(printable(f"{exc}; continue with cosil resume {out}"), file=sys.stderr)
+    cosil = cosil_command(robot)
+    print(printable(f"{exc}; continue with {cosil} resume {out}"), file=sys.stderr)
     return signal_exit_code(exc.signal_name)

@@ -41,7 +41,7 @@ def run_train(args: argparse.Namespace) -> int:
     try:
         session = train(config, out)
     except StoppedBySignal as exc:
-        return stopped_while_preparing(exc, out)
+        return stopped_while_preparing(exc, out, config.robot)
     except KeyboardInterrupt as exc:
         note_resume(exc, out, config.robot)
         raise

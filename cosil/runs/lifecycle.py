@@ -47,7 +47,8 @@ from cosil.runs.preflight import (
 )
 from cosil.runs.rundir import RunDir
 from cosil.runs.runlog import close_run_logger, setup_run_logger
-from cosil.runs.session import Checkpoint, Session, usable_checkpoint
+from cosil.runs.session import Checkpoint, Session, resume_hint, usable_checkpoint
+from cosil.runs.signals import graceful_stop
 
 
 def train(
@@ -64,26 +65,29 @@ def train(
     if given and not os.path.isabs(given):  # recorded absolute: a resume from elsewhere finds it
         config = config.replace(cache_dir=os.path.abspath(given))
     preflight(config, cache_origin)
-    run_dir = RunDir.create(out, config.to_dict())
-    try:
+    # The handlers before the directory says running: a signal while the run prepares (the
+    # shared bootstrap, its adoption) stops it as one in its loop does (see graceful_stop).
+    with graceful_stop():
+        run_dir = RunDir.create(out, config.to_dict())
         try:
-            bootstrap = prepare_bootstrap(config)
-            session = Session(run_dir, config, interactive)
-            if bootstrap is not None:
-                session.adopt_bootstrap(*bootstrap)
-        except (StoppedBySignal, KeyboardInterrupt) as exc:  # Ctrl-C outside a session: aborted
-            _mark_stopped(run_dir, exc)
-            raise
-        except BaseException as exc:  # execute() marks its own failures
-            run_dir.set_status("failed", f"{type(exc).__name__}: {exc}")
-            raise
-        session.execute()
-        return session
-    except RunDirError as exc:
-        raise _disk_full_hint(run_dir, exc) from None
-    finally:
-        close_run_logger()  # also when it failed before execute() closed it
-        run_dir.release()
+            try:
+                bootstrap = prepare_bootstrap(config)
+                session = Session(run_dir, config, interactive)
+                if bootstrap is not None:
+                    session.adopt_bootstrap(*bootstrap)
+            except (StoppedBySignal, KeyboardInterrupt) as exc:  # a Ctrl-C outside a session
+                _mark_stopped(run_dir, exc, config.robot)
+                raise
+            except BaseException as exc:  # execute() marks its own failures
+                run_dir.set_status("failed", f"{type(exc).__name__}: {exc}")
+                raise
+            session.execute()
+            return session
+        except RunDirError as exc:
+            raise _disk_full_hint(run_dir, exc) from None
+        finally:
+            close_run_logger()  # also when it failed before execute() closed it
+            run_dir.release()
 
 
 def resume(
@@ -108,36 +112,47 @@ def resume(
     if cache_dir is not None:
         cache_dir = os.path.abspath(cache_dir)  # what meta.json and a bootstrap run record
         check_cache_flag(Path(cache_dir))
-    run_dir = RunDir.open(out, writer=True)
-    try:
-        if run_dir.status == "completed" and designs is None:
-            logging.getLogger("cosil").info(f"{out}: the run is already complete")
-            return None
-        recorded, config, checkpoint, rejected = _decide(run_dir, designs, cache_dir, restart)
-        run_dir.start_writing()
-        session = Session(run_dir, config, interactive)
-        for path, why in rejected:
-            session.logger.warning(
-                f"skipping checkpoint {path.name}: {why}; fell back to an older one"
-            )
-        if checkpoint is None:
-            try:
-                _start_over(session, restart)
-            except (StoppedBySignal, KeyboardInterrupt) as exc:
-                _mark_stopped(run_dir, exc)
-                raise
-        else:
-            session.restore(checkpoint)
-        _extend(run_dir, recorded, session, designs)
-        extra = None if cache_dir is None else {"cache_dir": cache_dir}
-        run_dir.record_resume(from_step=session.run.progress.episode, extra=extra)
-        session.execute()
-        return session
-    except RunDirError as exc:
-        raise _disk_full_hint(run_dir, exc) from None
-    finally:
-        close_run_logger()  # also when it refused or failed before execute() closed it
-        run_dir.release()
+    with graceful_stop():  # a signal from here on stops the run once it is running again
+        run_dir = RunDir.open(out, writer=True)
+        try:
+            if run_dir.status == "completed" and designs is None:
+                logging.getLogger("cosil").info(f"{out}: the run is already complete")
+                return None
+            session = _continue(run_dir, interactive, restart, designs, cache_dir)
+            session.execute()
+            return session
+        except RunDirError as exc:
+            raise _disk_full_hint(run_dir, exc) from None
+        finally:
+            close_run_logger()  # also when it refused or failed before execute() closed it
+            run_dir.release()
+
+
+def _continue(
+    run_dir: RunDir,
+    interactive: bool | None,
+    restart: bool,
+    designs: int | None,
+    cache_dir: str | None,
+) -> Session:
+    """The session that continues ``run_dir``, restored (or started over) and recorded."""
+    recorded, config, checkpoint, rejected = _decide(run_dir, designs, cache_dir, restart)
+    run_dir.start_writing()
+    session = Session(run_dir, config, interactive)
+    for path, why in rejected:
+        session.logger.warning(f"skipping checkpoint {path.name}: {why}; fell back to an older one")
+    if checkpoint is None:
+        try:
+            _start_over(session, restart)
+        except (StoppedBySignal, KeyboardInterrupt) as exc:
+            _mark_stopped(run_dir, exc, config.robot)
+            raise
+    else:
+        session.restore(checkpoint)
+    _extend(run_dir, recorded, session, designs)
+    extra = None if cache_dir is None else {"cache_dir": cache_dir}
+    run_dir.record_resume(from_step=session.run.progress.episode, extra=extra)
+    return session
 
 
 def _decide(
@@ -176,10 +191,10 @@ def _disk_full_hint(run_dir: RunDir, exc: RunDirError) -> RunDirError:
     return RunDirError(f"{exc}; free some space, then continue with {how}", exc.path, exc.errno)
 
 
-def _mark_stopped(run_dir: RunDir, exc: BaseException) -> None:
+def _mark_stopped(run_dir: RunDir, exc: BaseException, robot: str) -> None:
     """Stopped outside a session's loop (in the shared bootstrap, or a Ctrl-C it did not turn
     into a checkpoint): the run's last checkpoint stands and resume continues from it."""
-    run_dir.set_status("stopped", f"{str(exc) or 'aborted'}; continue with cosil resume")
+    run_dir.set_status("stopped", f"{str(exc) or 'aborted'}; {resume_hint(robot)}")
 
 
 def _config_of(run_dir: RunDir, designs: int | None) -> CoDesignConfig:

@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import errno
 import os
+import shlex
 import shutil
 import warnings
 from collections.abc import Mapping
@@ -62,6 +63,8 @@ __all__ = [
     "RunDir",
     "WriterLock",
     "collect_meta",
+    "cosil_command",
+    "robot_modules",
     "writer_pid",
 ]
 
@@ -75,6 +78,23 @@ _ENTRIES = (
 )  # fmt: skip
 _FOLDERS = ("tb", "checkpoints", "buffers", "policies")
 _MIN_FREE_BYTES = 1 << 30  # below this a multi-day run will likely fill the disk: warn
+
+
+def robot_modules(*robots: str | None) -> list[str]:
+    """The modules a later command about ``robots`` must import: none for robots cosil ships,
+    else all this process imported (``$COSIL_ROBOT_MODULES``, absolute paths)."""
+    import cosil.envs  # here: reading a run directory needs no environment
+
+    entries = [cosil.envs.ROBOTS.get(r or "") for r in robots]
+    if not any(e is not None and not e.entry_point.startswith("cosil.") for e in entries):
+        return []
+    return [m for m in os.environ.get(cosil.envs.ROBOT_MODULES_ENV, "").split(os.pathsep) if m]
+
+
+def cosil_command(*robots: str | None) -> str:
+    """``cosil`` as a printed command must spell it for ``robots``: with their modules."""
+    flags = (f"--robot-module {shlex.quote(m)}" for m in robot_modules(*robots))
+    return " ".join(["cosil", *flags])
 
 
 def _check_writable(directory: Path) -> None:
@@ -344,17 +364,9 @@ class RunDir:
             self.lock.announce()
         meta = self.meta
         info = collect_meta()
-        meta.setdefault("resumes", []).append(
-            {
-                "time": info["start_time"],
-                "from_step": from_step,
-                "hostname": info["hostname"],
-                "cosil_version": info["cosil_version"],
-                "git": info["git"],
-                "argv": info["argv"],
-                **dict(extra or {}),
-            }
-        )
+        kept = {k: info[k] for k in ("hostname", "cosil_version", "git", "argv")}
+        entry = {"time": info["start_time"], "from_step": from_step, **kept}
+        meta.setdefault("resumes", []).append({**entry, **dict(extra or {})})
         self.write_json(self.meta_path, meta)
         self.set_status("running", f"resumed from step {from_step}")
 

@@ -31,9 +31,9 @@ from cosil.runs.files import TABLE_LIMIT, loads_json, read_text
 from cosil.runs.metrics import DesignLog, EpisodeLog, TBWriter
 from cosil.runs.policy_io import save_policy
 from cosil.runs.progress import RunProgress
-from cosil.runs.rundir import RunDir
+from cosil.runs.rundir import RunDir, cosil_command
 from cosil.runs.runlog import FILE_ONLY, close_run_logger, setup_run_logger
-from cosil.runs.signals import GracefulStop
+from cosil.runs.signals import GracefulStop, graceful_stop
 from cosil.runs.state import restore_run, run_state
 from cosil.runs.statecheck import check_counts, check_state
 
@@ -278,36 +278,44 @@ class Session:
         kind = "the shared bootstrap (every method of this seed adopts it)" if shared else "run"
         return f"{kind} in {self.run_dir.path}: {what}, from episode {run.progress.episode}"
 
+    def _stops_early(self) -> bool:
+        """Whether a signal came while the run was prepared (see graceful_stop): it then stops
+        before its first step, on the checkpoint it has (none: resume starts it over)."""
+        if not self.stop.stop_requested or self.run.progress.done:
+            return False
+        self.logger.info(f"stopping on {self.stop.signal_name} before the run went on")
+        return True
+
     def execute(self) -> list[DesignRecord]:
         run, c = self.run, self.config
         total = run.total_designs * c.schedule.episodes_per_design
         self.run_dir.check()
-        self.tb = TBWriter(self.run_dir.tb_dir, purge_step=run.progress.episode)
-        self.run_dir.set_status("running")
-        self.logger.info(self._heading())
         aborted = False
-        try:
+        try:  # a second Ctrl-C from here on marks the run stopped (train holds the handlers)
+            self.tb = TBWriter(self.run_dir.tb_dir, purge_step=run.progress.episode)
+            self.run_dir.set_status("running")
+            self.logger.info(self._heading())
             with (
-                GracefulStop() as self.stop,
+                graceful_stop() as self.stop,
                 RunProgress(
                     total, interactive=self.interactive, completed=run.progress.episode
                 ) as self.progress,
             ):
-                designs = run.run()
+                designs = run.designs if self._stops_early() else run.run()
         except KeyboardInterrupt:  # a second Ctrl-C: no checkpoint now, the last one stands
             aborted = True
             self.logger.warning(
                 "aborted by a second SIGINT; resume continues from the last checkpoint, if any"
             )
-            self.run_dir.set_status("stopped", "aborted; continue with cosil resume")
+            self.run_dir.set_status("stopped", f"aborted; {resume_hint(c.robot)}")
             raise
         except BaseException as exc:
             self.run_dir.set_status("failed", f"{type(exc).__name__}: {exc}")
             raise
         finally:
-            if aborted:
+            if self.tb is not None and aborted:
                 self.tb.abandon()
-            else:
+            elif self.tb is not None:
                 self.tb.close()
             self.episodes.close()
             self.diagnostics.close()
@@ -322,9 +330,14 @@ class Session:
                 f"results in {self.run_dir.path}"
             )
         else:
-            self.run_dir.set_status("stopped", "continue with cosil resume")
+            self.run_dir.set_status("stopped", resume_hint(c.robot))
         close_run_logger(self.logger)
         return designs
+
+
+def resume_hint(robot: str) -> str:
+    """The status line's hint for a stopped run of ``robot`` (its modules, if the user's)."""
+    return f"continue with {cosil_command(robot)} resume"
 
 
 def _table(path: Path) -> list[dict[str, str]]:

@@ -20,10 +20,11 @@ import faulthandler
 import os
 import signal
 import threading
+from collections.abc import Iterator
 from types import FrameType
 from typing import Any
 
-__all__ = ["ABORT_GRACE_S", "GracefulStop", "signal_exit_code"]
+__all__ = ["ABORT_GRACE_S", "GracefulStop", "graceful_stop", "signal_exit_code"]
 
 #: Seconds an aborted process (a second Ctrl-C) has to exit before the watchdog ends it.
 ABORT_GRACE_S = 30.0
@@ -91,6 +92,29 @@ class GracefulStop:
             # None means the old handler was installed from C; the default is the best restore.
             signal.signal(s, prev if prev is not None else signal.SIG_DFL)
         self._previous.clear()
+
+
+_installed: GracefulStop | None = None  # the one graceful_stop() installed, while it is
+
+
+@contextlib.contextmanager
+def graceful_stop() -> Iterator[GracefulStop]:
+    """The process's :class:`GracefulStop`: the one installed already (a session inside
+    ``train``, the shared bootstrap inside a run), else one installed for the block. A run
+    holds it from before its directory says ``running`` to the end, so a signal in between
+    (while it prepares or adopts the bootstrap) is a stop it acts on, never the default
+    death that leaves ``running`` behind."""
+    global _installed
+    if _installed is not None:
+        yield _installed
+        return
+    try:
+        with GracefulStop() as stop:
+            _installed = stop
+            yield stop
+    finally:
+        _installed = None
+        GracefulStop.disarm()  # an abort's cleanup ended: no watchdog for a process living on
 
 
 def signal_exit_code(name: str | None) -> int:

@@ -14,7 +14,7 @@ from typing import Any
 
 from cosil.coadapt.config import CoDesignConfig
 from cosil.runs.files import check_dir, read_json
-from cosil.runs.rundir import writer_pid
+from cosil.runs.rundir import cosil_command, writer_pid
 from cosil.sweep.engines import make_engine
 from cosil.sweep.jobs import REFUSED, STOP_GRACE_S, Job, Outcome, refusal
 from cosil.sweep.lock import SweepLock
@@ -349,11 +349,16 @@ def run_sweep(
         result = _Sweep(spec, runs, console, live).execute()
     done = sum(r["state"] == "completed" for r in result.rows)
     console.print(render_table(result.rows, f"sweep {spec.out}: {done}/{len(runs)} completed"))
-    console.print(
-        f"summary in {spec.out}/summary.csv; figures: cosil report {spec.out} --out "
-        f"{spec.out}/report"
-    )
+    console.print(closing_line(spec))
     return result
+
+
+def closing_line(spec: SweepSpec) -> str:
+    """Where the summary is and the command that draws the figures (a robot of the user's
+    own: with its modules, which the report imports)."""
+    cosil = cosil_command(*spec.robots)
+    figures = f"{cosil} report {spec.out} --out {spec.out}/report"
+    return f"summary in {spec.out}/summary.csv; figures: {figures}"
 
 
 def _dry_run(spec: SweepSpec, runs: list[SweepRun], console: Any) -> SweepResult:
