@@ -14,10 +14,10 @@ from test_report import fabricate_run
 from cosil.analysis import report
 from cosil.cli import export as export_cli
 from cosil.cli import sizes
-from cosil.envs import ROBOT_MODULES_ENV, ROBOTS
+from cosil.envs import ROBOT_MODULES_ENV, ROBOTS, cosil_command
 from cosil.runs import lifecycle
 from cosil.runs.lifecycle import StoppedBySignal
-from cosil.runs.rundir import RunDir, cosil_command
+from cosil.runs.rundir import RunDir
 from cosil.runs.session import resume_hint
 from cosil.sweep.plan import SweepSpec
 from cosil.sweep.scheduler import closing_line

@@ -16,7 +16,7 @@ import jinja2
 from cosil.analysis.results import Task
 from cosil.analysis.style import method_label
 from cosil.analysis.variants import method_slug
-from cosil.runs.rundir import cosil_command
+from cosil.envs import cosil_command
 
 __all__ = ["fmt_interval", "fmt_number", "fmt_seconds", "render_page"]
 

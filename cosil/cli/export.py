@@ -36,8 +36,7 @@ def run(args: argparse.Namespace) -> int:
 def run_exported_command(out: str | Path, robot: str) -> str:
     """The example's command for the bundle ``out``: a robot of the user's own needs its
     module, which the script takes once as a flag (several: through the variable it reads)."""
-    from cosil.envs import ROBOT_MODULES_ENV
-    from cosil.runs.rundir import robot_modules
+    from cosil.envs import ROBOT_MODULES_ENV, robot_modules
 
     modules = robot_modules(robot)
     command = f"python examples/run_exported.py {shlex.quote(str(out))}"

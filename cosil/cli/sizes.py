@@ -11,7 +11,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from cosil.runs import rundir
+from cosil.envs import cosil_command
 from cosil.runs.files import check_names, creatable_under
 from cosil.runs.runlog import printable
 from cosil.runs.signals import signal_exit_code
@@ -84,12 +84,6 @@ def check_out_file(out: str | os.PathLike[str], flag: str, suffixes: Sequence[st
         raise ValueError(f"{flag} {path}: {path.parent} {what}")
     if not os.access(path.parent, os.W_OK | os.X_OK):
         raise ValueError(f"{flag} {path}: the directory {path.parent} is not writable")
-
-
-def cosil_command(robot: str | None) -> str:
-    """``cosil`` as a closing hint should spell it: with the ``--robot-module`` flags a robot of
-    the user's own needs (``report``, ``video`` and ``resume`` must import it again)."""
-    return rundir.cosil_command(robot)
 
 
 def report_hint(path: Path, robot: str) -> str:

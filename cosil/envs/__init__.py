@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import os
+import shlex
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -167,6 +168,21 @@ def _check_registered(flag: str, before: dict[str, RobotEntry], module: str) -> 
             )
 
 
+def robot_modules(*robots: str | None) -> list[str]:
+    """The modules a later command about ``robots`` must import: none for robots cosil ships,
+    else all this process imported (``$COSIL_ROBOT_MODULES``, absolute paths)."""
+    entries = [ROBOTS.get(r or "") for r in robots]
+    if not any(e is not None and not e.entry_point.startswith("cosil.") for e in entries):
+        return []
+    return [m for m in os.environ.get(ROBOT_MODULES_ENV, "").split(os.pathsep) if m]
+
+
+def cosil_command(*robots: str | None) -> str:
+    """``cosil`` as a printed command must spell it for ``robots``: with their modules."""
+    flags = (f"--robot-module {shlex.quote(m)}" for m in robot_modules(*robots))
+    return " ".join(["cosil", *flags])
+
+
 # Episode lengths of Appendix C and F (Go1: 600 steps).
 register_robot("halfcheetah", "cosil/HalfCheetah-v0", "cosil.envs.halfcheetah:HalfCheetahEnv", 1000)
 register_robot("walker", "cosil/Walker-v0", "cosil.envs.walker:WalkerEnv", 1000)
@@ -179,8 +195,10 @@ __all__ = [
     "CoDesignEnv",
     "Marker",
     "RobotEntry",
+    "cosil_command",
     "import_robot_modules",
     "make",
     "register_robot",
+    "robot_modules",
     "unknown_robot",
 ]

@@ -31,7 +31,6 @@ from __future__ import annotations
 import dataclasses
 import errno
 import os
-import shlex
 import shutil
 import warnings
 from collections.abc import Mapping
@@ -63,8 +62,6 @@ __all__ = [
     "RunDir",
     "WriterLock",
     "collect_meta",
-    "cosil_command",
-    "robot_modules",
     "writer_pid",
 ]
 
@@ -78,23 +75,6 @@ _ENTRIES = (
 )  # fmt: skip
 _FOLDERS = ("tb", "checkpoints", "buffers", "policies")
 _MIN_FREE_BYTES = 1 << 30  # below this a multi-day run will likely fill the disk: warn
-
-
-def robot_modules(*robots: str | None) -> list[str]:
-    """The modules a later command about ``robots`` must import: none for robots cosil ships,
-    else all this process imported (``$COSIL_ROBOT_MODULES``, absolute paths)."""
-    import cosil.envs  # here: reading a run directory needs no environment
-
-    entries = [cosil.envs.ROBOTS.get(r or "") for r in robots]
-    if not any(e is not None and not e.entry_point.startswith("cosil.") for e in entries):
-        return []
-    return [m for m in os.environ.get(cosil.envs.ROBOT_MODULES_ENV, "").split(os.pathsep) if m]
-
-
-def cosil_command(*robots: str | None) -> str:
-    """``cosil`` as a printed command must spell it for ``robots``: with their modules."""
-    flags = (f"--robot-module {shlex.quote(m)}" for m in robot_modules(*robots))
-    return " ".join(["cosil", *flags])
 
 
 def _check_writable(directory: Path) -> None:

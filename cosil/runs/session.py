@@ -22,6 +22,7 @@ import numpy as np
 from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.diagnostics import DIAGNOSTIC_FIELDS
 from cosil.coadapt.loop import CoDesignRun, DesignRecord, EpisodeRecord, Hooks
+from cosil.envs import cosil_command
 from cosil.runs.atomic import RunDirError
 from cosil.runs.cache import bootstrap_dir, cached_expert
 from cosil.runs.checkpoint import CheckpointError
@@ -31,7 +32,7 @@ from cosil.runs.files import TABLE_LIMIT, loads_json, read_text
 from cosil.runs.metrics import DesignLog, EpisodeLog, TBWriter
 from cosil.runs.policy_io import save_policy
 from cosil.runs.progress import RunProgress
-from cosil.runs.rundir import RunDir, cosil_command
+from cosil.runs.rundir import RunDir
 from cosil.runs.runlog import FILE_ONLY, close_run_logger, setup_run_logger
 from cosil.runs.signals import GracefulStop, graceful_stop
 from cosil.runs.state import restore_run, run_state

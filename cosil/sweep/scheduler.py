@@ -13,8 +13,9 @@ from pathlib import Path
 from typing import Any
 
 from cosil.coadapt.config import CoDesignConfig
+from cosil.envs import cosil_command
 from cosil.runs.files import check_dir, read_json
-from cosil.runs.rundir import cosil_command, writer_pid
+from cosil.runs.rundir import writer_pid
 from cosil.sweep.engines import make_engine
 from cosil.sweep.jobs import REFUSED, STOP_GRACE_S, Job, Outcome, refusal
 from cosil.sweep.lock import SweepLock
