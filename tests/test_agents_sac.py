@@ -8,9 +8,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from cosil.agents.losses import alpha_loss, critic_td_loss, policy_loss, soft_td_target
 from cosil.agents.networks import CriticEnsemble, GaussianPolicy, ensemble_apply, squashed_sample
 from cosil.agents.normalizer import NormalizerConfig
-from cosil.agents.losses import alpha_loss, critic_td_loss, policy_loss, soft_td_target
 from cosil.agents.sac import (
     SACConfig,
     _critic_tx,

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from cosil.coadapt.presets import make_config
-from cosil.runs.cache import bootstrap_dir, expert_cache_path, robot_digest
+from cosil.runs.cache import bootstrap_dir, robot_digest
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "hopper_robot.py"
 
