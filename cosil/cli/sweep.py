@@ -139,9 +139,9 @@ def _check_robot_modules() -> None:
     from cosil.sweep.spawn import unreachable_robot_modules
 
     listed = os.environ.get(ROBOT_MODULES_ENV, "").split(os.pathsep)
-    for name, found in unreachable_robot_modules(
-        [m for m in listed if m and not m.endswith(".py")]
-    ):
+    unreachable = unreachable_robot_modules([m for m in listed if m and not m.endswith(".py")])
+    if unreachable:
+        name, found = unreachable[0]
         raise ValueError(
             f"--robot-module {name}: found at {found} through the working folder, which a "
             "sweep's jobs do not search (they start with python -P, so that a file planted "

@@ -34,12 +34,11 @@ from typing import Any
 import numpy as np
 
 import cosil
-import cosil.envs
 from cosil.coadapt.config import CoDesignConfig
 from cosil.coadapt.expert import train_expert
 from cosil.coadapt.fields import dependent
 from cosil.coadapt.learner import learner_for, make_env
-from cosil.envs import ROBOTS
+from cosil.envs import ROBOTS, make
 from cosil.imitation import Demonstrations
 from cosil.runs.atomic import open_nofollow
 from cosil.runs.files import TABLE_LIMIT, check_dir, npy_header, read_bytes, write_in_dir
@@ -82,7 +81,7 @@ def robot_digest(robot: str) -> str | None:
     entry = ROBOTS.get(robot)
     if entry is None or entry.entry_point.startswith("cosil."):
         return None
-    env = cosil.envs.make(robot).unwrapped  # default options: the config covers the rest
+    env = make(robot).unwrapped  # default options: the config covers the rest
     digest = hashlib.sha256()
     for cls in type(env).__mro__:
         if cls.__module__.partition(".")[0] not in _NOT_THE_USERS:
