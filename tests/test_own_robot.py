@@ -12,6 +12,7 @@ from pathlib import Path
 
 import hopper_robot
 import pytest
+from folders import made
 
 from cosil.coadapt.presets import make_config
 from cosil.envs import ROBOTS, register_robot
@@ -87,7 +88,7 @@ def test_a_missing_robot_module_is_one_error_line(tmp_path) -> None:
     for spec, expected in (("nosuch.py", "no such file"), ("nosuch_mod", "cannot be imported")):
         result = cosil_cli("--robot-module", spec, "train", "hopper", cwd=tmp_path)
         assert result.returncode == 2 and expected in result.stderr
-        assert "Traceback" not in result.stderr and list(tmp_path.iterdir()) == []
+        assert "Traceback" not in result.stderr and made(tmp_path) == []
 
 
 ONLY_IN_THE_PARENT = """
@@ -171,7 +172,7 @@ def test_a_robot_module_the_jobs_cannot_import_is_refused_before_the_sweep(tmp_p
     assert refused.returncode == 2 and "Traceback" not in refused.stderr
     assert "--robot-module myhopper: found at" in refused.stderr
     assert f"--robot-module {tmp_path / 'myhopper.py'}" in refused.stderr
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["myhopper.py"]
+    assert made(tmp_path) == ["myhopper.py"]
     # on the jobs' path too (PYTHONPATH is theirs as well), it is accepted
     env = {k: v for k, v in os.environ.items() if k != "COSIL_ROBOT_MODULES"}
     accepted = subprocess.run(

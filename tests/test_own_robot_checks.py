@@ -10,6 +10,7 @@ import sys
 import hopper_robot
 import numpy as np
 import pytest
+from folders import made
 
 import cosil.envs
 from cosil.cli import main
@@ -152,7 +153,7 @@ def cli(tmp_path, monkeypatch, capsys):
 def refused(result: tuple[int, str], tmp_path, *files: str) -> str:
     code, err = result
     assert code == 2 and err.startswith("cosil: error: --robot-module") and "Traceback" not in err
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(files)  # no directory made
+    assert made(tmp_path) == sorted(files)  # no directory made
     return err
 
 
