@@ -1,7 +1,5 @@
 """``python -m cosil``: the same as ``cosil``."""
 
-import sys
+from cosil.cli import console
 
-from cosil.cli import main
-
-sys.exit(main())
+console()

@@ -128,3 +128,44 @@ def test_an_aborted_run_does_not_wait_for_the_tensorboard_thread(tmp_path, monke
         train(config, tmp_path / "run", interactive=False)
     assert calls == ["abandon"]
     assert RunDir(tmp_path / "run").status == "stopped"
+
+
+# `cosil train` aborted (the lifecycle's train raises the second Ctrl-C's KeyboardInterrupt),
+# in a process where a library's exit handler would wait forever, as one can on a lock the
+# interrupt left held.
+ABORT_WITH_A_HANGING_EXIT = """
+import atexit, sys, threading
+import cosil.runs.lifecycle
+from cosil.cli import console
+
+def aborted(config, out, *args, **kwargs):
+    raise KeyboardInterrupt
+
+atexit.register(lambda: threading.Event().wait())
+cosil.runs.lifecycle.train = aborted
+sys.argv = ["cosil", "train", "halfcheetah", "--preset", "smoke", "--out", sys.argv[1]]
+console()
+"""
+
+
+def test_the_cosil_command_ends_at_once_after_an_abort(tmp_path) -> None:
+    done = subprocess.run(
+        [sys.executable, "-c", ABORT_WITH_A_HANGING_EXIT, str(tmp_path / "run")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 128 + signal.SIGINT, done.stderr
+    assert done.stderr.rstrip().endswith("cosil: aborted"), done.stderr
+
+
+def test_main_returns_the_abort_status_in_a_process_that_lives_on(tmp_path, monkeypatch) -> None:
+    import cosil.runs.lifecycle
+    from cosil.cli import ABORTED, main
+
+    def aborted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cosil.runs.lifecycle, "train", aborted)
+    out = str(tmp_path / "run")
+    assert main(["train", "halfcheetah", "--preset", "smoke", "--out", out]) == ABORTED

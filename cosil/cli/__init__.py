@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import shlex
 import signal
 import sys
@@ -76,8 +77,46 @@ def _check_robot_module_place(argv: list[str]) -> None:
             )
 
 
+#: The exit status of an abort (a second Ctrl-C), as a shell reports a process SIGINT ended.
+ABORTED = 128 + signal.SIGINT
+
+
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    """``cosil`` as a function (scripts and tests call it in a process that lives on): the
+    command's exit status."""
+    try:
+        return _command(sys.argv[1:] if argv is None else argv)
+    except KeyboardInterrupt as exc:  # a Ctrl-C no session turned into a checkpoint and a stop
+        _say_aborted(exc)
+        return ABORTED
+
+
+def console() -> None:
+    """The ``cosil`` command (and ``python -m cosil``): :func:`main`, ending the process.
+
+    After an abort it ends at once, without the exit handlers of the libraries loaded (JAX's,
+    Python's thread joins): the interrupt may have landed inside one of their locks, and the
+    handler would wait on it forever. The run's own files are closed and its status written by
+    then; only the process ends early."""
+    try:
+        code = _command(sys.argv[1:])
+    except KeyboardInterrupt as exc:
+        _say_aborted(exc)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(ABORTED)
+    sys.exit(code)
+
+
+def _say_aborted(exc: KeyboardInterrupt) -> None:
+    from cosil.runs.runlog import printable  # notes may quote a run folder's text
+
+    notes = "".join(f"; {n}" for n in getattr(exc, "__notes__", ()))
+    print(printable(f"cosil: aborted{notes}"), file=sys.stderr)
+
+
+def _command(argv: list[str]) -> int:
+    """The command ``argv`` names, run: its exit status (a Ctrl-C passes through)."""
     if argv == ["--version"]:  # answered before the commands (and JAX) are imported
         from cosil import __version__
 
@@ -102,7 +141,3 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, RenderingUnavailable, RunDirError) as err:  # clear message, no trace
         print(printable(f"cosil: error: {err}"), file=sys.stderr)
         return 2
-    except KeyboardInterrupt as exc:  # a Ctrl-C no session turned into a checkpoint and a stop
-        notes = "".join(f"; {n}" for n in getattr(exc, "__notes__", ()))
-        print(printable(f"cosil: aborted{notes}"), file=sys.stderr)
-        return 128 + signal.SIGINT

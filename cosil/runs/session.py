@@ -320,8 +320,6 @@ class Session:
                 self.tb.close()
             self.episodes.close()
             self.diagnostics.close()
-            if self.stop is not None:  # an abort's cleanup ended: no watchdog (runs/signals.py)
-                self.stop.disarm()
         if run.progress.done:
             self.run_dir.set_status("completed")
             best = max(designs, key=lambda d: d.score)

@@ -10,7 +10,10 @@ TensorBoard writer's thread, say), and the cleanup that follows can then wait on
 So the second SIGINT also arms a watchdog (``faulthandler``'s, a C thread that needs no Python
 lock): if the cleanup has not ended (:meth:`GracefulStop.disarm`) ``ABORT_GRACE_S`` seconds
 later, it prints every thread's stack and exits with status 1. That is no worse for the run
-than a SIGKILL, which it survives.
+than a SIGKILL, which it survives. The watchdog is cancelled when the outermost
+:func:`graceful_stop` ends (a notebook's kernel lives on); the ``cosil`` command then ends its
+process at once, without the libraries' exit handlers, which such a lock can hang as well
+(``cosil.cli.console``).
 """
 
 from __future__ import annotations
