@@ -46,7 +46,7 @@ with _children_off_the_working_folder():
         import glfw  # noqa: F401
     from cosil import envs as envs  # noqa: E402  (registers the cosil/* Gymnasium environments)
 
-__version__ = "0.6.0"
+__version__ = "0.7.0"
 
 
 def __getattr__(name: str) -> Any:

@@ -50,6 +50,10 @@ from cosil.design.registry import optimiser_from_config
 from cosil.design.surrogate import design_objective, surrogate_rank_corr, surrogate_split
 from cosil.imitation import Demonstrations
 
+#: The design search's random stream is ``default_rng([seed, DESIGN_STREAM])`` (since cosil 0.7;
+#: before, the design search drew from the learning stream ``default_rng(seed)``).
+DESIGN_STREAM = 1
+
 
 @dataclass
 class Hooks:
@@ -79,7 +83,11 @@ class CoDesignRun:
         self.feat_dim = self.env.feature_dim
         self.learner = Learner(config, obs_dim, act_dim, self.design_dim)
 
-        self.rng = np.random.default_rng(config.seed)
+        self.rng = np.random.default_rng(config.seed)  # learning: batches, SAIL, episodes
+        # The design search's draws (random designs, the optimiser's key, its start states)
+        # from a stream of their own: a setting that changes training (a reward scale, alpha)
+        # leaves a seed's random designs as they were, so such runs are paired on one body.
+        self.design_rng = np.random.default_rng([config.seed, DESIGN_STREAM])
         key = jax.random.PRNGKey(config.seed)
         key, k_agent, k_sail, k_individual = jax.random.split(key, 4)
         self.key = key
@@ -108,7 +116,7 @@ class CoDesignRun:
         self.recent: deque = deque(maxlen=config.imitation.demo_candidates)
         self.progress = Progress(phase="bootstrap" if schedule.bootstrap_designs else "random")
         self.designs: list[DesignRecord] = []
-        self.design = self.env.design_space.low + self.rng.random(self.design_dim) * (
+        self.design = self.env.design_space.low + self.design_rng.random(self.design_dim) * (
             self.env.design_space.high - self.env.design_space.low
         )
         self.env.reset(seed=config.seed, options={"design": self.design})
@@ -313,7 +321,7 @@ class CoDesignRun:
             return design, "replayed", {"name": "sequence", "index": optimised_index}, None
         if optimised_index < 0 or uses_random_design(optimised_index, alternate):
             phase = "bootstrap" if optimised_index < 0 else "random"
-            return low + self.rng.random(self.design_dim) * (high - low), phase, None, None
+            return low + self.design_rng.random(self.design_dim) * (high - low), phase, None, None
         return self.optimise_design()
 
     def surrogate(self) -> Any:
@@ -329,11 +337,13 @@ class CoDesignRun:
             rule = self._start_rule
         if settings.surrogate_states == "replay":  # the authors': random states of P
             n = len(self.P)
-            idx = self.rng.choice(n, size=settings.start_states, replace=n < settings.start_states)
+            idx = self.design_rng.choice(
+                n, size=settings.start_states, replace=n < settings.start_states
+            )
             start_obs = self.P.arrays["obs"][np.sort(idx)]
         else:  # R0; always start_states rows (with replacement while R0 is smaller)
             seen = self.progress.episode
-            idx = self.rng.choice(
+            idx = self.design_rng.choice(
                 seen, size=settings.start_states, replace=seen < settings.start_states
             )
             start_obs = self.start_obs[np.sort(idx)]
@@ -345,7 +355,7 @@ class CoDesignRun:
         with the default, also Eq. 14 at the design split into its terms (else None)."""
         settings = self.config.design
         optimiser = optimiser_from_config(settings.chosen)
-        key = jax.random.PRNGKey(int(self.rng.integers(0, 2**31 - 1)))
+        key = jax.random.PRNGKey(int(self.design_rng.integers(0, 2**31 - 1)))
         eq14 = self.surrogate() if objective is None else None
         low, high = self.env.design_space.low, self.env.design_space.high
         result = optimiser.optimise(eq14 if objective is None else objective, low, high, key)

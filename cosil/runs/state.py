@@ -16,6 +16,7 @@ import numpy as np
 from cosil.agents.transfer import device_copies, to_device
 from cosil.coadapt.loop import CoDesignRun, DesignRecord, Progress
 from cosil.imitation import Demonstrations
+from cosil.runs.checkpoint import generator_from_state
 
 
 def run_state(run: CoDesignRun) -> dict[str, Any]:
@@ -34,6 +35,8 @@ def run_state(run: CoDesignRun) -> dict[str, Any]:
         "online": [run.individual.since_update, run.individual.updates, run.individual.steps],
         "key": np.asarray(run.key),
         "rng": run.rng.bit_generator.state,
+        # null: one stream for learning and design search, as a run of cosil 0.6 continues
+        "design_rng": None if run.design_rng is run.rng else run.design_rng.bit_generator.state,
         "env_rng": run.env.np_random.bit_generator.state,
         "design": np.asarray(run.design),
         "current": run.C.rows(0, len(run.C)),  # at an episode boundary: nothing is staged
@@ -70,6 +73,8 @@ def restore_run(
     run.individual.since_update, run.individual.updates, run.individual.steps = state["online"]
     run.key = to_device(state["key"])
     run.rng.bit_generator.state = state["rng"]
+    saved = state.get("design_rng")  # a checkpoint of cosil 0.6 has none: its one stream goes on
+    run.design_rng = run.rng if saved is None else generator_from_state(saved)
     run.design = np.asarray(state["design"], np.float64)
     run.env.set_design(run.design)
     run.env.np_random.bit_generator.state = state["env_rng"]

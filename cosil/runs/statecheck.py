@@ -114,7 +114,9 @@ def _records(state: dict[str, Any]) -> None:
         if not _finite(pair[1]) or np.ndim(_array(pair[0], f"recent[{i}] features")) != 2:
             raise _fail(f"recent[{i}]", pair, "a pair of (steps, features) numbers and a return")
     _demos(state["demos"])
-    for name in ("rng", "env_rng"):
+    for name in ("rng", "env_rng", "design_rng"):
+        if name == "design_rng" and state.get(name) is None:  # cosil 0.6: one stream
+            continue
         try:
             generator_from_state(state[name])
         except (TypeError, ValueError, KeyError) as exc:
