@@ -28,7 +28,9 @@ SMALL_FILES = (
     "status",
     "log.txt",
 )
-VARIANTS = ("coadapt", "random", "cosil", "cosil-qrl")
+#: The four variants, and the reward-scale screen (``~/studies/walker-reward-scale``:
+#: ``collect.py ~/studies/walker-reward-scale``).
+VARIANTS = ("coadapt", "random", "cosil", "cosil-qrl", "coadapt-authors")
 HERE = Path(__file__).resolve().parent
 
 

@@ -31,6 +31,9 @@ VARIANTS = {
     "cosil": "CoSIL",
     "cosil-qrl": "CoSIL, designs by Q_RL alone",
 }
+#: The reward-scale screen: Co-Adaptation with the authors' reward scale, to its first design
+#: choice and that design's training (``--reward-scale authors --designs 1``).
+SCREEN = {"coadapt-authors": "Co-Adaptation, the authors' reward scale"}
 PAIRS = (
     ("coadapt", "random"),
     ("cosil", "random"),
@@ -46,7 +49,8 @@ def read_run(folder: Path) -> dict:
     flat = config.get("flat", config)
     records = [json.loads(line) for line in (folder / "designs.jsonl").read_text().splitlines()]
     opt = [r for r in records if r["phase"] != "bootstrap"]
-    return {"config": flat, "seed": int(flat["seed"]), "optimised": opt}
+    boot = [r for r in records if r["phase"] == "bootstrap"]
+    return {"config": flat, "seed": int(flat["seed"]), "optimised": opt, "bootstrap": boot}
 
 
 def runs(where: dict[str, tuple[Path, str]]) -> dict[str, dict[int, dict]]:
@@ -60,7 +64,7 @@ def runs(where: dict[str, tuple[Path, str]]) -> dict[str, dict[int, dict]]:
 
 
 #: This study's runs, and the committed Walker study's (cosil 0.5, the ``swapped`` rule).
-THIS_STUDY = {v: (HERE / "runs" / v, "walker-*") for v in VARIANTS}
+THIS_STUDY = {v: (HERE / "runs" / v, "walker-*") for v in (*VARIANTS, *SCREEN)}
 SWAPPED_STUDY = {
     m: (HERE.parent / "walker-cosil-coadapt" / "runs" / "main", f"walker-{m}-seed*")
     for m in ("coadapt", "cosil")
@@ -151,11 +155,47 @@ def paired(all_runs: dict[str, dict[int, dict]], pairs=PAIRS) -> None:
             )
 
 
+def first_choice(run: dict) -> dict[str, float]:
+    """The first design choice: the surrogate's rank correlation over the five bootstrap
+    designs, the chosen design's score, and the bootstrap designs' mean score."""
+    first = run["optimised"][0]
+    return {
+        "rank corr": first["surrogate"]["surrogate_rank_corr"],
+        "first design": first["score"],
+        "bootstrap mean": float(np.mean([r["score"] for r in run["bootstrap"]])),
+    }
+
+
+def reward_scale_screen(all_runs: dict[str, dict[int, dict]]) -> None:
+    """The authors' reward scale against the paper's at Co-Adaptation's first design choice,
+    paired by seed (the designs of a seed's bootstrap are the same; their training is not)."""
+    print("## reward-scale screen: Co-Adaptation's first design choice, authors' minus paper's")
+    authors, paper = all_runs.get("coadapt-authors", {}), all_runs.get("coadapt", {})
+    seeds = sorted(set(authors) & set(paper))
+    if not seeds:
+        print("no seed finished yet")
+        return
+    print(f"seeds {seeds}")
+    for key, digits in (("rank corr", 2), ("first design", 0), ("bootstrap mean", 0)):
+        a = [first_choice(authors[s])[key] for s in seeds]
+        p = [first_choice(paper[s])[key] for s in seeds]
+        d = [x - y for x, y in zip(a, p, strict=True)]
+        print(
+            f"{key}: authors {listed(a, digits)}; paper {listed(p, digits)}; difference "
+            f"{interval(d, digits)}; authors higher on {sum(x > 0 for x in d)} of {len(d)}"
+        )
+
+
+def listed(values: list[float], digits: int) -> str:
+    return f"{', '.join(f'{v:+.{digits}f}' for v in values)} (mean {np.mean(values):+.{digits}f})"
+
+
 if __name__ == "__main__":
     print("# this study: surrogate_states = candidate")
     found = runs(THIS_STUDY)
     per_variant(found)
     paired(found)
+    reward_scale_screen(found)
     print("\n# the committed Walker study (walker-cosil-coadapt): surrogate_states = swapped")
     before = runs(SWAPPED_STUDY)
     per_variant(before, tuple(SWAPPED_STUDY))
