@@ -124,7 +124,10 @@ def plant_hostile(run: Path) -> dict[int, str]:
         14: ({k: v for k, v in state.items() if k != "current"}, meta, "no buffer"),
         15: (state, {**meta, "metrics_rows": "9"}, "a row count that is a string"),
         16: (state, {**meta, "episode": 10**5000}, "a 5000-digit integer"),
-    }
+        17: ({**state, "design_rng": {**state["rng"], "state": {"state": -1, "inc": 1}}}, meta,
+             "a design stream whose state overflows"),
+        18: ({**state, "rng": np.random.MT19937(0).state}, meta, "an MT19937 learning stream"),
+    }  # fmt: skip
     limit = sys.get_int_max_str_digits()
     sys.set_int_max_str_digits(0)  # only to write the 5000-digit header
     try:

@@ -101,6 +101,7 @@ def console() -> None:
     try:
         code = _command(sys.argv[1:])
     except KeyboardInterrupt as exc:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a third Ctrl-C would undo this
         _say_aborted(exc)
         sys.stdout.flush()
         sys.stderr.flush()

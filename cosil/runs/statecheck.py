@@ -118,9 +118,11 @@ def _records(state: dict[str, Any]) -> None:
         if name == "design_rng" and state.get(name) is None:  # cosil 0.6: one stream
             continue
         try:
-            generator_from_state(state[name])
-        except (TypeError, ValueError, KeyError) as exc:
+            generator = generator_from_state(state[name])
+        except (TypeError, ValueError, KeyError, OverflowError) as exc:
             raise _fail(name, state[name], f"a numpy generator state ({exc})") from None
+        if not isinstance(generator.bit_generator, np.random.PCG64):  # what the run restores
+            raise _fail(name, state[name]["bit_generator"], "a PCG64 state")
 
 
 def _demos(demos: Any) -> None:

@@ -168,14 +168,16 @@ def first_choice(run: dict) -> dict[str, float]:
 
 def reward_scale_screen(all_runs: dict[str, dict[int, dict]]) -> None:
     """The authors' reward scale against the paper's at Co-Adaptation's first design choice,
-    paired by seed (the designs of a seed's bootstrap are the same; their training is not)."""
+    by seed. Not the same bootstrap designs throughout: cosil 0.6 drew designs from the
+    learning stream, so a seed's bootstrap designs part once training differs (said per seed)."""
     print("## reward-scale screen: Co-Adaptation's first design choice, authors' minus paper's")
     authors, paper = all_runs.get("coadapt-authors", {}), all_runs.get("coadapt", {})
     seeds = sorted(set(authors) & set(paper))
     if not seeds:
         print("no seed finished yet")
         return
-    print(f"seeds {seeds}")
+    same = [shared_bootstrap(authors[s], paper[s]) for s in seeds]
+    print(f"seeds {seeds}; bootstrap designs the same in both (of 5): {same}")
     for key, digits in (("rank corr", 2), ("first design", 0), ("bootstrap mean", 0)):
         a = [first_choice(authors[s])[key] for s in seeds]
         p = [first_choice(paper[s])[key] for s in seeds]
@@ -184,6 +186,12 @@ def reward_scale_screen(all_runs: dict[str, dict[int, dict]]) -> None:
             f"{key}: authors {listed(a, digits)}; paper {listed(p, digits)}; difference "
             f"{interval(d, digits)}; authors higher on {sum(x > 0 for x in d)} of {len(d)}"
         )
+
+
+def shared_bootstrap(a: dict, b: dict) -> int:
+    """How many of two runs' bootstrap designs are the same, in order from the first."""
+    pairs = zip(a["bootstrap"], b["bootstrap"], strict=True)
+    return next((i for i, (x, y) in enumerate(pairs) if x["design"] != y["design"]), 5)
 
 
 def listed(values: list[float], digits: int) -> str:
