@@ -34,6 +34,7 @@ VARIANTS = {
 #: The reward-scale screen: Co-Adaptation with the authors' reward scale, to its first design
 #: choice and that design's training (``--reward-scale authors --designs 1``).
 SCREEN = {"coadapt-authors": "Co-Adaptation, the authors' reward scale"}
+LABELS = VARIANTS | SCREEN
 PAIRS = (
     ("coadapt", "random"),
     ("cosil", "random"),
@@ -109,7 +110,7 @@ def interval(diffs: list[float], digits: int = 0) -> str:
 def per_variant(all_runs: dict[str, dict[int, dict]], variants=tuple(VARIANTS)) -> None:
     print("## per variant (optimised designs; per seed)")
     for variant in variants:
-        label, seeds = VARIANTS[variant], all_runs.get(variant, {})
+        label, seeds = LABELS[variant], all_runs.get(variant, {})
         if not seeds:
             print(f"{label}: missing (no finished run committed)")
             continue
@@ -143,9 +144,9 @@ def paired(all_runs: dict[str, dict[int, dict]], pairs=PAIRS) -> None:
     for a, b in pairs:
         seeds = sorted(set(all_runs.get(a, {})) & set(all_runs.get(b, {})))
         if not seeds:
-            print(f"{VARIANTS[a]} - {VARIANTS[b]}: no seed has both yet")
+            print(f"{LABELS[a]} - {LABELS[b]}: no seed has both yet")
             continue
-        print(f"### {VARIANTS[a]} - {VARIANTS[b]}, seeds {seeds}")
+        print(f"### {LABELS[a]} - {LABELS[b]}, seeds {seeds}")
         for key in SCORES:
             diffs = [scores(all_runs[a][s])[key] - scores(all_runs[b][s])[key] for s in seeds]
             wins = sum(d > 0 for d in diffs)
@@ -178,14 +179,30 @@ def reward_scale_screen(all_runs: dict[str, dict[int, dict]]) -> None:
         return
     same = [shared_bootstrap(authors[s], paper[s]) for s in seeds]
     print(f"seeds {seeds}; bootstrap designs the same in both (of 5): {same}")
+    for arm, label in ((authors, "authors"), (paper, "paper")):
+        corrs = [first_choice(arm[s])["rank corr"] for s in seeds]
+        print(
+            f"rank corr, {label}: mean {np.mean(corrs):+.2f}, p under chance {chance_p(corrs):.2f}"
+        )
     for key, digits in (("rank corr", 2), ("first design", 0), ("bootstrap mean", 0)):
         a = [first_choice(authors[s])[key] for s in seeds]
         p = [first_choice(paper[s])[key] for s in seeds]
         d = [x - y for x, y in zip(a, p, strict=True)]
         print(
-            f"{key}: authors {listed(a, digits)}; paper {listed(p, digits)}; difference "
-            f"{interval(d, digits)}; authors higher on {sum(x > 0 for x in d)} of {len(d)}"
+            f"{key}: authors {listed(a, digits)}, mean {interval(a, digits)}; paper "
+            f"{listed(p, digits)}, mean {interval(p, digits)}; difference {interval(d, digits)}; "
+            f"authors higher on {sum(x > 0 for x in d)} of {len(d)}"
         )
+
+
+def chance_p(corrs: list[float], n: int = 5, draws: int = 100_000) -> float:
+    """Two-sided p of the mean of ``corrs`` under chance: each a Spearman correlation of ``n``
+    designs ranked at random (no ties), the mean over as many runs (Monte Carlo, seed 0)."""
+    rng = np.random.default_rng(0)
+    ranks = np.argsort(rng.random((draws, len(corrs), n)), axis=-1)
+    d2 = ((ranks - np.arange(n)) ** 2).sum(-1)
+    means = (1 - 6 * d2 / (n * (n * n - 1))).mean(-1)
+    return float(np.mean(np.abs(means) >= abs(np.mean(corrs)) - 1e-12))
 
 
 def shared_bootstrap(a: dict, b: dict) -> int:
@@ -195,7 +212,7 @@ def shared_bootstrap(a: dict, b: dict) -> int:
 
 
 def listed(values: list[float], digits: int) -> str:
-    return f"{', '.join(f'{v:+.{digits}f}' for v in values)} (mean {np.mean(values):+.{digits}f})"
+    return ", ".join(f"{v:+.{digits}f}" for v in values)
 
 
 if __name__ == "__main__":
@@ -204,6 +221,14 @@ if __name__ == "__main__":
     per_variant(found)
     paired(found)
     reward_scale_screen(found)
+    # the screen's runs, extended to five optimised designs where they finished
+    extended = {
+        s: r for s, r in found.get("coadapt-authors", {}).items() if len(r["optimised"]) == 5
+    }
+    if extended:
+        screen = {"coadapt": found.get("coadapt", {}), "coadapt-authors": extended}
+        per_variant(screen, tuple(SCREEN))
+        paired(screen, [("coadapt-authors", "coadapt")])
     print("\n# the committed Walker study (walker-cosil-coadapt): surrogate_states = swapped")
     before = runs(SWAPPED_STUDY)
     per_variant(before, tuple(SWAPPED_STUDY))
